@@ -169,7 +169,10 @@ def simulate(
     ] = None,
     controller: Annotated[
         str | None,
-        typer.Option("--controller", help="Shipped controller (ltv_mpc, ltv_mpc_full) or YAML"),
+        typer.Option(
+            "--controller",
+            help="Shipped controller (ltv_mpc, ltv_mpc_full, nmpc, nmpc_gn, nmpc_sqp, classical) or YAML",
+        ),
     ] = None,
     robot: RobotOption = None,
     config: Annotated[

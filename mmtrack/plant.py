@@ -132,6 +132,11 @@ class Plant:
         )
         return q_full, v_full, a_full
 
+    @property
+    def pinocchio_model(self) -> pin.Model:
+        """The plant's own pinocchio model (scaled inertias, payload attached)."""
+        return self._model
+
     def set_payload(self, mass: float, radius: float = 0.05) -> None:
         """Attach a solid sphere of ``mass`` [kg] at the end-effector frame (0 releases it)."""
         frame = self._model.frames[self.robot.ee_frame_id]

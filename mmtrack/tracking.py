@@ -14,6 +14,7 @@ from mmtrack.config import load_layers, to_dict
 from mmtrack.control.base import Controller
 from mmtrack.control.classical import ClassicalConfig, ClassicalController
 from mmtrack.control.ltv_mpc import LTVMPC, MPCConfig
+from mmtrack.control.nmpc import NMPC, NMPCConfig
 from mmtrack.disturbances import scenario_plant
 from mmtrack.errors import ConfigError, InputError
 from mmtrack.io.hdf5 import HDF5_SIGNATURE, read_reference
@@ -27,7 +28,7 @@ from mmtrack.scenario import Scenario, load_scenarios
 from mmtrack.simulate import InitialOffset, Run, simulate
 from mmtrack.trajectory import Plan, Reference
 
-CONTROLLERS = ("ltv_mpc", "classical")
+CONTROLLERS = ("ltv_mpc", "nmpc", "classical")
 
 
 @dataclass(frozen=True)
@@ -39,6 +40,7 @@ class SimulateConfig:
     retime: RetimeConfig = field(default_factory=RetimeConfig)
     controller: str = "ltv_mpc"
     mpc: MPCConfig = field(default_factory=MPCConfig)
+    nmpc: NMPCConfig = field(default_factory=NMPCConfig)
     classical: ClassicalConfig = field(default_factory=ClassicalConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
 
@@ -69,7 +71,7 @@ def _shipped_or_file(kind: str, name: str | Path) -> Path:
 
 
 def controller_path(name: str | Path | None) -> Path:
-    """A shipped controller config name (``ltv_mpc``, ``ltv_mpc_full``) or a YAML path."""
+    """A shipped controller config name (``ltv_mpc``, ``ltv_mpc_full``, ``nmpc``, …) or a YAML path."""
     return _shipped_or_file("controllers", name or "ltv_mpc")
 
 
@@ -92,6 +94,8 @@ def make_controller(robot: RobotModel, cfg: SimulateConfig) -> Controller:
     """The controller ``cfg.controller`` names, with its options."""
     if cfg.controller == "classical":
         return ClassicalController(robot, cfg.classical)
+    if cfg.controller == "nmpc":
+        return NMPC(robot, cfg.mpc, cfg.nmpc)
     return LTVMPC(robot, cfg.mpc)
 
 

@@ -1,18 +1,19 @@
 """The plant's dynamics as CasADi expressions (pinocchio's casadi bindings are not in the wheel).
 
-A recursive Newton–Euler over the pinocchio model's joint placements, joint axes and
-spatial inertias, written with CasADi SX, with the base motion imposed exactly as in
-:mod:`mmtrack.plant`: the planar base has body velocity ``(v, 0, ω)`` and joint
-acceleration ``(v̇, 0, ω̇)``; gravity enters as an upward acceleration of the base.
-``M_qq`` comes from the same recursion (unit accelerations, no velocity, no gravity),
-so ``q̈ = M_qq⁻¹ (τ − bias)`` matches the plant. Spatial vectors are (linear; angular),
-pinocchio's convention. For an NMPC (multiple shooting with IPOPT or sqpmethod).
+Recursive Newton–Euler (inverse dynamics) and the articulated-body algorithm
+(forward dynamics, O(n), no matrix inverse) over the pinocchio model's joint
+placements, joint axes and spatial inertias, written with CasADi SX, with the base
+motion imposed exactly as in :mod:`mmtrack.plant`: the planar base has body velocity
+``(v, 0, ω)`` and joint acceleration ``(v̇, 0, ω̇)``; gravity enters as an upward
+acceleration of the base. Spatial vectors are (linear; angular), pinocchio's
+convention. The model of the NMPC (:mod:`mmtrack.control.nmpc`).
 """
 
 from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 
 from mmtrack.robot import RobotModel
 
@@ -21,6 +22,16 @@ def _skew(p: ca.SX) -> ca.SX:
     return ca.vertcat(
         ca.horzcat(0, -p[2], p[1]), ca.horzcat(p[2], 0, -p[0]), ca.horzcat(-p[1], p[0], 0)
     )
+
+
+def _motion_cross(v: ca.SX, m: ca.SX) -> ca.SX:
+    """``v ×ₘ m`` for spatial vectors (linear; angular)."""
+    return ca.vertcat(_skew(v[3:]) @ m[:3] + _skew(v[:3]) @ m[3:], _skew(v[3:]) @ m[3:])
+
+
+def _force_cross(v: ca.SX, f: ca.SX) -> ca.SX:
+    """``v ×* f`` for a spatial velocity and a spatial force (linear; angular)."""
+    return ca.vertcat(_skew(v[3:]) @ f[:3], _skew(v[:3]) @ f[:3] + _skew(v[3:]) @ f[3:])
 
 
 def _axis_rotation(axis: np.ndarray, angle: ca.SX) -> ca.SX:
@@ -42,8 +53,8 @@ def _joint_axis(joint) -> np.ndarray:  # type: ignore[no-untyped-def]
 class CasadiArmDynamics:
     """Symbolic arm torques and accelerations of a :class:`RobotModel` with base motion imposed."""
 
-    def __init__(self, robot: RobotModel) -> None:
-        model = robot.model
+    def __init__(self, robot: RobotModel, model: pin.Model | None = None) -> None:
+        model = robot.model if model is None else model  # e.g. a plant's model with a payload
         self.n = robot.n_arm
         self.parents = [model.parents[j] for j in range(model.njoints)]
         self.placements = [
@@ -59,65 +70,94 @@ class CasadiArmDynamics:
         self.njoints = model.njoints
         q, qd, qdd = (ca.SX.sym(name, self.n) for name in ("q", "qd", "qdd"))
         base = ca.SX.sym("base", 4)  # v, omega, v_dot, omega_dot
-        tau = self._rnea(q, qd, qdd, base, self.gravity)
-        self.rnea = ca.Function("rnea", [q, qd, qdd, base], [tau])
-        bias = self._rnea(q, qd, ca.SX.zeros(self.n), base, self.gravity)
-        columns = [
-            self._rnea(q, ca.SX.zeros(self.n), ca.DM.eye(self.n)[:, j], ca.SX.zeros(4), 0.0)
-            for j in range(self.n)
-        ]
-        M = ca.horzcat(*columns)
         torque = ca.SX.sym("tau", self.n)
+        self.rnea = ca.Function(
+            "rnea", [q, qd, qdd, base], [self._rnea(q, qd, qdd, base, self.gravity)]
+        )
         self.forward = ca.Function(
-            "arm_acceleration", [q, qd, base, torque], [ca.solve(M, torque - bias)]
+            "arm_acceleration", [q, qd, base, torque], [self._aba(q, qd, base, torque)]
         )
 
-    def _rnea(self, q: ca.SX, qd: ca.SX, qdd: ca.SX, base: ca.SX, gravity: float) -> ca.SX:
-        v_b, w_b, a_v, a_w = base[0], base[1], base[2], base[3]
-        # base (planar joint, body frame): velocity (v, 0, 0; 0, 0, ω), acceleration
-        # (v̇, 0, g; 0, 0, ω̇) with gravity as an upward acceleration of the root
-        vel: list[ca.SX] = [ca.SX.zeros(6)] * self.njoints
-        acc: list[ca.SX] = [ca.SX.zeros(6)] * self.njoints
-        rot: list[ca.SX] = [ca.SX.eye(3)] * self.njoints
-        pos: list[ca.SX] = [ca.SX.zeros(3)] * self.njoints
-        vel[1] = ca.vertcat(v_b, 0, 0, 0, 0, w_b)
-        acc[1] = ca.vertcat(a_v, 0, gravity, 0, 0, a_w)
-        forces: list[ca.SX] = [ca.SX.zeros(6)] * self.njoints
-        for j in range(2, self.njoints):
+    def _transform(self, j: int, angle: ca.SX) -> ca.SX:
+        """The 6×6 parent→child motion transform of joint ``j``,
+        ``X = [[Rᵀ, −Rᵀ[p]ₓ], [0, Rᵀ]]`` (its transpose maps child forces to the parent)."""
+        R0, p0 = self.placements[j]
+        R = ca.DM(R0) @ _axis_rotation(self.axes[j], angle)
+        RT = R.T
+        return ca.vertcat(ca.horzcat(RT, -RT @ _skew(ca.DM(p0))), ca.horzcat(ca.DM.zeros(3, 3), RT))
+
+    def _root(self, base: ca.SX, gravity: float) -> tuple[ca.SX, ca.SX]:
+        """Body velocity ``(v, 0, 0; 0, 0, ω)`` and acceleration ``(v̇, 0, g; 0, 0, ω̇)`` of the
+        planar base (gravity as an upward acceleration of the root)."""
+        return (
+            ca.vertcat(base[0], 0, 0, 0, 0, base[1]),
+            ca.vertcat(base[2], 0, gravity, 0, 0, base[3]),
+        )
+
+    def _aba(self, q: ca.SX, qd: ca.SX, base: ca.SX, tau: ca.SX) -> ca.SX:
+        """Articulated-body algorithm (Featherstone) with the root motion prescribed: O(n),
+        no matrix inverse, so the expression stays small for the NMPC's derivatives."""
+        nj = self.njoints
+        vel: list[ca.SX] = [ca.SX.zeros(6)] * nj
+        acc: list[ca.SX] = [ca.SX.zeros(6)] * nj
+        vel[1], acc[1] = self._root(base, self.gravity)
+        X: list[ca.SX] = [ca.SX.zeros(6, 6)] * nj
+        c: list[ca.SX] = [ca.SX.zeros(6)] * nj
+        IA: list[ca.SX] = [ca.SX.zeros(6, 6)] * nj
+        pA: list[ca.SX] = [ca.SX.zeros(6)] * nj
+        for j in range(2, nj):
             k = j - 2
-            R0, p0 = self.placements[j]
-            R = ca.DM(R0) @ _axis_rotation(self.axes[j], q[k])  # parent -> child rotation
-            p = ca.DM(p0)
-            rot[j], pos[j] = R, p
-            parent = self.parents[j]
+            X[j] = self._transform(j, q[k])
             S = ca.vertcat(ca.DM.zeros(3), ca.DM(self.axes[j]))
-            v_p, a_p = vel[parent], acc[parent]
-            # motion in the child frame: X⁻¹ m = (Rᵀ(m_lin + m_ang × p)... written with skew
-            lin = R.T @ (v_p[:3] - _skew(p) @ v_p[3:])
-            ang = R.T @ v_p[3:]
-            vel[j] = ca.vertcat(lin, ang) + S * qd[k]
-            lin_a = R.T @ (a_p[:3] - _skew(p) @ a_p[3:])
-            ang_a = R.T @ a_p[3:]
             vJ = S * qd[k]
-            cross = ca.vertcat(
-                _skew(vel[j][3:]) @ vJ[:3] + _skew(vel[j][:3]) @ vJ[3:], _skew(vel[j][3:]) @ vJ[3:]
-            )
-            acc[j] = ca.vertcat(lin_a, ang_a) + S * qdd[k] + cross
-            inertia = ca.DM(self.inertias[j])
-            h = inertia @ vel[j]
-            w, vl = vel[j][3:], vel[j][:3]
-            forces[j] = inertia @ acc[j] + ca.vertcat(
-                _skew(w) @ h[:3], _skew(vl) @ h[:3] + _skew(w) @ h[3:]
-            )
-        tau = [ca.SX(0)] * self.n
-        for j in range(self.njoints - 1, 1, -1):
-            k = j - 2
-            S = ca.vertcat(ca.DM.zeros(3), ca.DM(self.axes[j]))
-            tau[k] = S.T @ forces[j]
+            vel[j] = X[j] @ vel[self.parents[j]] + vJ
+            c[j] = _motion_cross(vel[j], vJ)
+            IA[j] = ca.SX(ca.DM(self.inertias[j]))
+            pA[j] = _force_cross(vel[j], ca.DM(self.inertias[j]) @ vel[j])
+        U: list[ca.SX] = [ca.SX.zeros(6)] * nj
+        D: list[ca.SX] = [ca.SX(1)] * nj
+        u: list[ca.SX] = [ca.SX(0)] * nj
+        for j in range(nj - 1, 1, -1):
+            axis = ca.DM(self.axes[j])
+            U[j] = IA[j][:, 3:] @ axis
+            D[j] = axis.T @ U[j][3:]
+            u[j] = tau[j - 2] - axis.T @ pA[j][3:]
             parent = self.parents[j]
             if parent >= 2:
-                R, p = rot[j], pos[j]
-                f_lin = R @ forces[j][:3]
-                f_ang = R @ forces[j][3:] + _skew(p) @ f_lin
-                forces[parent] = forces[parent] + ca.vertcat(f_lin, f_ang)
+                Ia = IA[j] - (U[j] @ U[j].T) / D[j]
+                pa = pA[j] + Ia @ c[j] + U[j] * (u[j] / D[j])
+                IA[parent] = IA[parent] + X[j].T @ Ia @ X[j]
+                pA[parent] = pA[parent] + X[j].T @ pa
+        qdd = [ca.SX(0)] * self.n
+        for j in range(2, nj):
+            axis = ca.DM(self.axes[j])
+            a = X[j] @ acc[self.parents[j]] + c[j]
+            qdd[j - 2] = (u[j] - U[j].T @ a) / D[j]
+            acc[j] = a + ca.vertcat(ca.DM.zeros(3), axis) * qdd[j - 2]
+        return ca.vertcat(*qdd)
+
+    def _rnea(self, q: ca.SX, qd: ca.SX, qdd: ca.SX, base: ca.SX, gravity: float) -> ca.SX:
+        """Recursive Newton–Euler: arm torques for accelerations ``qdd``."""
+        nj = self.njoints
+        vel: list[ca.SX] = [ca.SX.zeros(6)] * nj
+        acc: list[ca.SX] = [ca.SX.zeros(6)] * nj
+        vel[1], acc[1] = self._root(base, gravity)
+        X: list[ca.SX] = [ca.SX.zeros(6, 6)] * nj
+        forces: list[ca.SX] = [ca.SX.zeros(6)] * nj
+        for j in range(2, nj):
+            k = j - 2
+            X[j] = self._transform(j, q[k])
+            S = ca.vertcat(ca.DM.zeros(3), ca.DM(self.axes[j]))
+            vJ = S * qd[k]
+            parent = self.parents[j]
+            vel[j] = X[j] @ vel[parent] + vJ
+            acc[j] = X[j] @ acc[parent] + S * qdd[k] + _motion_cross(vel[j], vJ)
+            inertia = ca.DM(self.inertias[j])
+            forces[j] = inertia @ acc[j] + _force_cross(vel[j], inertia @ vel[j])
+        tau = [ca.SX(0)] * self.n
+        for j in range(nj - 1, 1, -1):
+            tau[j - 2] = ca.DM(self.axes[j]).T @ forces[j][3:]
+            parent = self.parents[j]
+            if parent >= 2:
+                forces[parent] = forces[parent] + X[j].T @ forces[j]
         return ca.vertcat(*tau)

@@ -320,6 +320,30 @@ class LTVMPC:
             dx = state_difference(x_next, self.X[j + 1])
         return A, B, r
 
+    def _update_disturbance(self, x: np.ndarray) -> None:
+        """Offset-free tracking: integrate the one-step prediction error of the observed states."""
+        gain = self.config.disturbance_gain
+        if self._x_predicted is not None and gain > 0:
+            innovation = state_difference(x, self._x_predicted)
+            self._disturbance[self._observed] += gain * innovation[self._observed]
+
+    def _collision_unavoidable(
+        self,
+        rows: np.ndarray | None,
+        coeff: np.ndarray | None,
+        lower: np.ndarray | None,
+        dX: np.ndarray,
+    ) -> bool:
+        """Whether the optimal prediction ``dX`` (N, nx) still violates a clearance row
+        (``stage, coefficient, lower`` as from :class:`ClearanceRows`) within the stop
+        horizon: then no input keeps the robot clear within its limits."""
+        if rows is None or coeff is None or lower is None or not len(rows):
+            return False
+        # predicted clearance of every row: margin − lower + grad · δx
+        predicted = self.config.obstacle_margin - lower + np.einsum("rx,rx->r", coeff, dX[rows])
+        soon = rows < max(1, round(self.config.stop_horizon / self.dt))
+        return bool(soon.any() and predicted[soon].min() < 0.0)
+
     # -- the step ----------------------------------------------------------
     def step(self, k: int, x: np.ndarray, u_prev: np.ndarray) -> ControlOutput:
         cfg, L = self.config, self.layout
@@ -328,9 +352,7 @@ class LTVMPC:
         if self.stopped_at is not None:
             return self._stop(k, x)
         self._dx0 = dx0 = state_difference(x, self.X[k])
-        if self._x_predicted is not None and cfg.disturbance_gain > 0:
-            innovation = state_difference(x, self._x_predicted)
-            self._disturbance[self._observed] += cfg.disturbance_gain * innovation[self._observed]
+        self._update_disturbance(x)
         A, B, r = self._horizon_model(k)
         r = r + self._disturbance
         Q = self.Q[k + 1 : k + N + 1]
@@ -373,25 +395,15 @@ class LTVMPC:
             )
         prediction = predict(problem)
         result = self.solver.solve(condense(problem, prediction))
-        if (
-            result.ok
-            and self.obstacles
-            and problem.lin_stage is not None
-            and len(problem.lin_stage)
+        if result.ok and self._collision_unavoidable(
+            problem.lin_stage,
+            problem.lin_coeff,
+            problem.lin_lower,
+            prediction.psi + prediction.Psi @ result.z[:-SLACKS],
         ):
-            # predicted clearance of every row: margin − lower + grad · δx (with this solve's δx)
-            dX = prediction.psi + prediction.Psi @ result.z[:-SLACKS]
-            rows = problem.lin_stage
-            predicted = (
-                cfg.obstacle_margin
-                - problem.lin_lower
-                + np.einsum("rx,rx->r", problem.lin_coeff, dX[rows])
-            )
-            soon = rows < max(1, round(cfg.stop_horizon / self.dt))
-            if soon.any() and predicted[soon].min() < 0.0:
-                # no input keeps the robot clear within the limits: stop in place
-                self.stopped_at = float(self.reference.t[k])
-                return self._stop(k, x)
+            # no input keeps the robot clear within the limits: stop in place
+            self.stopped_at = float(self.reference.t[k])
+            return self._stop(k, x)
         if result.ok:
             theta = result.z[:-SLACKS]
             self._dU = (Phi @ theta).reshape(N, L.nu)

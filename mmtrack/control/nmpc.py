@@ -1,0 +1,361 @@
+"""Nonlinear MPC by multiple shooting on the plant's model: what the LTV-MPC is measured against.
+
+The optimal control problem is the LTV-MPC's (:mod:`mmtrack.control.ltv_mpc`) with
+the linearized prediction replaced by the nonlinear model: decision variables
+``X_0 … X_N`` (states) and ``U_0 … U_{N−1}`` (inputs, one per stage, no input
+basis) and the two slacks of the soft constraints, subject to
+
+    X_0 = x̂,   X_{i+1} = F(X_i, U_i) + d,
+
+``F`` one RK4 step of one control period of ``ẋ = f(x, u)`` with ``q̈`` from the
+CasADi articulated-body algorithm (:mod:`mmtrack.control.casadi_dynamics`) and ``d``
+the same offset-free disturbance estimate. Stage costs, weights ``w_i``, input bounds
+(hard), soft state bounds (one exact-penalty slack), the end-effector target shift and
+the linearized obstacle-clearance rows (second slack, at most
+``clearance_rows_per_stage`` per stage, the closest kept) are those of the LTV-MPC, so
+the comparison isolates the prediction model and the input parametrization. The
+cost on ``δx = X − X_ref`` uses the same end-effector weight ``CᵀWC`` (Gauss–Newton
+form about the reference). Solved by IPOPT (exact Hessian) or CasADi's
+``sqpmethod`` with a QP solver, warm-started with the previous solution shifted by
+one stage (primal and dual).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from mmtrack.control.base import ControlOutput
+from mmtrack.control.casadi_dynamics import CasadiArmDynamics
+from mmtrack.control.linearize import state_difference
+from mmtrack.control.ltv_mpc import LTVMPC, MPCConfig
+from mmtrack.control.qp import quiet_stdout
+from mmtrack.errors import SolverError
+from mmtrack.robot import RobotModel
+from mmtrack.trajectory import Reference
+
+NLP_SOLVERS = ("ipopt", "sqpmethod")
+# statuses that mean converged although the solver does not flag success
+CONVERGED = ("Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
+
+
+@dataclass(frozen=True)
+class NMPCConfig:
+    """NMPC solver options (the problem itself is configured under ``mpc:``).
+
+    Attributes
+    ----------
+    solver : ``ipopt`` (interior point) or ``sqpmethod`` (SQP with a QP solver)
+    hessian : ``exact`` (Lagrangian Hessian, second derivatives of the dynamics) or
+        ``gauss_newton`` (the cost's Hessian only: exact for the quadratic cost, drops the
+        dynamics' curvature; cheap and positive semi-definite)
+    qp_solver : QP solver of ``sqpmethod`` (a CasADi conic plugin: qrqp, osqp, …)
+    max_iterations : NLP iterations per control step
+    tolerance : NLP convergence tolerance
+    clearance_rows_per_stage : obstacle rows kept per stage (the closest pairs)
+    """
+
+    solver: str = "ipopt"
+    hessian: str = "exact"
+    qp_solver: str = "qrqp"
+    max_iterations: int = 50
+    tolerance: float = 1e-6
+    clearance_rows_per_stage: int = 4
+
+    def __post_init__(self) -> None:
+        if self.solver not in NLP_SOLVERS:
+            raise ValueError(f"nmpc.solver must be one of {', '.join(NLP_SOLVERS)}")
+        if self.hessian not in ("exact", "gauss_newton"):
+            raise ValueError("nmpc.hessian must be 'exact' or 'gauss_newton'")
+        if self.max_iterations < 1 or self.tolerance <= 0:
+            raise ValueError("nmpc.max_iterations must be >= 1 and nmpc.tolerance > 0")
+        if self.clearance_rows_per_stage < 1:
+            raise ValueError("nmpc.clearance_rows_per_stage must be >= 1")
+
+
+class NMPC(LTVMPC):
+    """Multiple-shooting NMPC on the same problem tables as :class:`LTVMPC`.
+
+    Parameters
+    ----------
+    robot
+        The controller's model of the robot.
+    config
+        The MPC problem (horizon, weights, margins); the input basis is ignored.
+    nmpc
+        Solver options.
+    """
+
+    def __init__(
+        self, robot: RobotModel, config: MPCConfig | None = None, nmpc: NMPCConfig | None = None
+    ) -> None:
+        super().__init__(robot, config)
+        self.nmpc = nmpc or NMPCConfig()
+        self.name = "nmpc_ipopt" if self.nmpc.solver == "ipopt" else "nmpc_sqp"
+        if self.nmpc.hessian == "gauss_newton":
+            self.name += "_gn"
+        self._solver: ca.Function | None = None
+        self._built_for: tuple[float, float] | None = None  # (dt, payload mass)
+        self._payload = 0.0
+
+    def reset(self, reference: Reference) -> None:
+        super().reset(reference)
+        self._payload = 0.0
+        self._build()
+        N, L = self.config.horizon, self.layout
+        self._w0: np.ndarray | None = None
+        self._lam_x0: np.ndarray | None = None
+        self._lam_g0: np.ndarray | None = None
+        self._solution = np.zeros((N + 1, L.nx)), np.zeros((N, L.nu))
+
+    def set_payload(self, mass: float, radius: float) -> None:
+        super().set_payload(mass, radius)
+        self._payload = mass
+        self._build()
+
+    # -- the nonlinear program ---------------------------------------------
+    def _discrete_model(self) -> ca.Function:
+        """``F(x, u)``: one RK4 step of one control period (the LTV-MPC's discretization)."""
+        L = self.layout
+        arm = CasadiArmDynamics(self.robot, self.model.pinocchio_model)
+        x, u = ca.SX.sym("x", L.nx), ca.SX.sym("u", L.nu)
+
+        def f(x: ca.SX) -> ca.SX:
+            theta, v, omega = x[2], x[3], x[4]
+            q, qd = x[L.q], x[L.qd]
+            qdd = arm.forward(q, qd, ca.vertcat(v, omega, u[0], u[1]), u[L.tau])
+            return ca.vertcat(v * ca.cos(theta), v * ca.sin(theta), omega, u[0], u[1], qd, qdd)
+
+        h = self.dt
+        k1 = f(x)
+        k2 = f(x + 0.5 * h * k1)
+        k3 = f(x + 0.5 * h * k2)
+        k4 = f(x + h * k3)
+        return ca.Function("F", [x, u], [x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)])
+
+    def _build(self) -> None:
+        """Formulate the NLP once per (period, payload); parameters carry the tables."""
+        key = (self.dt, self._payload)
+        if self._built_for == key:
+            return
+        cfg, L = self.config, self.layout
+        N, nx, nu, rows = cfg.horizon, L.nx, L.nu, self.nmpc.clearance_rows_per_stage
+        F = self._discrete_model()
+        X = ca.SX.sym("X", nx, N + 1)
+        U = ca.SX.sym("U", nu, N)
+        eps = ca.SX.sym("eps", 2)  # slacks: state bounds, clearance
+        x0 = ca.SX.sym("x0", nx)
+        Xr = ca.SX.sym("Xr", nx, N + 1)
+        Ur = ca.SX.sym("Ur", nu, N)
+        target = ca.SX.sym("target", nx, N)
+        Qp = ca.SX.sym("Q", nx * nx, N)
+        d = ca.SX.sym("d", nx)
+        du_prev = ca.SX.sym("du_prev", nu)
+        Cc = ca.SX.sym("Cc", nx * rows, N)
+        Cl = ca.SX.sym("Cl", rows, N)
+        R, R_rate = ca.DM(self.R), ca.DM(self.R_rate)
+        b = self.bounded
+        J = 0
+        g, lbg, ubg = [X[:, 0] - x0], [np.zeros(nx)], [np.zeros(nx)]
+        du_last = du_prev
+        for i in range(N):
+            dx = X[:, i + 1] - Xr[:, i + 1]
+            e = dx - target[:, i]
+            du = U[:, i] - Ur[:, i]
+            rate = du - du_last
+            Q = ca.reshape(Qp[:, i], nx, nx)
+            J += self.w[i] * (e.T @ Q @ e + du.T @ R @ du + rate.T @ R_rate @ rate)
+            du_last = du
+            g.append(X[:, i + 1] - F(X[:, i], U[:, i]) - d)
+            lbg.append(np.zeros(nx))
+            ubg.append(np.zeros(nx))
+            g += [X[b, i + 1] - eps[0], X[b, i + 1] + eps[0]]
+            lbg += [np.full(b.size, -np.inf), self.x_lo]
+            ubg += [self.x_hi, np.full(b.size, np.inf)]
+            # clearance rows: coefficient · δx_{i+1} + ε ≥ lower (padding rows: 0 ≥ −1)
+            g.append(ca.reshape(Cc[:, i], rows, nx) @ dx + eps[1] - Cl[:, i])
+            lbg.append(np.zeros(rows))
+            ubg.append(np.full(rows, np.inf))
+        J += cfg.slack_weight * ca.sumsqr(eps) + cfg.slack_linear * ca.sum1(eps)
+        self._lbg, self._ubg = np.concatenate(lbg), np.concatenate(ubg)
+        w = ca.vertcat(ca.vec(X), ca.vec(U), eps)
+        p = ca.vertcat(
+            x0,
+            ca.vec(Xr),
+            ca.vec(Ur),
+            ca.vec(target),
+            ca.vec(Qp),
+            d,
+            du_prev,
+            ca.vec(Cc),
+            ca.vec(Cl),
+        )
+        nlp = {"x": w, "p": p, "f": J, "g": ca.vertcat(*g)}
+        opts = self._solver_options()
+        if self.nmpc.hessian == "gauss_newton":
+            opts["hess_lag"] = self._gauss_newton_hessian(w, p, J, g)
+        try:
+            self._solver = ca.nlpsol("nmpc", self.nmpc.solver, nlp, opts)
+        except RuntimeError as exc:
+            raise SolverError(f"cannot build the NMPC ({self.nmpc.solver}): {exc}") from exc
+        u_max = self.u_max
+        self._lbw = np.concatenate(
+            (np.full(nx * (N + 1), -np.inf), np.tile(-u_max, N), np.zeros(2))
+        )
+        self._ubw = np.concatenate((np.full(nx * (N + 1), np.inf), np.tile(u_max, N), [np.inf] * 2))
+        self._built_for = key
+
+    def _gauss_newton_hessian(self, w: ca.SX, p: ca.SX, J: ca.SX, g: list[ca.SX]) -> ca.Function:
+        """``σ ∇²J``: the Lagrangian Hessian without the constraints' curvature."""
+        lam_f = ca.SX.sym("lam_f")
+        lam_g = ca.SX.sym("lam_g", sum(gi.numel() for gi in g))
+        H = lam_f * ca.hessian(J, w)[0]
+        if self.nmpc.solver == "ipopt":  # IPOPT takes the upper triangle
+            return ca.Function(
+                "nlp_hess_l",
+                [w, p, lam_f, lam_g],
+                [ca.triu(H)],
+                ["x", "p", "lam_f", "lam_g"],
+                ["triu_hess_gamma_x_x"],
+            )
+        return ca.Function(
+            "nlp_hess_l",
+            [w, p, lam_f, lam_g],
+            [H],
+            ["x", "p", "lam_f", "lam_g"],
+            ["hess_gamma_x_x"],
+        )
+
+    def _solver_options(self) -> dict:
+        n = self.nmpc
+        if n.solver == "ipopt":
+            return {
+                "print_time": False,
+                "ipopt": {
+                    "print_level": 0,
+                    "sb": "yes",
+                    "max_iter": n.max_iterations,
+                    "tol": n.tolerance,
+                    "warm_start_init_point": "yes",
+                    "warm_start_bound_push": 1e-6,
+                    "warm_start_mult_bound_push": 1e-6,
+                    "mu_init": 1e-7,  # warm-started: start close to the central path,
+                },
+            }
+        return {
+            "print_time": False,
+            "print_header": False,
+            "print_iteration": False,
+            "print_status": False,
+            "max_iter": n.max_iterations,
+            "tol_pr": n.tolerance,
+            "tol_du": n.tolerance,
+            "qpsol": n.qp_solver,
+            "qpsol_options": {"error_on_fail": False, "print_iter": False, "print_header": False}
+            if n.qp_solver == "qrqp"
+            else {"error_on_fail": False},
+            "error_on_fail": False,
+        }
+
+    # -- the step ----------------------------------------------------------
+    def _clearance_parameters(self, k: int, dX: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Clearance rows about the previous prediction, the closest ``rows`` per stage.
+
+        Returns the kept ``(stage, coefficient, lower)`` and the padded parameter blocks."""
+        N, nx, rows = self.config.horizon, self.layout.nx, self.nmpc.clearance_rows_per_stage
+        Cc, Cl = np.zeros((N, rows, nx)), np.full((N, rows), -1.0)
+        if not self.obstacles:
+            return np.zeros(0, dtype=int), np.zeros((0, nx)), np.zeros(0), Cc, Cl
+        stage, coeff, lower = self.clearance.rows(k, N, dX)
+        keep = np.zeros(len(stage), dtype=bool)
+        for i in np.unique(stage):
+            mine = np.flatnonzero(stage == i)
+            chosen = mine[np.argsort(-lower[mine])[:rows]]  # largest lower bound = closest
+            keep[chosen] = True
+            Cc[i, : chosen.size], Cl[i, : chosen.size] = coeff[chosen], lower[chosen]
+        return stage[keep], coeff[keep], lower[keep], Cc, Cl
+
+    def _shift(self, values: np.ndarray, head: int, block: int, tail: int = 0) -> np.ndarray:
+        """``values`` laid out as ``head`` entries, stage blocks of ``block`` and ``tail``
+        entries, with the stage blocks moved one stage earlier (the last one repeated)."""
+        out = values.copy()
+        stages = values[head : len(values) - tail].reshape(-1, block)
+        out[head : len(values) - tail] = np.vstack((stages[1:], stages[-1:])).ravel()
+        return out
+
+    def step(self, k: int, x: np.ndarray, u_prev: np.ndarray) -> ControlOutput:
+        cfg, L = self.config, self.layout
+        N, nx, nu = cfg.horizon, L.nx, L.nu
+        k = min(k, len(self.reference.t) - 1)
+        if self.stopped_at is not None:
+            return self._stop(k, x)
+        self._update_disturbance(x)
+        x0 = self.X[k] + state_difference(x, self.X[k])
+        Xr, Ur = self.X[k : k + N + 1], self.U[k : k + N]
+        X_prev, U_prev = self._solution
+        if self._w0 is None:  # first step: start from the reference
+            X_guess, U_guess = Xr.copy(), Ur.copy()
+        else:
+            X_guess = np.vstack((X_prev[1:], X_prev[-1:]))
+            U_guess = np.vstack((U_prev[1:], U_prev[-1:]))
+        X_guess[0] = x0
+        dX_guess = X_guess[1:] - Xr[1:]
+        stage, coeff, lower, Cc, Cl = self._clearance_parameters(k, dX_guess)
+        target = np.zeros((N, nx)) if self._target is None else self._target[k + 1 : k + N + 1]
+        p = np.concatenate(
+            (
+                x0,
+                Xr.ravel(),
+                Ur.ravel(),
+                target.ravel(),
+                self.Q[k + 1 : k + N + 1].reshape(N, -1).ravel(),
+                self._disturbance,
+                u_prev - self.U[max(k - 1, 0)],
+                Cc.transpose(0, 2, 1).ravel(),
+                Cl.ravel(),
+            )
+        )
+        w0 = np.concatenate((X_guess.ravel(), U_guess.ravel(), np.zeros(2)))
+        args = {"x0": w0, "p": p, "lbx": self._lbw, "ubx": self._ubw}
+        args |= {"lbg": self._lbg, "ubg": self._ubg}
+        if self._lam_x0 is not None and self._lam_g0 is not None:
+            block = nx + 2 * self.bounded.size + self.nmpc.clearance_rows_per_stage
+            args["lam_x0"] = np.concatenate(
+                (
+                    self._shift(self._lam_x0[: nx * (N + 1)], 0, nx),
+                    self._shift(self._lam_x0[nx * (N + 1) :], 0, nu, tail=2),
+                )
+            )
+            args["lam_g0"] = self._shift(self._lam_g0, nx, block)
+        assert self._solver is not None
+        tic = time.perf_counter()
+        with quiet_stdout():
+            try:
+                sol = self._solver(**args)
+            except RuntimeError as exc:
+                raise SolverError(f"NMPC solver failed: {exc}") from exc
+        seconds = time.perf_counter() - tic
+        stats = self._solver.stats()
+        status = str(stats["return_status"])
+        ok = bool(stats["success"]) or status in CONVERGED
+        iterations = int(stats.get("iter_count", 0))
+        z = np.asarray(sol["x"]).ravel()
+        if ok and np.isfinite(z).all():
+            X_sol = z[: nx * (N + 1)].reshape(N + 1, nx)
+            U_sol = z[nx * (N + 1) : nx * (N + 1) + nu * N].reshape(N, nu)
+            self._lam_x0 = np.asarray(sol["lam_x"]).ravel()
+            self._lam_g0 = np.asarray(sol["lam_g"]).ravel()
+        else:  # keep the shifted previous plan (counted as a failure)
+            ok = False
+            X_sol, U_sol = X_guess, U_guess
+        self._w0 = w0
+        self._solution = X_sol, U_sol
+        self._dX = X_sol[1:] - Xr[1:]
+        if ok and self._collision_unavoidable(stage, coeff, lower, self._dX):
+            self.stopped_at = float(self.reference.t[k])
+            return self._stop(k, x)
+        self._x_predicted = X_sol[1]
+        return ControlOutput(U_sol[0], X_sol[1], seconds, iterations, status, ok)
