@@ -7,7 +7,8 @@ Usage::
         [--seed N] [--json FILE]
 
 Controllers are shipped controller configs (``configs/controllers``): ``ltv_mpc``
-(parametrized, the default), ``ltv_mpc_full`` (p = N), ``nmpc`` (IPOPT, exact
+(parametrized, p = 4, the default), ``ltv_mpc_precise`` (p = 10, knots dense
+near the start), ``ltv_mpc_full`` (p = N), ``nmpc`` (IPOPT, exact
 Hessian), ``nmpc_gn`` (IPOPT, Gauss–Newton Hessian), ``nmpc_sqp`` (sqpmethod) and
 ``classical``. The NMPCs take seconds per step, so by default they run the nominal
 case only (``--nmpc-scenarios`` widens that). ``--max-steps K`` runs every controller
@@ -44,7 +45,15 @@ from mmtrack.tracking import load_simulate_config, make_controller, scenario_pat
 from mmtrack.trajectory import Reference
 
 ROOT = Path(__file__).resolve().parents[1]
-CONTROLLERS = ("ltv_mpc", "ltv_mpc_full", "nmpc", "nmpc_gn", "nmpc_sqp", "classical")
+CONTROLLERS = (
+    "ltv_mpc",
+    "ltv_mpc_precise",
+    "ltv_mpc_full",
+    "nmpc",
+    "nmpc_gn",
+    "nmpc_sqp",
+    "classical",
+)
 NMPCS = ("nmpc", "nmpc_gn", "nmpc_sqp")
 SCENARIOS = tuple(
     sorted(p.stem for p in (ROOT / "mmtrack" / "configs" / "scenarios").glob("*.yaml"))

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from mmtrack.control.base import Controller
 from mmtrack.control.linearize import reference_trajectory
@@ -78,7 +79,27 @@ def simulate(
 
     With a ``scenario`` (build ``plant`` with :func:`mmtrack.disturbances.scenario_plant`),
     its events, noise and delay apply; every random draw comes from ``seed``.
+
+    BLAS runs single-threaded meanwhile: the controllers' matrices are small, and
+    OpenBLAS threads only add overhead there (measured: a 48-parameter LTV-MPC step
+    took 23 ms with two threads on two busy cores, 1.3 ms with one).
     """
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _closed_loop(
+            robot, plant, reference, controller, offset, progress, scenario or Scenario(), seed
+        )
+
+
+def _closed_loop(
+    robot: RobotModel,
+    plant: Plant,
+    reference: Reference,
+    controller: Controller,
+    offset: InitialOffset | None,
+    progress: Callable[[int, int], None] | None,
+    scenario: Scenario,
+    seed: int,
+) -> Run:
     start = time.perf_counter()
     X_ref, U_ref = reference_trajectory(reference)
     K = len(reference.t)
@@ -89,7 +110,7 @@ def simulate(
         x[2] += offset.theta
     controller.reset(reference)
     runtime = ScenarioRuntime(
-        scenario or Scenario(), robot, plant, controller, reference, np.random.default_rng(seed)
+        scenario, robot, plant, controller, reference, np.random.default_rng(seed)
     )
     L = plant.layout
     state = np.empty((K, L.nx))

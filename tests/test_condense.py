@@ -166,6 +166,18 @@ def test_bases_have_full_rank(kind):
     assert np.linalg.matrix_rank(Phi) == 5
 
 
+@pytest.mark.parametrize("growth", [1.0, 1.3, 2.0])
+def test_linear_knots_interpolate_and_grow(growth):
+    """Hat functions on knots 0 = s_0 < … < s_{p−1} = N − 1 with s_{j+1} − s_j ∝ growth^j:
+    a partition of unity that reproduces linear inputs exactly at those knots."""
+    N, p = 40, 6
+    Phi = scalar_basis("linear", N, p, knot_growth=growth)
+    np.testing.assert_allclose(Phi.sum(axis=1), 1.0, atol=1e-12)
+    knots = np.concatenate(([0.0], np.cumsum(growth ** np.arange(p - 1))))
+    knots *= (N - 1) / knots[-1]
+    np.testing.assert_allclose(Phi @ knots, np.arange(N), atol=1e-9)
+
+
 def random_mpc_qp(rng, p=4):
     skew = rng.normal(size=(NX, NX))
     A = np.eye(NX) + 0.1 * (skew - skew.T) - 0.05 * np.eye(NX)  # lightly damped, like our plant

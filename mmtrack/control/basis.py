@@ -13,13 +13,16 @@ from scipy.interpolate import BSpline
 BASES = ("identity", "linear", "bspline", "laguerre")
 
 
-def scalar_basis(kind: str, N: int, p: int, laguerre_pole: float = 0.8) -> np.ndarray:
+def scalar_basis(
+    kind: str, N: int, p: int, laguerre_pole: float = 0.8, knot_growth: float = 1.0
+) -> np.ndarray:
     """``N × p`` basis of one input channel over an ``N``-stage horizon.
 
     ``identity``: ``p = N``, one free input per stage (the ordinary LTV-MPC).
-    ``linear``: piecewise-linear hat functions on ``p`` knots spread evenly over
-    the stages (first knot at stage 0, last at stage N − 1); the input at a knot
-    is the coefficient, and between knots it is interpolated.
+    ``linear``: piecewise-linear hat functions on ``p`` knots from stage 0 to
+    stage N − 1, consecutive knot spacings growing by ``knot_growth`` (1: evenly
+    spread; > 1: dense near the start, where the first inputs are decided); the
+    input at a knot is the coefficient, and between knots it is interpolated.
     ``bspline``: clamped cubic B-splines with ``p`` control points (p ≥ 4).
     ``laguerre``: discrete orthonormal Laguerre functions with pole ``a``.
     """
@@ -33,7 +36,8 @@ def scalar_basis(kind: str, N: int, p: int, laguerre_pole: float = 0.8) -> np.nd
     if kind == "linear":
         if p == 1:
             return np.ones((N, 1))
-        knots = np.linspace(0.0, N - 1.0, p)
+        spacing = knot_growth ** np.arange(p - 1)
+        knots = np.concatenate(([0.0], np.cumsum(spacing))) * (N - 1.0) / spacing.sum()
         return np.column_stack([np.interp(stages, knots, np.eye(p)[j]) for j in range(p)])
     if kind == "bspline":
         degree = 3
@@ -60,6 +64,8 @@ def scalar_basis(kind: str, N: int, p: int, laguerre_pole: float = 0.8) -> np.nd
     raise ValueError(f"unknown basis '{kind}' (one of {', '.join(BASES)})")
 
 
-def input_basis(kind: str, N: int, p: int, m: int, laguerre_pole: float = 0.8) -> np.ndarray:
+def input_basis(
+    kind: str, N: int, p: int, m: int, laguerre_pole: float = 0.8, knot_growth: float = 1.0
+) -> np.ndarray:
     """Full ``(N m) × (p m)`` basis ``Φ = Φ_scalar ⊗ I_m``."""
-    return np.kron(scalar_basis(kind, N, p, laguerre_pole), np.eye(m))
+    return np.kron(scalar_basis(kind, N, p, laguerre_pole, knot_growth), np.eye(m))

@@ -65,6 +65,7 @@ class MPCConfig:
     basis: str = "linear"
     basis_size: int = 4
     laguerre_pole: float = 0.9
+    knot_growth: float = 1.0
     weight_growth: float = 1.05
     linearize_about: str = "reference"
     solver: str = "daqp"
@@ -84,6 +85,10 @@ class MPCConfig:
             raise ValueError("horizon must be at least 1")
         if self.basis not in BASES:
             raise ValueError(f"basis must be one of {', '.join(BASES)}")
+        if self.basis != "identity" and not 1 <= self.basis_size <= self.horizon:
+            raise ValueError(f"basis_size must be in 1..horizon ({self.horizon})")
+        if self.knot_growth <= 0:
+            raise ValueError("knot_growth must be positive")
         if self.weight_growth < 1.0:
             raise ValueError("weight_growth must be >= 1 (non-decreasing weights)")
         if self.linearize_about not in ("reference", "prediction"):
@@ -117,7 +122,7 @@ class LTVMPC:
         L = self.layout = self.model.layout
         self.name = "ltv_mpc" if cfg.basis != "identity" else "ltv_mpc_full"
         p = cfg.horizon if cfg.basis == "identity" else cfg.basis_size
-        self.Phi = input_basis(cfg.basis, cfg.horizon, p, L.nu, cfg.laguerre_pole)
+        self.Phi = input_basis(cfg.basis, cfg.horizon, p, L.nu, cfg.laguerre_pole, cfg.knot_growth)
         self.w = cfg.weight_growth ** np.arange(cfg.horizon)
         W = cfg.weights
         self.R = np.diag([W.base_acceleration] * 2 + [W.torque] * L.n)

@@ -22,6 +22,7 @@ one stage (primal and dual).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -92,7 +93,8 @@ class NMPC(LTVMPC):
     def __init__(
         self, robot: RobotModel, config: MPCConfig | None = None, nmpc: NMPCConfig | None = None
     ) -> None:
-        super().__init__(robot, config)
+        # one free input per stage: the LTV-MPC's tables with the identity basis
+        super().__init__(robot, dataclasses.replace(config or MPCConfig(), basis="identity"))
         self.nmpc = nmpc or NMPCConfig()
         self.name = "nmpc_ipopt" if self.nmpc.solver == "ipopt" else "nmpc_sqp"
         if self.nmpc.hessian == "gauss_newton":
@@ -242,7 +244,7 @@ class NMPC(LTVMPC):
                     "warm_start_init_point": "yes",
                     "warm_start_bound_push": 1e-6,
                     "warm_start_mult_bound_push": 1e-6,
-                    "mu_init": 1e-7,  # warm-started: start close to the central path,
+                    "mu_init": 1e-7,  # warm-started: start close to the central path
                 },
             }
         return {

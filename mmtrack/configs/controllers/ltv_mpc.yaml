@@ -5,6 +5,7 @@ mpc:
   horizon: 40                 # stages of one control period each (0.8 s at 50 Hz)
   basis: linear               # identity | linear | bspline | laguerre
   basis_size: 4               # basis functions per input channel (p); identity needs p = horizon
+  knot_growth: 1.0            # linear basis: knot spacing grows by this factor (1 = even)
   laguerre_pole: 0.9          # only for basis: laguerre (0.8 tracked worse on the shipped plans)
   weight_growth: 1.05         # w_i = growth^i (Alamir 2018); 1.0 = constant weights
   linearize_about: reference  # reference (one linearization per step) | prediction (N per step)
