@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from mmtrack.disturbances import scenario_plant
+from mmtrack.errors import SolverError
 from mmtrack.io.plan_files import read_plan_file
 from mmtrack.plan_check import build_plan
 from mmtrack.retime import retime
@@ -106,19 +107,27 @@ def run_row(
     cfg = load_simulate_config(None, controller, [])
     plant = scenario_plant(robot, scenario, cfg.plant)
     tic = time.perf_counter()
-    ctrl = make_controller(robot, cfg)
+    ctrl = make_controller(robot, cfg, scenario)
     build = time.perf_counter() - tic
     if steps:
         ctrl = FullLookahead(ctrl, reference)  # type: ignore[assignment]
         reference = head(reference, steps)
-    run = simulate(robot, plant, reference, ctrl, scenario=scenario, seed=seed)
+    try:
+        run = simulate(robot, plant, reference, ctrl, scenario=scenario, seed=seed)
+    except SolverError as exc:  # a diverged loop is a result, not a crash of the table
+        return {
+            "controller": controller,
+            "plan": plan,
+            "scenario": scenario.name,
+            "error": str(exc),
+        }
     s = run.summary
     errors = s["errors"]
     grasp = errors["grasp"]["ee_position"]
     return {
         "controller": controller,
         "plan": plan,
-        "scenario": scenario.name or "nominal",
+        "scenario": scenario.name,
         "steps": s["steps"],
         "ee_rms_mm": 1e3 * errors["all"]["ee_position"]["rms"],
         "ee_max_mm": 1e3 * errors["all"]["ee_position"]["max"],
@@ -138,6 +147,7 @@ def run_row(
         "real_time_factor": s["real_time_factor"],
         "solver_failures": s["qp_failures"],
         "build_s": build,
+        "error": None,
     }
 
 
@@ -145,15 +155,20 @@ def _fmt(value: object, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 
 
-def print_table(rows: list[dict]) -> None:
-    print(
-        f"{'controller':<13}{'plan':<15}{'scenario':<14}{'EE rms':>7}{'max':>7}{'grasp':>7}"
+def table(rows: list[dict]) -> list[str]:
+    """The table's header and one line per row."""
+    lines = [
+        f"{'controller':<16}{'plan':<15}{'scenario':<14}{'EE rms':>7}{'max':>7}{'grasp':>7}"
         f"{'gmax':>7}{'ok':>4}{'clear':>7}{'coll':>5}{'stop':>6}{'>lim':>5}{'med ms':>9}"
         f"{'p95':>9}{'max':>9}{'RTF':>7}{'fail':>5}"
-    )
+    ]
     for r in rows:
-        print(
-            f"{r['controller']:<13}{r['plan']:<15}{r['scenario']:<14}{r['ee_rms_mm']:7.2f}"
+        head = f"{r['controller']:<16}{r['plan']:<15}{r['scenario']:<14}"
+        if r["error"]:
+            lines.append(head + r["error"])
+            continue
+        lines.append(
+            head + f"{r['ee_rms_mm']:7.2f}"
             f"{r['ee_max_mm']:7.2f}{_fmt(r['grasp_rms_mm'], '7.2f'):>7}"
             f"{_fmt(r['grasp_max_mm'], '7.2f'):>7}{'y' if r['grasp_success'] else 'n':>4}"
             f"{_fmt(r['min_clearance_m'], '7.3f'):>7}{r['collisions']:5d}"
@@ -161,6 +176,7 @@ def print_table(rows: list[dict]) -> None:
             f"{r['ctrl_median_ms']:9.2f}{r['ctrl_p95_ms']:9.2f}{r['ctrl_max_ms']:9.1f}"
             f"{r['real_time_factor']:7.2f}{r['solver_failures']:5d}"
         )
+    return lines
 
 
 def _machine() -> str:
@@ -207,16 +223,10 @@ def main() -> None:
                 rows.append(
                     run_row(robot, reference, args.max_steps, plan, controller, scenario, args.seed)
                 )
-                r = rows[-1]
-                print(
-                    f"{controller} {plan} {r['scenario']}: EE rms {r['ee_rms_mm']:.2f} mm, "
-                    f"{r['ctrl_median_ms']:.2f} ms/step",
-                    file=sys.stderr,
-                    flush=True,
-                )
+                print(table(rows[-1:])[-1], file=sys.stderr, flush=True)  # progress
     steps = f" · first {args.max_steps} steps" if args.max_steps else ""
     print(f"# {time.strftime('%Y-%m-%d')} · {_machine()} · seed {args.seed}{steps}")
-    print_table(rows)
+    print("\n".join(table(rows)))
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2))
 

@@ -155,6 +155,16 @@ class Plant:
             raise np.linalg.LinAlgError("arm mass matrix is not positive definite")
         return M, factor
 
+    def arm_torque(
+        self, x: np.ndarray, base_acceleration: np.ndarray, qdd: np.ndarray
+    ) -> np.ndarray:
+        """Arm torques [N m] that give joint accelerations ``qdd`` [rad/s²] in state ``x``
+        under base accelerations ``(v̇, ω̇)`` (inverse dynamics of this plant's model)."""
+        u = np.concatenate((base_acceleration, np.zeros(self.layout.n)))
+        q_full, v_full, a_full = self._whole_body(x, u)
+        a_full[3:] = qdd
+        return pin.rnea(self._model, self._data, q_full, v_full, a_full)[3:].copy()
+
     def arm_acceleration(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``q̈`` from the partitioned arm equation [rad/s²]."""
         q_full, v_full, a_full = self._whole_body(x, u)

@@ -106,6 +106,7 @@ class Scenario:
     slip: Slip = field(default_factory=Slip)
     noise: Noise = field(default_factory=Noise)
     delay_periods: int = 0
+    delay_known_to_controller: bool = True  # compensated (control/delay.py) when known
     link_mass_scale: float = 1.0
     link_inertia_scale: float = 1.0
     plans: tuple[str, ...] = ()  # plans the scenario's world positions are laid out for

@@ -13,6 +13,7 @@ from threadpoolctl import threadpool_limits
 from mmtrack.control.base import Controller
 from mmtrack.control.linearize import reference_trajectory
 from mmtrack.disturbances import ScenarioRuntime
+from mmtrack.errors import SolverError
 from mmtrack.limits import MotionSamples, WindowLimits, peak_usage, usage_series
 from mmtrack.metrics import error_summary, tracking_errors
 from mmtrack.plant import Plant
@@ -63,6 +64,9 @@ class Run:
     scenario: str = "nominal"
     seed: int = 0
     summary: dict[str, Any] = field(default_factory=dict)
+
+
+RUNAWAY = 10.0  # joint speeds beyond this many times their limits: the loop has diverged
 
 
 def simulate(
@@ -132,6 +136,12 @@ def _closed_loop(
         status.append(out.status)
         if k < K - 1:
             x = plant.advance(x, u, reference.dt)
+            if not np.isfinite(x).all() or np.any(np.abs(x[L.qd]) > RUNAWAY * robot.qd_max):
+                raise SolverError(
+                    f"the closed loop diverged at t = {reference.t[k + 1]:.2f} s "
+                    f"(controller {controller.name}): joint speeds beyond {RUNAWAY:.0f}× their "
+                    "limits or a state no longer finite"
+                )
         u_prev = u
         if progress is not None:
             progress(k + 1, K)

@@ -13,6 +13,7 @@ import numpy as np
 from mmtrack.config import load_layers, to_dict
 from mmtrack.control.base import Controller
 from mmtrack.control.classical import ClassicalConfig, ClassicalController
+from mmtrack.control.delay import DelayCompensated
 from mmtrack.control.ltv_mpc import LTVMPC, MPCConfig
 from mmtrack.control.nmpc import NMPC, NMPCConfig
 from mmtrack.disturbances import scenario_plant
@@ -90,13 +91,21 @@ def load_simulate_config(
     return load_layers(SimulateConfig, files, overrides, robot)
 
 
-def make_controller(robot: RobotModel, cfg: SimulateConfig) -> Controller:
-    """The controller ``cfg.controller`` names, with its options."""
+def make_controller(
+    robot: RobotModel, cfg: SimulateConfig, scenario: Scenario | None = None
+) -> Controller:
+    """The controller ``cfg.controller`` names, with its options; wrapped in a delay
+    compensation when the ``scenario``'s actuator delay is known to the controller."""
+    controller: Controller
     if cfg.controller == "classical":
-        return ClassicalController(robot, cfg.classical)
-    if cfg.controller == "nmpc":
-        return NMPC(robot, cfg.mpc, cfg.nmpc)
-    return LTVMPC(robot, cfg.mpc)
+        controller = ClassicalController(robot, cfg.classical)
+    elif cfg.controller == "nmpc":
+        controller = NMPC(robot, cfg.mpc, cfg.nmpc)
+    else:
+        controller = LTVMPC(robot, cfg.mpc)
+    if scenario is not None and scenario.delay_periods and scenario.delay_known_to_controller:
+        return DelayCompensated(controller, robot, scenario.delay_periods)
+    return controller
 
 
 @dataclass(frozen=True)
@@ -185,7 +194,7 @@ def run_simulate(
         plan_source = plan.source
     scenario = load_scenarios([scenario_path(n) for n in scenarios]) if scenarios else Scenario()
     plant = scenario_plant(robot, scenario, cfg.plant)
-    controller = make_controller(robot, cfg)
+    controller = make_controller(robot, cfg, scenario)
     run = simulate(robot, plant, reference, controller, offset, progress, scenario, seed)
     return SimulateJob(robot, reference, plan, run, digest, cfg, scenario, plan_source)
 

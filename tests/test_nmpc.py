@@ -22,7 +22,7 @@ runner = CliRunner()
 SOLVERS = {
     "ipopt": NMPCConfig(),
     "ipopt_gn": NMPCConfig(hessian="gauss_newton"),
-    "sqp_gn": NMPCConfig(solver="sqpmethod", hessian="gauss_newton"),
+    "sqp_gn": NMPCConfig(solver="sqpmethod", hessian="gauss_newton", qp_solver="daqp"),
 }
 
 

@@ -128,3 +128,16 @@ def test_discrete_jacobians_match_finite_differences(plant):
 def test_torque_saturation(plant):
     u = np.full(plant.layout.nu, 1e4)
     np.testing.assert_array_equal(plant.saturate(u), plant.u_max)
+
+
+def test_arm_torque_inverts_arm_acceleration(robot):
+    plant = Plant(robot)
+    plant.set_payload(2.0)
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        x = np.concatenate((rng.normal(size=5), rng.uniform(-2, 2, 6), rng.normal(size=6)))
+        base, qdd = rng.normal(size=2), rng.normal(size=6)
+        tau = plant.arm_torque(x, base, qdd)
+        np.testing.assert_allclose(
+            plant.arm_acceleration(x, np.concatenate((base, tau))), qdd, atol=1e-9
+        )

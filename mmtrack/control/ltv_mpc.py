@@ -181,6 +181,7 @@ class LTVMPC:
         )
         self._dX = np.zeros((self.config.horizon, L.nx))  # last predicted deviations
         self.stopped_at: float | None = None
+        self._hold: np.ndarray | None = None  # posture held after a controlled stop
         self.S = np.array([self._input_map(j) for j in range(len(self.X))])
         self._dU = np.zeros((N, self.layout.nu))
         self.screen = self._used(self.X[:, self.bounded])
@@ -251,19 +252,22 @@ class LTVMPC:
         return self.clearance.obstacles
 
     def _stop(self, k: int, x: np.ndarray) -> ControlOutput:
-        """Controlled stop: base and arm decelerate to rest within their limits, in place."""
+        """Controlled stop: the base decelerates to rest within its limits, the arm brakes
+        and then holds the posture it had when the stop began (critically damped PD at
+        ``ω_n = 5 rad/s`` on the joint accelerations, through the controller's model)."""
         L, lim = self.layout, self.robot.limits
-        v, omega, qd = x[3], x[4], x[L.qd]
+        v, omega, q, qd = x[3], x[4], x[L.q], x[L.qd]
+        if self._hold is None:
+            self._hold = q.copy()
         a_v = float(np.clip(-v / self.dt, -lim.base_v_dot, lim.base_v_dot))
         a_w = float(np.clip(-omega / self.dt, -lim.base_omega_dot, lim.base_omega_dot))
-        qdd = np.clip(-qd / max(self.dt, 0.1), -self.robot.qdd_max, self.robot.qdd_max)
-        tau = self.robot.inverse_dynamics(
-            x[:3], x[L.q], np.array([v, 0.0, omega]), qd, np.array([a_v, 0.0, a_w]), qdd
-        )[3:]
-        u = np.concatenate(([a_v, a_w], tau))
+        omega_n = 5.0
+        qdd = -2.0 * omega_n * qd - omega_n**2 * (q - self._hold)
+        qdd = np.clip(qdd, -self.robot.qdd_max, self.robot.qdd_max)
         x_next = x.copy()
         x_next[3], x_next[4] = v + a_v * self.dt, omega + a_w * self.dt
         x_next[L.qd] = qd + qdd * self.dt
+        u = np.concatenate(([a_v, a_w], self.model.arm_torque(x, np.array([a_v, a_w]), qdd)))
         return ControlOutput(u, x_next, 0.0, 0, "controlled_stop", True)
 
     def set_payload(self, mass: float, radius: float) -> None:

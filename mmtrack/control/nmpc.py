@@ -2,10 +2,10 @@
 
 The optimal control problem is the LTV-MPC's (:mod:`mmtrack.control.ltv_mpc`) with
 the linearized prediction replaced by the nonlinear model: decision variables
-``X_0 … X_N`` (states) and ``U_0 … U_{N−1}`` (inputs, one per stage, no input
+``X_1 … X_N`` (states), ``U_0 … U_{N−1}`` (inputs, one per stage, no input
 basis) and the two slacks of the soft constraints, subject to
 
-    X_0 = x̂,   X_{i+1} = F(X_i, U_i) + d,
+    X_{i+1} = F(X_i, U_i) + d,   X_0 = x̂ (the measured state),
 
 ``F`` one RK4 step of one control period of ``ẋ = f(x, u)`` with ``q̈`` from the
 CasADi articulated-body algorithm (:mod:`mmtrack.control.casadi_dynamics`) and ``d``
@@ -53,7 +53,7 @@ class NMPCConfig:
     hessian : ``exact`` (Lagrangian Hessian, second derivatives of the dynamics) or
         ``gauss_newton`` (the cost's Hessian only: exact for the quadratic cost, drops the
         dynamics' curvature; cheap and positive semi-definite)
-    qp_solver : QP solver of ``sqpmethod`` (a CasADi conic plugin: qrqp, osqp, …)
+    qp_solver : QP solver of ``sqpmethod`` (a CasADi conic plugin: daqp, qrqp, osqp, …)
     max_iterations : NLP iterations per control step
     tolerance : NLP convergence tolerance
     clearance_rows_per_stage : obstacle rows kept per stage (the closest pairs)
@@ -61,7 +61,7 @@ class NMPCConfig:
 
     solver: str = "ipopt"
     hessian: str = "exact"
-    qp_solver: str = "qrqp"
+    qp_solver: str = "daqp"
     max_iterations: int = 50
     tolerance: float = 1e-6
     clearance_rows_per_stage: int = 4
@@ -146,7 +146,7 @@ class NMPC(LTVMPC):
         cfg, L = self.config, self.layout
         N, nx, nu, rows = cfg.horizon, L.nx, L.nu, self.nmpc.clearance_rows_per_stage
         F = self._discrete_model()
-        X = ca.SX.sym("X", nx, N + 1)
+        X1 = ca.SX.sym("X", nx, N)  # X_1 … X_N; X_0 is the measured state (a parameter)
         U = ca.SX.sym("U", nu, N)
         eps = ca.SX.sym("eps", 2)  # slacks: state bounds, clearance
         x0 = ca.SX.sym("x0", nx)
@@ -161,7 +161,10 @@ class NMPC(LTVMPC):
         R, R_rate = ca.DM(self.R), ca.DM(self.R_rate)
         b = self.bounded
         J = 0
-        g, lbg, ubg = [X[:, 0] - x0], [np.zeros(nx)], [np.zeros(nx)]
+        X = ca.horzcat(x0, X1)
+        g: list[ca.SX] = []
+        lbg: list[np.ndarray] = []
+        ubg: list[np.ndarray] = []
         du_last = du_prev
         for i in range(N):
             dx = X[:, i + 1] - Xr[:, i + 1]
@@ -183,7 +186,7 @@ class NMPC(LTVMPC):
             ubg.append(np.full(rows, np.inf))
         J += cfg.slack_weight * ca.sumsqr(eps) + cfg.slack_linear * ca.sum1(eps)
         self._lbg, self._ubg = np.concatenate(lbg), np.concatenate(ubg)
-        w = ca.vertcat(ca.vec(X), ca.vec(U), eps)
+        w = ca.vertcat(ca.vec(X1), ca.vec(U), eps)
         p = ca.vertcat(
             x0,
             ca.vec(Xr),
@@ -204,10 +207,8 @@ class NMPC(LTVMPC):
         except RuntimeError as exc:
             raise SolverError(f"cannot build the NMPC ({self.nmpc.solver}): {exc}") from exc
         u_max = self.u_max
-        self._lbw = np.concatenate(
-            (np.full(nx * (N + 1), -np.inf), np.tile(-u_max, N), np.zeros(2))
-        )
-        self._ubw = np.concatenate((np.full(nx * (N + 1), np.inf), np.tile(u_max, N), [np.inf] * 2))
+        self._lbw = np.concatenate((np.full(nx * N, -np.inf), np.tile(-u_max, N), np.zeros(2)))
+        self._ubw = np.concatenate((np.full(nx * N, np.inf), np.tile(u_max, N), [np.inf] * 2))
         self._built_for = key
 
     def _gauss_newton_hessian(self, w: ca.SX, p: ca.SX, J: ca.SX, g: list[ca.SX]) -> ca.Function:
@@ -320,18 +321,18 @@ class NMPC(LTVMPC):
                 Cl.ravel(),
             )
         )
-        w0 = np.concatenate((X_guess.ravel(), U_guess.ravel(), np.zeros(2)))
+        w0 = np.concatenate((X_guess[1:].ravel(), U_guess.ravel(), np.zeros(2)))
         args = {"x0": w0, "p": p, "lbx": self._lbw, "ubx": self._ubw}
         args |= {"lbg": self._lbg, "ubg": self._ubg}
         if self._lam_x0 is not None and self._lam_g0 is not None:
             block = nx + 2 * self.bounded.size + self.nmpc.clearance_rows_per_stage
             args["lam_x0"] = np.concatenate(
                 (
-                    self._shift(self._lam_x0[: nx * (N + 1)], 0, nx),
-                    self._shift(self._lam_x0[nx * (N + 1) :], 0, nu, tail=2),
+                    self._shift(self._lam_x0[: nx * N], 0, nx),
+                    self._shift(self._lam_x0[nx * N :], 0, nu, tail=2),
                 )
             )
-            args["lam_g0"] = self._shift(self._lam_g0, nx, block)
+            args["lam_g0"] = self._shift(self._lam_g0, 0, block)
         assert self._solver is not None
         tic = time.perf_counter()
         with quiet_stdout():
@@ -346,8 +347,8 @@ class NMPC(LTVMPC):
         iterations = int(stats.get("iter_count", 0))
         z = np.asarray(sol["x"]).ravel()
         if ok and np.isfinite(z).all():
-            X_sol = z[: nx * (N + 1)].reshape(N + 1, nx)
-            U_sol = z[nx * (N + 1) : nx * (N + 1) + nu * N].reshape(N, nu)
+            X_sol = np.vstack((x0, z[: nx * N].reshape(N, nx)))
+            U_sol = z[nx * N : nx * N + nu * N].reshape(N, nu)
             self._lam_x0 = np.asarray(sol["lam_x"]).ravel()
             self._lam_g0 = np.asarray(sol["lam_g"]).ravel()
         else:  # keep the shifted previous plan (counted as a failure)

@@ -1,11 +1,12 @@
-# NMPC with CasADi's sqpmethod (Gauss-Newton Hessian, qrqp QP solver), warm-started.
-# Converges in 1-2 SQP iterations per step, but the sparse QP solver is slow on this
-# 1000-variable problem (README: measured per-step times of the QP solvers tried).
+# NMPC with CasADi's sqpmethod (Gauss-Newton Hessian, DAQP for the QPs), warm-started.
+# Converges in 1-3 SQP iterations per step, but no QP solver CasADi offers exploits the
+# problem's stage structure here (HPIPM needs an OCP layout the input-rate cost and the
+# shared slacks break), so each ~1000-variable QP is slow: README, measured per-step times.
 controller: nmpc
 nmpc:
   solver: sqpmethod
   hessian: gauss_newton
-  qp_solver: qrqp
+  qp_solver: daqp
   max_iterations: 20
   tolerance: 1.0e-6
   clearance_rows_per_stage: 4

@@ -1,0 +1,58 @@
+"""Compensation of a known actuator delay for any controller (a Smith-predictor-style wrapper).
+
+With a delay of ``d`` control periods the command computed at sample ``k`` acts
+from sample ``k + d`` on, and the inputs for samples ``k … k + d − 1`` are the
+commands already sent. The wrapper predicts the state at ``k + d`` through those
+pending commands with the controller's model (one RK4 step per period, the
+discretization the MPCs use) and asks the wrapped controller for the input at
+``k + d``. Without it, an MPC that reacts within one period (p = N) destabilizes
+the loop under a one-period delay (measured: the straight plan diverges).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from mmtrack.control.base import Controller, ControlOutput
+from mmtrack.control.linearize import reference_trajectory
+from mmtrack.plant import Plant, PlantConfig
+from mmtrack.robot import RobotModel
+from mmtrack.trajectory import Reference
+
+
+class DelayCompensated:
+    """``controller`` driving an actuator that applies each command ``periods`` later.
+
+    The loop must fill the delay line with the reference's first input, as
+    :meth:`mmtrack.disturbances.ScenarioRuntime.delayed` does. Every other attribute
+    (obstacles, part offset, payload, stop state) is the wrapped controller's.
+    """
+
+    def __init__(self, controller: Controller, robot: RobotModel, periods: int) -> None:
+        if periods < 1:
+            raise ValueError("delay compensation needs at least one period")
+        self._controller, self._robot, self.periods = controller, robot, periods
+        self._pending: deque[np.ndarray] = deque()
+        self._model: Plant | None = None
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._controller, name)
+
+    def reset(self, reference: Reference) -> None:
+        self._controller.reset(reference)
+        self._dt = reference.dt
+        self._model = Plant(self._robot, PlantConfig(dt=reference.dt))
+        _, U = reference_trajectory(reference)
+        self._pending = deque([U[0].copy()] * self.periods)
+
+    def step(self, k: int, x: np.ndarray, u_prev: np.ndarray) -> ControlOutput:
+        assert self._model is not None
+        x_ahead = x
+        for u in self._pending:  # the commands already on their way
+            x_ahead = self._model.advance(x_ahead, u, self._dt)
+        out = self._controller.step(k + self.periods, x_ahead, self._pending[-1])
+        self._pending.popleft()
+        self._pending.append(self._model.saturate(out.u))
+        return out
