@@ -164,6 +164,9 @@ def test_unavoidable_obstacle_gives_a_controlled_stop(robot, references):
     assert summary["controlled_stop_s"] is not None
     after = run.t > summary["controlled_stop_s"] + 1.5
     assert np.abs(run.state[after, 3]).max() < 1e-3  # the base is at rest
+    arm = slice(5, 5 + robot.n_arm)
+    assert np.abs(run.state[after, 5 + robot.n_arm :]).max() < 1e-2  # the arm too
+    assert np.ptp(run.state[after, arm], axis=0).max() < 5e-3  # holding its posture
     lim = robot.limits
     assert np.abs(run.command[:, 0]).max() <= lim.base_v_dot + 1e-9
 

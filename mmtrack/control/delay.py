@@ -3,8 +3,9 @@
 With a delay of ``d`` control periods the command computed at sample ``k`` acts
 from sample ``k + d`` on, and the inputs for samples ``k … k + d − 1`` are the
 commands already sent. The wrapper predicts the state at ``k + d`` through those
-pending commands with the controller's model (one RK4 step per period, the
-discretization the MPCs use) and asks the wrapped controller for the input at
+pending commands with the controller's own model when it has one (so a payload it
+was told about is in the prediction; else the nominal robot), one RK4 step per
+period (the discretization the MPCs use), and asks the wrapped controller for the input at
 ``k + d``. Without it, an MPC that reacts within one period (p = N) destabilizes
 the loop under a one-period delay (measured: the straight plan diverges).
 """
@@ -43,7 +44,8 @@ class DelayCompensated:
     def reset(self, reference: Reference) -> None:
         self._controller.reset(reference)
         self._dt = reference.dt
-        self._model = Plant(self._robot, PlantConfig(dt=reference.dt))
+        own = getattr(self._controller, "model", None)
+        self._model = own if isinstance(own, Plant) else Plant(self._robot, PlantConfig())
         _, U = reference_trajectory(reference)
         self._pending = deque([U[0].copy()] * self.periods)
 
@@ -51,7 +53,7 @@ class DelayCompensated:
         assert self._model is not None
         x_ahead = x
         for u in self._pending:  # the commands already on their way
-            x_ahead = self._model.advance(x_ahead, u, self._dt)
+            x_ahead = self._model.rk4(x_ahead, u, self._dt)
         out = self._controller.step(k + self.periods, x_ahead, self._pending[-1])
         self._pending.popleft()
         self._pending.append(self._model.saturate(out.u))
