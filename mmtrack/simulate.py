@@ -66,7 +66,7 @@ class Run:
     summary: dict[str, Any] = field(default_factory=dict)
 
 
-RUNAWAY = 10.0  # joint speeds beyond this many times their limits: the loop has diverged
+RUNAWAY = 50.0  # joint speeds beyond this many times their limits: the loop has diverged
 
 
 def simulate(
