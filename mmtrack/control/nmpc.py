@@ -100,22 +100,22 @@ class NMPC(LTVMPC):
         if self.nmpc.hessian == "gauss_newton":
             self.name += "_gn"
         self._solver: ca.Function | None = None
-        self._built_for: tuple[float, float] | None = None  # (dt, payload mass)
-        self._payload = 0.0
+        self._built_for: tuple[float, float, float] | None = None  # dt, payload mass, radius
+        self._payload = (0.0, 0.0)
 
     def reset(self, reference: Reference) -> None:
         super().reset(reference)
-        self._payload = 0.0
+        self._payload = (0.0, 0.0)
         self._build()
         N, L = self.config.horizon, self.layout
-        self._w0: np.ndarray | None = None
+        self._started = False
         self._lam_x0: np.ndarray | None = None
         self._lam_g0: np.ndarray | None = None
         self._solution = np.zeros((N + 1, L.nx)), np.zeros((N, L.nu))
 
     def set_payload(self, mass: float, radius: float) -> None:
         super().set_payload(mass, radius)
-        self._payload = mass
+        self._payload = (mass, radius)
         self._build()
 
     # -- the nonlinear program ---------------------------------------------
@@ -140,7 +140,7 @@ class NMPC(LTVMPC):
 
     def _build(self) -> None:
         """Formulate the NLP once per (period, payload); parameters carry the tables."""
-        key = (self.dt, self._payload)
+        key = (self.dt, *self._payload)
         if self._built_for == key:
             return
         cfg, L = self.config, self.layout
@@ -281,12 +281,13 @@ class NMPC(LTVMPC):
             Cc[i, : chosen.size], Cl[i, : chosen.size] = coeff[chosen], lower[chosen]
         return stage[keep], coeff[keep], lower[keep], Cc, Cl
 
-    def _shift(self, values: np.ndarray, head: int, block: int, tail: int = 0) -> np.ndarray:
-        """``values`` laid out as ``head`` entries, stage blocks of ``block`` and ``tail``
-        entries, with the stage blocks moved one stage earlier (the last one repeated)."""
+    @staticmethod
+    def _shift(values: np.ndarray, block: int, tail: int = 0) -> np.ndarray:
+        """``values`` laid out as stage blocks of ``block`` entries then ``tail`` entries,
+        with the stage blocks moved one stage earlier (the last one repeated)."""
         out = values.copy()
-        stages = values[head : len(values) - tail].reshape(-1, block)
-        out[head : len(values) - tail] = np.vstack((stages[1:], stages[-1:])).ravel()
+        stages = values[: len(values) - tail].reshape(-1, block)
+        out[: len(values) - tail] = np.vstack((stages[1:], stages[-1:])).ravel()
         return out
 
     def step(self, k: int, x: np.ndarray, u_prev: np.ndarray) -> ControlOutput:
@@ -299,7 +300,7 @@ class NMPC(LTVMPC):
         x0 = self.X[k] + state_difference(x, self.X[k])
         Xr, Ur = self.X[k : k + N + 1], self.U[k : k + N]
         X_prev, U_prev = self._solution
-        if self._w0 is None:  # first step: start from the reference
+        if not self._started:  # first step: start from the reference
             X_guess, U_guess = Xr.copy(), Ur.copy()
         else:
             X_guess = np.vstack((X_prev[1:], X_prev[-1:]))
@@ -328,11 +329,11 @@ class NMPC(LTVMPC):
             block = nx + 2 * self.bounded.size + self.nmpc.clearance_rows_per_stage
             args["lam_x0"] = np.concatenate(
                 (
-                    self._shift(self._lam_x0[: nx * N], 0, nx),
-                    self._shift(self._lam_x0[nx * N :], 0, nu, tail=2),
+                    self._shift(self._lam_x0[: nx * N], nx),
+                    self._shift(self._lam_x0[nx * N :], nu, tail=2),
                 )
             )
-            args["lam_g0"] = self._shift(self._lam_g0, 0, block)
+            args["lam_g0"] = self._shift(self._lam_g0, block)
         assert self._solver is not None
         tic = time.perf_counter()
         with quiet_stdout():
@@ -354,7 +355,7 @@ class NMPC(LTVMPC):
         else:  # keep the shifted previous plan (counted as a failure)
             ok = False
             X_sol, U_sol = X_guess, U_guess
-        self._w0 = w0
+        self._started = True
         self._solution = X_sol, U_sol
         self._dX = X_sol[1:] - Xr[1:]
         if ok and self._collision_unavoidable(stage, coeff, lower, self._dX):
