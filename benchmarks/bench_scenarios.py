@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 
-from mmtrack.control.ltv_mpc import LTVMPC
 from mmtrack.disturbances import scenario_plant
 from mmtrack.io.plan_files import read_plan_file
 from mmtrack.plan_check import build_plan
@@ -25,6 +24,7 @@ from mmtrack.retime import retime
 from mmtrack.robot import load_robot
 from mmtrack.scenario import Scenario, load_scenarios
 from mmtrack.simulate import simulate
+from mmtrack.tracking import load_simulate_config, make_controller
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "mmtrack" / "configs" / "scenarios").glob("*.yaml"))
@@ -36,6 +36,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
     robot = load_robot()
+    config = load_simulate_config(None, None, [])
     rows = []
     for plan_path in sorted(ROOT.glob("trajectories/*.yaml")):
         ref = retime(robot, build_plan(read_plan_file(plan_path), robot)).reference
@@ -43,7 +44,8 @@ def main() -> None:
             if scenario.plans and plan_path.stem not in scenario.plans:
                 continue  # its obstacles are placed for other plans
             plant = scenario_plant(robot, scenario, PlantConfig())
-            run = simulate(robot, plant, ref, LTVMPC(robot), scenario=scenario, seed=args.seed)
+            controller = make_controller(robot, config, scenario)  # the default, delay-aware
+            run = simulate(robot, plant, ref, controller, scenario=scenario, seed=args.seed)
             s = run.summary
             ms = 1e3 * run.controller_seconds
             present = [o.appears_at for o in scenario.obstacles]

@@ -13,7 +13,7 @@ from mmtrack.plant import PlantConfig
 from mmtrack.retime import retime
 from mmtrack.scenario import Obstacle, Scenario, load_scenarios
 from mmtrack.simulate import simulate
-from mmtrack.tracking import scenario_path
+from mmtrack.tracking import load_simulate_config, make_controller, scenario_path
 
 from .conftest import TRAJECTORIES
 
@@ -27,8 +27,10 @@ def references(robot):
 
 
 def run_scenario(robot, reference, scenario, seed=0):
+    """The default controller as ``mmtrack simulate`` builds it (delay-aware)."""
     plant = scenario_plant(robot, scenario, PlantConfig())
-    return simulate(robot, plant, reference, LTVMPC(robot), scenario=scenario, seed=seed)
+    controller = make_controller(robot, load_simulate_config(None, None, []), scenario)
+    return simulate(robot, plant, reference, controller, scenario=scenario, seed=seed)
 
 
 def shipped(*names):
