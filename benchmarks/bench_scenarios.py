@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from mmtrack.disturbances import scenario_plant
+from mmtrack.errors import SolverError
 from mmtrack.io.plan_files import read_plan_file
 from mmtrack.plan_check import build_plan
 from mmtrack.plant import PlantConfig
@@ -45,7 +46,11 @@ def main() -> None:
                 continue  # its obstacles are placed for other plans
             plant = scenario_plant(robot, scenario, PlantConfig())
             controller = make_controller(robot, config, scenario)  # the default, delay-aware
-            run = simulate(robot, plant, ref, controller, scenario=scenario, seed=args.seed)
+            try:
+                run = simulate(robot, plant, ref, controller, scenario=scenario, seed=args.seed)
+            except SolverError as exc:  # a diverged loop is a row of the table
+                rows.append({"plan": plan_path.stem, "scenario": scenario.name, "error": str(exc)})
+                continue
             s = run.summary
             ms = 1e3 * run.controller_seconds
             present = [o.appears_at for o in scenario.obstacles]
@@ -65,6 +70,7 @@ def main() -> None:
                     "limits_over_100pct": s["violations"]["count_over_100pct"],
                     "ctrl_median_ms": float(np.median(ms)),
                     "ctrl_p95_ms": float(np.percentile(ms, 95)),
+                    "error": None,
                     "ctrl_median_obstacle_ms": float(np.median(ms[active]))
                     if active.any()
                     else None,
@@ -75,6 +81,9 @@ def main() -> None:
         f"{'coll':>5}{'stop s':>7}{'>100%':>6}{'med ms':>7}{'p95 ms':>7}{'obs ms':>7}"
     )
     for r in rows:
+        if r["error"]:
+            print(f"{r['plan']:<16}{r['scenario']:<15}{r['error']}")
+            continue
         clear = "" if r["min_clearance_m"] is None else f"{r['min_clearance_m']:.3f}"
         stop = "" if r["controlled_stop_s"] is None else f"{r['controlled_stop_s']:.1f}"
         obs = "" if r["ctrl_median_obstacle_ms"] is None else f"{r['ctrl_median_obstacle_ms']:.2f}"
