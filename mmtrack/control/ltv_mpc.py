@@ -29,6 +29,7 @@ from mmtrack.control.linearize import (
     state_to_tangent,
 )
 from mmtrack.control.qp import QPSolver
+from mmtrack.control.stop import controlled_stop
 from mmtrack.plant import Plant, PlantConfig
 from mmtrack.robot import RobotModel
 from mmtrack.scenario import Obstacle
@@ -252,23 +253,10 @@ class LTVMPC:
         return self.clearance.obstacles
 
     def _stop(self, k: int, x: np.ndarray) -> ControlOutput:
-        """Controlled stop: the base decelerates to rest within its limits, the arm brakes
-        and then holds the posture it had when the stop began (critically damped PD at
-        ``ω_n = 5 rad/s`` on the joint accelerations, through the controller's model)."""
-        L, lim = self.layout, self.robot.limits
-        v, omega, q, qd = x[3], x[4], x[L.q], x[L.qd]
+        """Controlled stop, holding the posture the arm had when it began."""
         if self._hold is None:
-            self._hold = q.copy()
-        a_v = float(np.clip(-v / self.dt, -lim.base_v_dot, lim.base_v_dot))
-        a_w = float(np.clip(-omega / self.dt, -lim.base_omega_dot, lim.base_omega_dot))
-        omega_n = 5.0
-        qdd = -2.0 * omega_n * qd - omega_n**2 * (q - self._hold)
-        qdd = np.clip(qdd, -self.robot.qdd_max, self.robot.qdd_max)
-        x_next = x.copy()
-        x_next[3], x_next[4] = v + a_v * self.dt, omega + a_w * self.dt
-        x_next[L.qd] = qd + qdd * self.dt
-        u = np.concatenate(([a_v, a_w], self.model.arm_torque(x, np.array([a_v, a_w]), qdd)))
-        return ControlOutput(u, x_next, 0.0, 0, "controlled_stop", True)
+            self._hold = x[self.layout.q].copy()
+        return controlled_stop(self.model, self.robot, x, self._hold, self.dt)
 
     def set_payload(self, mass: float, radius: float) -> None:
         """The controller's model carries (or drops) a payload from now on."""

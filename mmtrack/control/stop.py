@@ -1,0 +1,31 @@
+"""The controlled stop: what the MPCs do when a collision can no longer be avoided."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mmtrack.control.base import ControlOutput
+from mmtrack.plant import Plant
+from mmtrack.robot import RobotModel
+
+HOLD_OMEGA_N = 5.0  # rad/s, natural frequency of the posture hold (critically damped)
+
+
+def controlled_stop(
+    model: Plant, robot: RobotModel, x: np.ndarray, hold: np.ndarray, dt: float
+) -> ControlOutput:
+    """One period of the stop: the base decelerates to rest within its acceleration limits;
+    the arm brakes and holds the posture ``hold`` [rad] (critically damped PD on the joint
+    accelerations, clipped at their limits, turned into torques by ``model``'s inverse
+    dynamics, so a payload the controller knows of is held too)."""
+    L, lim = model.layout, robot.limits
+    v, omega, q, qd = x[3], x[4], x[L.q], x[L.qd]
+    a_v = float(np.clip(-v / dt, -lim.base_v_dot, lim.base_v_dot))
+    a_w = float(np.clip(-omega / dt, -lim.base_omega_dot, lim.base_omega_dot))
+    qdd = -2.0 * HOLD_OMEGA_N * qd - HOLD_OMEGA_N**2 * (q - hold)
+    qdd = np.clip(qdd, -robot.qdd_max, robot.qdd_max)
+    x_next = x.copy()
+    x_next[3], x_next[4] = v + a_v * dt, omega + a_w * dt
+    x_next[L.qd] = qd + qdd * dt
+    u = np.concatenate(([a_v, a_w], model.arm_torque(x, np.array([a_v, a_w]), qdd)))
+    return ControlOutput(u, x_next, 0.0, 0, "controlled_stop", True)
