@@ -56,5 +56,6 @@ class DelayCompensated:
             x_ahead = self._model.rk4(x_ahead, u, self._dt)
         out = self._controller.step(k + self.periods, x_ahead, self._pending[-1])
         self._pending.popleft()
-        self._pending.append(self._model.saturate(out.u))
+        # the actuator clips what it receives (the controller's model may not saturate)
+        self._pending.append(np.clip(out.u, -self._model.u_max, self._model.u_max))
         return out
