@@ -94,24 +94,34 @@ class CasadiArmDynamics:
             ca.vertcat(base[2], 0, gravity, 0, 0, base[3]),
         )
 
+    def _outward(
+        self, q: ca.SX, qd: ca.SX, base: ca.SX, gravity: float
+    ) -> tuple[list[ca.SX], list[ca.SX], list[ca.SX], list[ca.SX]]:
+        """The outward velocity pass shared by RNEA and ABA: per joint the motion transform
+        ``X``, the body velocity, the joint velocity ``S q̇``, and the accelerations list with
+        the root's filled in (the rest is the caller's)."""
+        nj = self.njoints
+        X: list[ca.SX] = [ca.SX.zeros(6, 6)] * nj
+        vel: list[ca.SX] = [ca.SX.zeros(6)] * nj
+        vJ: list[ca.SX] = [ca.SX.zeros(6)] * nj
+        acc: list[ca.SX] = [ca.SX.zeros(6)] * nj
+        vel[1], acc[1] = self._root(base, gravity)
+        for j in range(2, nj):
+            X[j] = self._transform(j, q[j - 2])
+            vJ[j] = ca.vertcat(ca.DM.zeros(3), ca.DM(self.axes[j])) * qd[j - 2]
+            vel[j] = X[j] @ vel[self.parents[j]] + vJ[j]
+        return X, vel, vJ, acc
+
     def _aba(self, q: ca.SX, qd: ca.SX, base: ca.SX, tau: ca.SX) -> ca.SX:
         """Articulated-body algorithm (Featherstone) with the root motion prescribed: O(n),
         no matrix inverse, so the expression stays small for the NMPC's derivatives."""
         nj = self.njoints
-        vel: list[ca.SX] = [ca.SX.zeros(6)] * nj
-        acc: list[ca.SX] = [ca.SX.zeros(6)] * nj
-        vel[1], acc[1] = self._root(base, self.gravity)
-        X: list[ca.SX] = [ca.SX.zeros(6, 6)] * nj
+        X, vel, vJ, acc = self._outward(q, qd, base, self.gravity)
         c: list[ca.SX] = [ca.SX.zeros(6)] * nj
         IA: list[ca.SX] = [ca.SX.zeros(6, 6)] * nj
         pA: list[ca.SX] = [ca.SX.zeros(6)] * nj
         for j in range(2, nj):
-            k = j - 2
-            X[j] = self._transform(j, q[k])
-            S = ca.vertcat(ca.DM.zeros(3), ca.DM(self.axes[j]))
-            vJ = S * qd[k]
-            vel[j] = X[j] @ vel[self.parents[j]] + vJ
-            c[j] = _motion_cross(vel[j], vJ)
+            c[j] = _motion_cross(vel[j], vJ[j])
             IA[j] = ca.SX(ca.DM(self.inertias[j]))
             pA[j] = _force_cross(vel[j], ca.DM(self.inertias[j]) @ vel[j])
         U: list[ca.SX] = [ca.SX.zeros(6)] * nj
@@ -139,19 +149,11 @@ class CasadiArmDynamics:
     def _rnea(self, q: ca.SX, qd: ca.SX, qdd: ca.SX, base: ca.SX, gravity: float) -> ca.SX:
         """Recursive Newton–Euler: arm torques for accelerations ``qdd``."""
         nj = self.njoints
-        vel: list[ca.SX] = [ca.SX.zeros(6)] * nj
-        acc: list[ca.SX] = [ca.SX.zeros(6)] * nj
-        vel[1], acc[1] = self._root(base, gravity)
-        X: list[ca.SX] = [ca.SX.zeros(6, 6)] * nj
+        X, vel, vJ, acc = self._outward(q, qd, base, gravity)
         forces: list[ca.SX] = [ca.SX.zeros(6)] * nj
         for j in range(2, nj):
-            k = j - 2
-            X[j] = self._transform(j, q[k])
             S = ca.vertcat(ca.DM.zeros(3), ca.DM(self.axes[j]))
-            vJ = S * qd[k]
-            parent = self.parents[j]
-            vel[j] = X[j] @ vel[parent] + vJ
-            acc[j] = X[j] @ acc[parent] + S * qdd[k] + _motion_cross(vel[j], vJ)
+            acc[j] = X[j] @ acc[self.parents[j]] + S * qdd[j - 2] + _motion_cross(vel[j], vJ[j])
             inertia = ca.DM(self.inertias[j])
             forces[j] = inertia @ acc[j] + _force_cross(vel[j], inertia @ vel[j])
         tau = [ca.SX(0)] * self.n
