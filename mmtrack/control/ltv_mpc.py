@@ -252,7 +252,7 @@ class LTVMPC:
     def obstacles(self) -> list[Obstacle]:
         return self.clearance.obstacles
 
-    def _stop(self, k: int, x: np.ndarray) -> ControlOutput:
+    def _stop(self, x: np.ndarray) -> ControlOutput:
         """Controlled stop, holding the posture the arm had when it began."""
         if self._hold is None:
             self._hold = x[self.layout.q].copy()
@@ -347,7 +347,7 @@ class LTVMPC:
         N = cfg.horizon
         k = min(k, len(self.reference.t) - 1)
         if self.stopped_at is not None:
-            return self._stop(k, x)
+            return self._stop(x)
         self._dx0 = dx0 = state_difference(x, self.X[k])
         self._update_disturbance(x)
         A, B, r = self._horizon_model(k)
@@ -400,7 +400,7 @@ class LTVMPC:
         ):
             # no input keeps the robot clear within the limits: stop in place
             self.stopped_at = float(self.reference.t[k])
-            return self._stop(k, x)
+            return self._stop(x)
         if result.ok:
             theta = result.z[:-SLACKS]
             self._dU = (Phi @ theta).reshape(N, L.nu)

@@ -295,7 +295,7 @@ class NMPC(LTVMPC):
         N, nx, nu = cfg.horizon, L.nx, L.nu
         k = min(k, len(self.reference.t) - 1)
         if self.stopped_at is not None:
-            return self._stop(k, x)
+            return self._stop(x)
         self._update_disturbance(x)
         x0 = self.X[k] + state_difference(x, self.X[k])
         Xr, Ur = self.X[k : k + N + 1], self.U[k : k + N]
@@ -357,9 +357,8 @@ class NMPC(LTVMPC):
             X_sol, U_sol = X_guess, U_guess
         self._started = True
         self._solution = X_sol, U_sol
-        self._dX = X_sol[1:] - Xr[1:]
-        if ok and self._collision_unavoidable(stage, coeff, lower, self._dX):
+        if ok and self._collision_unavoidable(stage, coeff, lower, X_sol[1:] - Xr[1:]):
             self.stopped_at = float(self.reference.t[k])
-            return self._stop(k, x)
+            return self._stop(x)
         self._x_predicted = X_sol[1]
         return ControlOutput(U_sol[0], X_sol[1], seconds, iterations, status, ok)
