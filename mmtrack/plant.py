@@ -139,13 +139,37 @@ class Plant:
 
     def set_payload(self, mass: float, radius: float = 0.05) -> None:
         """Attach a solid sphere of ``mass`` [kg] at the end-effector frame (0 releases it)."""
+        self.set_payload_inertia(mass, 0.4 * mass * radius**2)
+
+    def set_payload_inertia(self, mass: float, rotational: float) -> None:
+        """Attach a payload of ``mass`` [kg] centred at the end-effector frame with the
+        isotropic rotational inertia ``rotational`` [kg m²] about its centre."""
         frame = self._model.frames[self.robot.ee_frame_id]
         joint = frame.parentJoint
         self._model.inertias[joint] = pin.Inertia(self._nominal_inertias[joint])
-        if mass > 0:
-            rotational = np.eye(3) * 0.4 * mass * radius**2
-            payload = pin.Inertia(mass, frame.placement.translation, rotational)
+        if mass > 0 or rotational > 0:
+            payload = pin.Inertia(mass, frame.placement.translation, np.eye(3) * rotational)
             self._model.inertias[joint] = self._model.inertias[joint] + payload
+
+    def payload_regressor(self, x: np.ndarray, u: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """``∂τ/∂(m, J)`` (n, 2): the arm torques [N m] a payload adds per kg of mass at the
+        end-effector frame and per kg m² of isotropic rotational inertia about it, for the
+        motion ``(x, u, q̈)`` (inverse dynamics is linear in the inertial parameters)."""
+        q_full, v_full, a_full = self._whole_body(x, u)
+        a_full[3:] = qdd
+        frame = self._model.frames[self.robot.ee_frame_id]
+        joint = frame.parentJoint
+        carried = pin.Inertia(self._model.inertias[joint])
+        base = pin.rnea(self._model, self._data, q_full, v_full, a_full)[3:].copy()
+        columns = []
+        for unit in (
+            pin.Inertia(1.0, frame.placement.translation, np.zeros((3, 3))),
+            pin.Inertia(0.0, frame.placement.translation, np.eye(3)),
+        ):
+            self._model.inertias[joint] = carried + unit
+            columns.append(pin.rnea(self._model, self._data, q_full, v_full, a_full)[3:] - base)
+        self._model.inertias[joint] = carried
+        return np.column_stack(columns)
 
     def arm_factor(self, q_full: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Whole-body ``M`` (CRBA, upper triangle) and the Cholesky factor of ``M_qq``."""

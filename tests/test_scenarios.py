@@ -58,7 +58,7 @@ def test_part_offset_reaches_the_true_part(robot, references):
         assert rate < 0.25 * 150  # N m per control period
 
 
-@pytest.mark.parametrize("name", ["slip", "noise_delay", "mismatch", "payload_known"])
+@pytest.mark.parametrize("name", ["slip", "noise_delay", "mismatch", "payload_known", "payload"])
 def test_disturbances_keep_tracking(robot, references, name):
     for plan, ref in references.items():
         summary = run_scenario(robot, ref, shipped(name), seed=1).summary

@@ -28,6 +28,7 @@ from mmtrack.control.linearize import (
     state_difference,
     state_to_tangent,
 )
+from mmtrack.control.payload import GraspedPayload
 from mmtrack.control.qp import QPSolver
 from mmtrack.control.stop import controlled_stop
 from mmtrack.plant import Plant, PlantConfig
@@ -79,6 +80,8 @@ class MPCConfig:
     obstacle_activation: float = 0.5
     stop_horizon: float = 0.3
     avoid_about_prediction: bool = False
+    estimate_payload: bool = True
+    payload_tolerance: float = 0.1
     weights: MPCWeights = field(default_factory=MPCWeights)
 
     def __post_init__(self) -> None:
@@ -102,6 +105,8 @@ class MPCConfig:
             raise ValueError("disturbance_gain must be in [0, 1]")
         if self.obstacle_margin < 0 or self.obstacle_activation <= self.obstacle_margin:
             raise ValueError("need 0 <= obstacle_margin < obstacle_activation")
+        if self.payload_tolerance <= 0:
+            raise ValueError("payload_tolerance must be positive")
 
 
 class LTVMPC:
@@ -171,6 +176,14 @@ class LTVMPC:
         self._observed[[0, 1, 2]] = True
         self._observed[L.qd] = True
         self._x_predicted: np.ndarray | None = None
+        self._last: tuple[float, np.ndarray] | None = None  # time and state of the last step
+        grasp, place = reference.grasp_window, reference.place_window
+        self.payload = GraspedPayload(
+            self.robot,
+            self.dt,
+            (grasp[1] if grasp else np.inf, place[1] if place else np.inf),
+            self.config.payload_tolerance,
+        )
         self.t = np.concatenate(
             (
                 reference.t,
@@ -259,9 +272,23 @@ class LTVMPC:
         return controlled_stop(self.model, self.robot, x, self._hold, self.dt)
 
     def set_payload(self, mass: float, radius: float) -> None:
-        """The controller's model carries (or drops) a payload from now on."""
-        self.model.set_payload(mass, radius)
+        """The controller's model carries (or drops) a known payload from now on."""
+        self.payload.tell(mass)
+        self._carry(mass, 0.4 * mass * radius**2)
+
+    def _carry(self, mass: float, rotational: float) -> None:
+        """The model's payload changes: the linearizations along the reference are stale.
+        (The disturbance estimate is kept: resetting it tracked worse under model mismatch.)"""
+        self.model.set_payload_inertia(mass, rotational)
         self._linearized[:] = False
+
+    def _estimate_payload(self, t: float, x: np.ndarray, u_prev: np.ndarray) -> None:
+        """Fold the last transition into the payload estimate (while holding an unknown part)."""
+        if self.config.estimate_payload and self._last is not None:
+            carry = self.payload.observe(t, self._last[1], u_prev, x, self._last[0])
+            if carry is not None:
+                self._carry(*carry)
+        self._last = (t, x)
 
     def _input_map(self, j: int) -> np.ndarray:
         """``S_j``: the input correction in acceleration coordinates, ``δu = S_j δũ``.
@@ -350,6 +377,7 @@ class LTVMPC:
             return self._stop(x)
         self._dx0 = dx0 = state_difference(x, self.X[k])
         self._update_disturbance(x)
+        self._estimate_payload(float(self.t[k]), x, u_prev)
         A, B, r = self._horizon_model(k)
         r = r + self._disturbance
         Q = self.Q[k + 1 : k + N + 1]

@@ -1,0 +1,165 @@
+"""Online estimate of a grasped payload the controller was not told about.
+
+While the gripper holds a part (the plan says when it closes and opens), the arm
+carries an unknown mass ``m`` [kg] centred at the end-effector frame with an
+unknown isotropic rotational inertia ``J`` [kg m²] about its centre. Inverse
+dynamics is linear in both, so over one control period (torque held, state
+measured at both ends)
+
+    τ − τ_nominal(x̄, q̈̄) = Y(x̄, q̈̄) θ,   θ = (m, J),   x̄ = mid-period state,
+    q̈̄ = Δq̇ / Δt,
+
+with ``Y = ∂τ/∂θ`` from :meth:`mmtrack.plant.Plant.payload_regressor`. (In joint
+accelerations the effect is far from linear: on the wrist joints a 3 kg part
+outweighs the links' own inertia, and a one-step linearization there finds 0.5 of
+3 kg.) A recursive least-squares filter with exponential forgetting turns the
+residuals, less the residual the model already had before the gripper closed
+(model mismatch is not payload: a running average of the torque residual while the
+gripper is open, frozen while it holds), into ``θ̂``; the controller's model carries ``θ̂`` projected onto physical
+values (``0 ≤ m ≤ max_mass``, ``0 ≤ J ≤ m ρ²`` with a radius of gyration ρ ≤ 0.2 m)
+while the filter itself stays unconstrained (clipping inside the filter stalls it
+when a transient estimate leaves the box). Gravity alone excites ``m``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mmtrack.plant import Plant, PlantConfig
+from mmtrack.robot import RobotModel
+
+GYRATION_MAX = 0.2  # m, largest radius of gyration of a graspable part
+
+
+class PayloadEstimator:
+    """Recursive least squares of ``θ = (m, J)`` from the arm's torque residuals.
+
+    Parameters
+    ----------
+    robot
+        The controller's model of the robot (without the payload).
+    dt
+        Control period [s].
+    forgetting
+        RLS forgetting factor per period (0.98 at 50 Hz: a memory of about 1 s).
+    max_mass
+        Largest mass the estimate may reach [kg].
+    noise
+        Standard deviation of the torque residual that is not payload [N m] (sensor
+        noise through the numerical acceleration, model mismatch).
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        dt: float,
+        forgetting: float = 0.98,
+        max_mass: float = 10.0,
+        noise: float = 1.0,
+    ) -> None:
+        self.model = Plant(robot, PlantConfig(saturate=False))
+        self.layout = self.model.layout
+        self.dt, self.forgetting, self.max_mass = dt, forgetting, max_mass
+        self.noise_variance = noise**2
+        self.P0 = np.diag([max_mass**2, (max_mass * GYRATION_MAX**2) ** 2])
+        self.baseline = np.zeros(self.layout.n)  # N m, torque residual without a payload
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the payload (the gripper is open)."""
+        self.theta = np.zeros(2)  # the filter's unconstrained estimate
+        self.P = self.P0.copy()
+
+    @property
+    def mass(self) -> float:
+        """Estimated mass [kg] (physical)."""
+        return float(np.clip(self.theta[0], 0.0, self.max_mass))
+
+    @property
+    def rotational(self) -> float:
+        """Estimated rotational inertia about the payload's centre [kg m²] (physical)."""
+        return float(np.clip(self.theta[1], 0.0, self.mass * GYRATION_MAX**2))
+
+    def _residual(
+        self, x_prev: np.ndarray, u_prev: np.ndarray, x: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Torque residual [N m] of the transition ``x_prev → x`` under ``u_prev``, with the
+        mid-period state and the mean joint acceleration it was evaluated at."""
+        L = self.layout
+        x_mid = 0.5 * (x_prev + x)
+        qdd = (x[L.qd] - x_prev[L.qd]) / self.dt
+        return u_prev[L.tau] - self.model.arm_torque(x_mid, u_prev[:2], qdd), x_mid, qdd
+
+    def update_baseline(self, x_prev: np.ndarray, u_prev: np.ndarray, x: np.ndarray) -> None:
+        """The gripper is open: average the residual the model has without any payload."""
+        residual = self._residual(x_prev, u_prev, x)[0]
+        self.baseline += (1.0 - self.forgetting) * (residual - self.baseline)
+
+    def update(self, x_prev: np.ndarray, u_prev: np.ndarray, x: np.ndarray) -> None:
+        """One RLS step from the transition ``x_prev → x`` under the applied ``u_prev``."""
+        L = self.layout
+        residual, x_mid, qdd = self._residual(x_prev, u_prev, x)
+        residual -= self.baseline
+        H = self.model.payload_regressor(x_mid, u_prev, qdd)  # (n, 2)
+        lam, P = self.forgetting, self.P
+        S = lam * self.noise_variance * np.eye(L.n) + H @ P @ H.T
+        K = np.linalg.solve(S, H @ P).T  # P Hᵀ S⁻¹ (S and P symmetric)
+        self.theta = self.theta + K @ (residual - H @ self.theta)
+        P = (P - K @ H @ P) / lam
+        P = 0.5 * (P + P.T)
+        # no excitation: forgetting alone must not wind the covariance up past the prior
+        if np.trace(P) > np.trace(self.P0):
+            P *= np.trace(self.P0) / np.trace(P)
+        self.P = P
+
+
+class GraspedPayload:
+    """The payload the controller's model carries while the gripper holds the part.
+
+    The plan says when the gripper holds it: from the end of the grasp window (the
+    station carries the part until then) to the end of the place window. A payload
+    the controller was told about (:meth:`tell`) is used as is; otherwise it is
+    estimated online and handed to the model whenever the estimate has moved by more
+    than ``tolerance`` [kg] (or the same inertia at 10 cm) from what the model
+    carries, since every change costs a relinearization of the horizon.
+    """
+
+    def __init__(
+        self, robot: RobotModel, dt: float, holding: tuple[float, float], tolerance: float
+    ) -> None:
+        self.estimator = PayloadEstimator(robot, dt)
+        self.holding, self.tolerance = holding, tolerance
+        self.carried = (0.0, 0.0)  # (mass [kg], rotational inertia [kg m²]) in the model
+        self.known = False
+        self.updates = 0  # model changes made from the estimate
+
+    def tell(self, mass: float) -> None:
+        """The payload is known from now on (0: the known payload was released)."""
+        self.known = mass > 0
+        self.estimator.reset()
+
+    def observe(
+        self, t: float, x_prev: np.ndarray, u_prev: np.ndarray, x: np.ndarray, t_prev: float
+    ) -> tuple[float, float] | None:
+        """Fold in the transition ``x_prev`` (at ``t_prev``) → ``x`` (at ``t`` [s]); return
+        the payload ``(m, J)`` the model should carry from now on, or None to keep it."""
+        start, end = self.holding
+        if self.known:
+            return None
+        if not start <= t_prev < end:  # the gripper was open over the transition
+            self.estimator.update_baseline(x_prev, u_prev, x)
+        if not start <= t < end:
+            if self.carried == (0.0, 0.0):
+                return None
+            self.estimator.reset()  # the gripper opened
+            self.carried = (0.0, 0.0)
+            return self.carried
+        if start <= t_prev:  # the transition already carried the part
+            self.estimator.update(x_prev, u_prev, x)
+        m, J = self.estimator.mass, self.estimator.rotational
+        moved = max(abs(m - self.carried[0]), abs(J - self.carried[1]) / 0.1**2)
+        if moved <= self.tolerance:
+            return None
+        self.carried = (m, J)
+        self.updates += 1
+        return self.carried

@@ -1,0 +1,118 @@
+"""Online payload estimate: the regressor is exact, the filter finds the mass, the
+controller's model carries it only while the gripper holds the part."""
+
+import numpy as np
+import pytest
+
+from mmtrack.control.payload import GraspedPayload, PayloadEstimator
+from mmtrack.plant import Plant, PlantConfig
+
+DT = 0.02
+
+
+def random_state(robot, rng):
+    x = np.zeros(17)
+    x[3:5] = rng.uniform(-0.5, 0.5, 2)
+    x[5:11] = rng.uniform(0.5 * robot.q_lower, 0.5 * robot.q_upper)
+    x[11:] = rng.normal(0.0, 0.5, 6)
+    return x
+
+
+def test_regressor_is_the_exact_torque_of_a_payload(robot):
+    """Inverse dynamics is linear in the payload's (m, J): the regressor times (m, J) is the
+    torque the payload adds, for small and large payloads alike."""
+    rng = np.random.default_rng(3)
+    free = Plant(robot)
+    for m, J in ((1e-4, 0.0), (0.0, 1e-6), (3.0, 0.003)):
+        loaded = Plant(robot)
+        loaded.set_payload_inertia(m, J)
+        x = random_state(robot, rng)
+        u = np.concatenate((rng.normal(size=2), np.zeros(6)))
+        qdd = rng.normal(size=6)
+        added = loaded.arm_torque(x, u[:2], qdd) - free.arm_torque(x, u[:2], qdd)
+        Y = free.payload_regressor(x, u, qdd)
+        np.testing.assert_allclose(Y @ [m, J], added, atol=1e-9 * max(1.0, np.abs(added).max()))
+    # the sphere of set_payload is the same payload with J = 0.4 m r²
+    sphere, same = Plant(robot), Plant(robot)
+    sphere.set_payload(2.0, 0.1)
+    same.set_payload_inertia(2.0, 0.4 * 2.0 * 0.1**2)
+    x, u = random_state(robot, rng), np.zeros(8)
+    np.testing.assert_allclose(sphere.arm_acceleration(x, u), same.arm_acceleration(x, u))
+
+
+def drive(plant, robot, rng, steps, excitation=2.0):
+    """Transitions of ``plant`` under a gravity-compensating torque plus random excitation
+    [N m] from a random state."""
+    nominal = Plant(robot, PlantConfig(saturate=False))
+    x = random_state(robot, rng)
+    for _ in range(steps):
+        u = np.concatenate((rng.normal(0, 0.2, 2), np.zeros(6)))
+        u[2:] = nominal.arm_torque(x, u[:2], -2.0 * x[11:]) + rng.normal(0, excitation, 6)
+        x_next = plant.advance(x, u, DT)
+        yield x, u, x_next
+        x = x_next
+
+
+@pytest.mark.parametrize("mass, radius", [(3.0, 0.05), (0.5, 0.1), (8.0, 0.08)])
+def test_estimator_finds_the_payload(robot, mass, radius):
+    plant = Plant(robot)
+    plant.set_payload(mass, radius)
+    estimator = PayloadEstimator(robot, DT)
+    transitions = list(drive(plant, robot, np.random.default_rng(1), 50))
+    x_prev, u, x = transitions[0]
+    estimator.update(x_prev, u, x)
+    assert estimator.mass == pytest.approx(mass, rel=0.02)  # one period: gravity alone
+    for x_prev, u, x in transitions[1:]:
+        estimator.update(x_prev, u, x)
+    # within 20 g: the mid-period evaluation is a discretization (exact as Δt → 0)
+    assert estimator.mass == pytest.approx(mass, rel=0.01, abs=0.02)
+    assert estimator.rotational == pytest.approx(0.4 * mass * radius**2, rel=0.05)
+
+
+def test_model_mismatch_is_not_taken_for_a_payload(robot):
+    """+10 % on every link, the arm near one posture (as around a grasp): the residual
+    before the grasp is the baseline, so the gripper closing on nothing gives (almost) no
+    payload; without the baseline the mismatch looks like a few hundred grams."""
+    rng = np.random.default_rng(2)
+    plant = Plant(robot, mass_scale=1.1, inertia_scale=1.1)
+    estimator = PayloadEstimator(robot, DT)
+    transitions = list(drive(plant, robot, rng, 80, excitation=0.1))
+    for x_prev, u, x in transitions[:50]:
+        estimator.update_baseline(x_prev, u, x)
+    for x_prev, u, x in transitions[50:]:
+        estimator.update(x_prev, u, x)
+    with_baseline = estimator.mass
+    estimator.baseline[:] = 0.0
+    estimator.reset()
+    for x_prev, u, x in transitions[50:]:
+        estimator.update(x_prev, u, x)
+    assert estimator.mass > 0.1
+    assert with_baseline < 0.25 * estimator.mass
+
+
+def test_the_model_carries_the_estimate_only_while_holding(robot):
+    plant = Plant(robot)
+    grasped = GraspedPayload(robot, DT, holding=(1.0, 2.0), tolerance=0.1)
+    rng = np.random.default_rng(4)
+    carried = []
+    x = random_state(robot, rng)
+    nominal = Plant(robot, PlantConfig(saturate=False))
+    for k in range(150):
+        t = k * DT
+        plant.set_payload(3.0 if 1.0 <= t < 2.0 else 0.0)
+        u = np.concatenate((np.zeros(2), nominal.arm_torque(x, np.zeros(2), -2.0 * x[11:])))
+        x_next = plant.advance(x, u, DT)
+        change = grasped.observe(t + DT, x, u, x_next, t)
+        carried.append(grasped.carried[0])
+        if change is not None:
+            assert change == grasped.carried
+        x = x_next
+    t = DT * np.arange(1, 151)
+    assert max(carried[i] for i in np.flatnonzero(t < 1.0)) == 0.0
+    holding = np.flatnonzero((t >= 1.0 + 2 * DT) & (t < 2.0))
+    np.testing.assert_allclose([carried[i] for i in holding], 3.0, rtol=0.05)
+    assert carried[-1] == 0.0 and grasped.updates >= 1
+    # told: the estimate stays out of it
+    told = GraspedPayload(robot, DT, holding=(0.0, 10.0), tolerance=0.1)
+    told.tell(3.0)
+    assert told.observe(0.04, x, u, x, 0.02) is None
