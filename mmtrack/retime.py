@@ -49,6 +49,9 @@ class RetimeConfig:
     lateral_tolerance : largest sideways/total base speed ratio of the spline path
     angle_weight : length one radian counts for in the chord-length parameter [m/rad]
     window : slower bounds inside the grasp and place windows
+    headroom : fraction of every rate limit the reference leaves unused, so the feedback
+        has authority left (a reference at 100 % of the base speed cannot make up wheel
+        slip); 0 is time-optimal. Usage is still reported against the full limits.
     """
 
     dt: float = 0.02
@@ -58,8 +61,11 @@ class RetimeConfig:
     lateral_tolerance: float = 0.05
     angle_weight: float = 0.05
     window: WindowLimits = field(default_factory=WindowLimits)
+    headroom: float = 0.0
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.headroom < 0.9:
+            raise ValueError("headroom must be in [0, 0.9)")
         if self.dt <= 0 or self.check_rate <= 0:
             raise ValueError("dt and check_rate must be positive")
         if self.gridpoints < 10:
@@ -338,14 +344,15 @@ def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> Re
         raise InputError(
             f"{plan.source}: near row {row} the base path reverses; allow_reverse is off"
         )
-    coeffs = _Coefficients(robot, path, plan, grid, cfg.window)
+    limited = robot.derated(1.0 - cfg.headroom) if cfg.headroom else robot
+    coeffs = _Coefficients(limited, path, plan, grid, cfg.window)
     timing = _solve(path, coeffs, grid, plan)
     duration_plain = timing.duration
     for iteration in range(1, cfg.max_iterations + 1):
         n_check = int(np.ceil(timing.duration * cfg.check_rate)) + 1
         t_check = np.linspace(0.0, timing.duration, n_check)
-        _, samples = sample(robot, path, plan, timing, t_check, cfg.window, with_ee=False)
-        series = usage_series(robot, samples, cfg.window)
+        _, checked = sample(robot, path, plan, timing, t_check, cfg.window, with_ee=False)
+        series = usage_series(limited, checked, cfg.window)
         usage = peak_usage(series)
         worst = max(usage.values())
         if worst <= 1.0:
@@ -393,4 +400,6 @@ def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> Re
         usage=peak_usage(usage_series(robot, samples, cfg.window)),
         **arrays,
     )
+    if limited is not robot:  # report against the full limits
+        usage = peak_usage(usage_series(robot, checked, cfg.window))
     return RetimeResult(reference, duration_plain, iteration, usage, active_limits(t_check, series))

@@ -13,6 +13,8 @@ joint positions [rad], ``base_velocity`` the body twist ``(v_x, v_y, ω)``
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -228,6 +230,29 @@ class RobotModel:
     @property
     def name(self) -> str:
         return self.config.name
+
+    def derated(self, fraction: float) -> RobotModel:
+        """This robot with every rate limit (joint speeds, accelerations, torques, base twist
+        and its rates, wheel and tool speed) at ``fraction`` of its value; joint position
+        limits unchanged. Shares the pinocchio model."""
+        lim = self.limits
+        scaled = {
+            f.name: (
+                tuple(fraction * np.asarray(getattr(lim, f.name)))
+                if f.name.startswith("joint_") and not f.name.startswith("joint_position")
+                else fraction * getattr(lim, f.name)
+            )
+            for f in dataclasses.fields(lim)
+            if not f.name.startswith("joint_position")
+        }
+        other = copy.copy(self)
+        other.limits = dataclasses.replace(lim, **scaled)
+        other.qd_max, other.qdd_max, other.tau_max = (
+            fraction * self.qd_max,
+            fraction * self.qdd_max,
+            fraction * self.tau_max,
+        )
+        return other
 
     # -- state conversions ------------------------------------------------
     def configuration(self, base: np.ndarray, q: np.ndarray) -> np.ndarray:

@@ -96,6 +96,26 @@ def test_slower_limits_give_longer_motion(robot, straight_plan):
     assert slow > fast
 
 
+def test_headroom_leaves_every_rate_limit_partly_unused(robot, straight_plan):
+    """With 10 % headroom, every rate limit stays under 90 % on a 1 kHz resampling (checked
+    here against the full limits), the usage is reported against the full limits, and the
+    motion is longer but by less than 1/0.9."""
+    full = retime(robot, straight_plan, RetimeConfig(dt=0.001)).reference
+    spared = retime(robot, straight_plan, RetimeConfig(dt=0.001, headroom=0.1)).reference
+    lim, bound = robot.limits, 0.9 * (1 + TOL)
+    assert np.all(np.abs(spared.qd) <= robot.qd_max * bound)
+    assert np.all(np.abs(spared.qdd) <= robot.qdd_max * bound)
+    assert np.all(np.abs(spared.tau) <= robot.tau_max * bound)
+    assert np.all(np.abs(spared.v) <= lim.base_v * bound)
+    assert np.all(np.abs(spared.v_dot) <= lim.base_v_dot * bound)
+    assert np.all(np.abs(spared.wheel_speed) <= lim.wheel_speed * bound)
+    assert 0.85 < spared.usage["base_v"] <= bound  # the full limit is the reference
+    assert full.duration < spared.duration < full.duration / 0.9
+    assert max(full.usage.values()) > 0.98  # time-optimal without headroom
+    with pytest.raises(ValueError):
+        RetimeConfig(headroom=0.95)
+
+
 def test_infeasible_torque_names_constraint_and_row(robot, straight_plan):
     torque = robot.tau_max * np.array([1, 0.05, 1, 1, 1, 1])  # cannot hold the arm up
     weak = with_limits(robot, joint_torque=tuple(torque))

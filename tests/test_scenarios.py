@@ -10,7 +10,7 @@ from mmtrack.disturbances import scenario_plant
 from mmtrack.io.plan_files import read_plan_file
 from mmtrack.plan_check import build_plan
 from mmtrack.plant import PlantConfig
-from mmtrack.retime import retime
+from mmtrack.retime import RetimeConfig, retime
 from mmtrack.scenario import Obstacle, Scenario, load_scenarios
 from mmtrack.simulate import simulate
 from mmtrack.tracking import load_simulate_config, make_controller, scenario_path
@@ -68,6 +68,16 @@ def test_disturbances_keep_tracking(robot, references, name):
         assert summary["errors"]["all"]["ee_position"]["rms"] <= bound, (name, plan)
         assert summary["grasp_to_true_part"]["success"], (name, plan)
         assert summary["qp_failures"] == 0
+
+
+def test_slip_at_full_speed_needs_headroom_in_the_reference(robot):
+    """The curved plan drives at the 1 m/s limit: 10 % slip cannot be made up there (the
+    known miss above), but a reference retimed with 5 % headroom is tracked within 10 mm."""
+    plan = build_plan(read_plan_file(TRAJECTORIES / "curved_pass.yaml"), robot)
+    reference = retime(robot, plan, RetimeConfig(headroom=0.05)).reference
+    summary = run_scenario(robot, reference, shipped("slip"), seed=1).summary
+    assert summary["errors"]["all"]["ee_position"]["rms"] <= 10e-3
+    assert summary["grasp_to_true_part"]["success"]
 
 
 def test_payload_changes_plant_dynamics(robot):

@@ -15,6 +15,8 @@ retime:
   max_iterations: 8           # solves allowed to remove overshoot between gridpoints
   lateral_tolerance: 0.05     # sideways/total base speed of the interpolated path
   angle_weight: 0.05          # m per rad of joint/heading motion in the chord-length parameter
+  headroom: 0.0               # fraction of every rate limit left to the feedback (0: time-optimal;
+                              # 0.05 lets the base make up 10 % wheel slip at full speed)
   window:                     # inside the grasp and place windows
     base_speed: 0.3           # m/s
     joint_speed_scale: 1.0    # fraction of the arm joint speed limits
