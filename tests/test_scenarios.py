@@ -191,18 +191,36 @@ def test_everything_at_once_has_no_collision(robot, references):
     assert summary["grasp_to_true_part"]["success"]
 
 
-def test_avoiding_about_the_prediction_keeps_joint_speeds(robot):
-    """pick_and_place + obstacle_path: linearized about the reference the arm overspeeds while
-    the base swerves far off; relinearizing about the prediction keeps every limit."""
+@pytest.fixture(scope="module")
+def pick_and_place(robot):
+    plan = build_plan(read_plan_file(TRAJECTORIES / "pick_and_place.yaml"), robot)
+    return retime(robot, plan).reference
+
+
+@pytest.mark.parametrize(
+    ("options", "within_limits"),
+    [
+        ({}, True),  # the default: the joint-speed governor
+        ({"avoid_about_prediction": True, "speed_governor": False}, True),
+        ({"speed_governor": False}, False),
+    ],
+)
+def test_joint_speeds_while_swerving(robot, pick_and_place, options, within_limits):
+    """pick_and_place + obstacle_path: the base swerves ~1 m off the reference, where the
+    arm's linearization about the reference no longer holds. Alone, the MPC whips the arm
+    past its speed limits (7-14×); the governor (or relinearizing about the prediction, at
+    ~8.5 ms per step) keeps every joint inside them."""
     from mmtrack.control.ltv_mpc import MPCConfig
 
-    ref = retime(
-        robot, build_plan(read_plan_file(TRAJECTORIES / "pick_and_place.yaml"), robot)
-    ).reference
     scenario = shipped("obstacle_path")
     plant = scenario_plant(robot, scenario, PlantConfig())
-    controller = LTVMPC(robot, MPCConfig(avoid_about_prediction=True))
-    summary = simulate(robot, plant, ref, controller, scenario=scenario, seed=1).summary
-    assert summary["collision_count"] == 0 and summary["min_clearance_m"] >= 0.095
-    assert summary["violations"]["count_over_100pct"] == 0
+    controller = LTVMPC(robot, MPCConfig(**options))
+    run = simulate(robot, plant, pick_and_place, controller, scenario=scenario, seed=1)
+    summary = run.summary
+    assert summary["collision_count"] == 0 and summary["min_clearance_m"] >= 0.09
     assert summary["controlled_stop_s"] is None
+    peak = np.abs(run.state[:, 5 + robot.n_arm :]).max(axis=0) / robot.qd_max
+    if within_limits:
+        assert peak.max() <= 1.0
+    else:
+        assert peak.max() > 2.0

@@ -22,6 +22,7 @@ from mmtrack.control.base import ControlOutput
 from mmtrack.control.basis import BASES, input_basis
 from mmtrack.control.clearance import ClearanceRows
 from mmtrack.control.condense import SLACKS, LTVProblem, condense, predict
+from mmtrack.control.governor import GOVERNOR_MARGIN, govern_joint_speeds
 from mmtrack.control.linearize import (
     reference_trajectory,
     rk4_step_jacobians,
@@ -80,6 +81,7 @@ class MPCConfig:
     obstacle_activation: float = 0.5
     stop_horizon: float = 0.3
     avoid_about_prediction: bool = False
+    speed_governor: bool = True
     estimate_payload: bool = True
     payload_tolerance: float = 0.1
     weights: MPCWeights = field(default_factory=MPCWeights)
@@ -438,6 +440,14 @@ class LTVMPC:
             self._dU = np.vstack((self._dU[1:], np.zeros((1, L.nu))))  # shifted previous plan
             dx1 = A[0] @ dx0 + B[0] @ self._dU[0] + r[0]
         u = U[0] + self._dU[0]
+        if cfg.speed_governor:
+            governed, changed = govern_joint_speeds(
+                self.model, x, u, self.dt, (1.0 - GOVERNOR_MARGIN) * self.robot.qd_max
+            )
+            if changed:  # the prediction and the plan follow the command actually sent
+                dx1 = dx1 + B[0] @ (governed - u)
+                self._dU[0] += governed - u
+                u = governed
         self._x_predicted = self.X[k + 1] + dx1
         return ControlOutput(
             u, self.X[k + 1] + dx1, result.seconds, result.iterations, result.status, result.ok

@@ -1,0 +1,46 @@
+"""Joint-speed governor: the last line between the MPC's torques and the arm's speed limits.
+
+The LTV-MPC keeps the joint speeds inside their limits through soft constraints on
+its *linear* prediction. Far from the reference (a large swerve around an
+obstacle) that prediction can be wrong enough for a torque command to whip a
+joint past its limit, which a real drive answers with a protective stop. The
+governor checks every command with one step of the nonlinear model and, where a
+joint would end the period beyond its limit, changes the arm torques by
+``M_qq Δq̈`` with ``Δq̈`` landing that joint on its limit and leaving the other
+joints' accelerations as they were (a Newton step on the end-of-period speeds,
+repeated up to three times: over one period the speeds are not linear in the
+torque). It is inactive on a command that respects the limits.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mmtrack.plant import Plant
+
+# the governor aims 1 % under the limits: it lands the joint at the end of the period,
+# and within the period the nonlinear motion overshoots that by a fraction of a percent
+GOVERNOR_MARGIN = 0.01
+
+
+def govern_joint_speeds(
+    model: Plant, x: np.ndarray, u: np.ndarray, dt: float, qd_max: np.ndarray
+) -> tuple[np.ndarray, bool]:
+    """``u`` with its arm torques changed so that no joint ends the period ``dt`` [s]
+    faster than ``qd_max`` [rad/s] (as far as the torque limits allow); also whether it
+    had to change anything."""
+    L = model.layout
+    tau_max = model.u_max[L.tau]
+    governed = u
+    for _ in range(3):
+        qd_next = model.rk4(x, governed, dt)[L.qd]
+        over = np.abs(qd_next) > qd_max
+        if not over.any():
+            break
+        dqdd = np.zeros(L.n)
+        dqdd[over] = (np.clip(qd_next[over], -qd_max[over], qd_max[over]) - qd_next[over]) / dt
+        # inverse dynamics is affine in q̈: the difference is M_qq Δq̈
+        dtau = model.arm_torque(x, u[:2], dqdd) - model.arm_torque(x, u[:2], np.zeros(L.n))
+        governed = governed.copy()
+        governed[L.tau] = np.clip(governed[L.tau] + dtau, -tau_max, tau_max)
+    return governed, governed is not u
