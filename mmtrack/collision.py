@@ -122,16 +122,23 @@ def distances(
     closest[:, 2] = np.clip(centres[:, 2], z_lo, z_hi)
     gap = centres - closest
     norm = np.linalg.norm(gap, axis=1)
-    inside = (r_xy < obstacle.radius) & (centres[:, 2] > z_lo) & (centres[:, 2] < z_hi)
-    depths = np.column_stack((obstacle.radius - r_xy, centres[:, 2] - z_lo, z_hi - centres[:, 2]))
-    axis = np.argmin(depths, axis=1)
-    inner = np.where(
-        (axis == 0)[:, None],
-        np.column_stack((unit_xy, np.zeros(len(centres)))),
-        np.where((axis == 1)[:, None], [0.0, 0.0, -1.0], [0.0, 0.0, 1.0]),
+    d = norm - radii
+    normal = gap / np.maximum(norm, 1e-12)[:, None]
+    inside = np.flatnonzero(
+        (r_xy < obstacle.radius) & (centres[:, 2] > z_lo) & (centres[:, 2] < z_hi)
     )
-    d = np.where(inside, -depths[np.arange(len(centres)), axis], norm) - radii
-    normal = np.where(inside[:, None], inner, gap / np.maximum(norm, 1e-12)[:, None])
+    if inside.size:  # centres inside: the nearest surface (side, bottom or top) gives the normal
+        z = centres[inside, 2]
+        depths = np.column_stack(
+            (obstacle.radius - r_xy[inside], z - z_lo[inside], z_hi[inside] - z)
+        )
+        axis = np.argmin(depths, axis=1)
+        d[inside] = -depths[np.arange(inside.size), axis] - radii[inside]
+        normal[inside] = np.where(
+            (axis == 0)[:, None],
+            np.column_stack((unit_xy[inside], np.zeros(inside.size))),
+            np.where((axis == 1)[:, None], [0.0, 0.0, -1.0], [0.0, 0.0, 1.0]),
+        )
     return d, normal
 
 

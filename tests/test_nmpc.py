@@ -125,7 +125,7 @@ def test_clearance_rows_keep_the_closest_pairs_per_stage(robot, controllers, ref
     dX = np.zeros((N, c.layout.nx))
     stage, coeff, lower, Cc, Cl = c._clearance_parameters(k, dX)
     all_stage, _, all_lower = c.clearance.rows(k, N, dX)
-    rows = c.nmpc.clearance_rows_per_stage
+    rows = c.config.clearance_rows_per_stage
     assert len(all_stage) > len(stage) > 0  # some rows had to be dropped
     for i in range(N):
         mine = np.sort(all_lower[all_stage == i])[::-1][:rows]

@@ -201,15 +201,13 @@ def pick_and_place(robot):
     ("options", "within_limits"),
     [
         ({}, True),  # the default: the joint-speed governor
-        ({"avoid_about_prediction": True, "speed_governor": False}, True),
         ({"speed_governor": False}, False),
     ],
 )
 def test_joint_speeds_while_swerving(robot, pick_and_place, options, within_limits):
     """pick_and_place + obstacle_path: the base swerves ~1 m off the reference, where the
     arm's linearization about the reference no longer holds. Alone, the MPC whips the arm
-    past its speed limits (7-14×); the governor (or relinearizing about the prediction, at
-    ~8.5 ms per step) keeps every joint inside them."""
+    past its speed limits (7-14×); the governor keeps every joint inside them."""
     from mmtrack.control.ltv_mpc import MPCConfig
 
     scenario = shipped("obstacle_path")

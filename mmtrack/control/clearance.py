@@ -42,6 +42,8 @@ class ClearanceRows:
     def add(self, obstacle: Obstacle) -> None:
         if self.spheres is None:
             raise ConfigError("the robot file has no collision spheres: cannot avoid obstacles")
+        if not self.obstacles:  # the first one: tabulate the spheres along the whole reference
+            self._fill(np.arange(len(self.X)))
         self.obstacles.append(obstacle)
 
     def _fill(self, samples: np.ndarray) -> None:
@@ -54,9 +56,13 @@ class ClearanceRows:
             self._C[j], self._G[j] = centres, J @ state_to_tangent(L, x)
             self._known[j] = True
 
-    def rows(self, k: int, N: int, dX: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def rows(
+        self, k: int, N: int, dX: np.ndarray, per_stage: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(stage, coefficient, lower)`` for the horizon starting at sample ``k``;
-        ``dX`` (N, nx) is the predicted deviation at samples ``k + 1 … k + N``."""
+        ``dX`` (N, nx) is the predicted deviation at samples ``k + 1 … k + N``. With
+        ``per_stage``, only the that many closest pairs of each stage (largest lower
+        bound) are kept, in stage order."""
         assert self.spheres is not None
         radii = self.spheres.radii
         n_s = len(radii)
@@ -79,4 +85,10 @@ class ClearanceRows:
             lower.append(self.margin - d[near] + np.einsum("rx,rx->r", grad, dX[i_stage]))
         if not stage_idx:
             return np.zeros(0, dtype=int), np.zeros((0, self.layout.nx)), np.zeros(0)
-        return np.concatenate(stage_idx), np.vstack(coeffs), np.concatenate(lower)
+        stage, coeff, low = np.concatenate(stage_idx), np.vstack(coeffs), np.concatenate(lower)
+        if per_stage is None:
+            return stage, coeff, low
+        order = np.lexsort((-low, stage))  # by stage, closest first
+        first = np.searchsorted(stage[order], stage[order])
+        keep = order[np.arange(order.size) - first < per_stage]
+        return stage[keep], coeff[keep], low[keep]

@@ -79,6 +79,7 @@ class MPCConfig:
     disturbance_gain: float = 0.2
     obstacle_margin: float = 0.10
     obstacle_activation: float = 0.5
+    clearance_rows_per_stage: int = 6
     stop_horizon: float = 0.3
     avoid_about_prediction: bool = False
     speed_governor: bool = True
@@ -107,6 +108,8 @@ class MPCConfig:
             raise ValueError("disturbance_gain must be in [0, 1]")
         if self.obstacle_margin < 0 or self.obstacle_activation <= self.obstacle_margin:
             raise ValueError("need 0 <= obstacle_margin < obstacle_activation")
+        if self.clearance_rows_per_stage < 1:
+            raise ValueError("clearance_rows_per_stage must be at least 1")
         if self.payload_tolerance <= 0:
             raise ValueError("payload_tolerance must be positive")
 
@@ -416,7 +419,9 @@ class LTVMPC:
             x_target=None if self._target is None else self._target[k + 1 : k + N + 1],
         )
         if self.obstacles:
-            stage, coeff, lower = self.clearance.rows(k, N, shifted)
+            stage, coeff, lower = self.clearance.rows(
+                k, N, shifted, per_stage=cfg.clearance_rows_per_stage
+            )
             problem = dataclasses.replace(
                 problem, lin_stage=stage, lin_coeff=coeff, lin_lower=lower
             )

@@ -12,7 +12,7 @@ CasADi articulated-body algorithm (:mod:`mmtrack.control.casadi_dynamics`) and `
 the same offset-free disturbance estimate. Stage costs, weights ``w_i``, input bounds
 (hard), soft state bounds (one exact-penalty slack), the end-effector target shift and
 the linearized obstacle-clearance rows (second slack, at most
-``clearance_rows_per_stage`` per stage, the closest kept) are those of the LTV-MPC, so
+``mpc.clearance_rows_per_stage`` per stage, the closest kept) are those of the LTV-MPC, so
 the comparison isolates the prediction model and the input parametrization. The
 cost on ``δx = X − X_ref`` uses the same end-effector weight ``CᵀWC`` (Gauss–Newton
 form about the reference). Solved by IPOPT (exact Hessian) or CasADi's
@@ -56,7 +56,6 @@ class NMPCConfig:
     qp_solver : QP solver of ``sqpmethod`` (a CasADi conic plugin: daqp, qrqp, osqp, …)
     max_iterations : NLP iterations per control step
     tolerance : NLP convergence tolerance
-    clearance_rows_per_stage : obstacle rows kept per stage (the closest pairs)
     """
 
     solver: str = "ipopt"
@@ -64,7 +63,6 @@ class NMPCConfig:
     qp_solver: str = "daqp"
     max_iterations: int = 50
     tolerance: float = 1e-6
-    clearance_rows_per_stage: int = 4
 
     def __post_init__(self) -> None:
         if self.solver not in NLP_SOLVERS:
@@ -73,8 +71,6 @@ class NMPCConfig:
             raise ValueError("nmpc.hessian must be 'exact' or 'gauss_newton'")
         if self.max_iterations < 1 or self.tolerance <= 0:
             raise ValueError("nmpc.max_iterations must be >= 1 and nmpc.tolerance > 0")
-        if self.clearance_rows_per_stage < 1:
-            raise ValueError("nmpc.clearance_rows_per_stage must be >= 1")
 
 
 class NMPC(LTVMPC):
@@ -144,7 +140,7 @@ class NMPC(LTVMPC):
         if self._built_for == key:
             return
         cfg, L = self.config, self.layout
-        N, nx, nu, rows = cfg.horizon, L.nx, L.nu, self.nmpc.clearance_rows_per_stage
+        N, nx, nu, rows = cfg.horizon, L.nx, L.nu, self.config.clearance_rows_per_stage
         F = self._discrete_model()
         X1 = ca.SX.sym("X", nx, N)  # X_1 … X_N; X_0 is the measured state (a parameter)
         U = ca.SX.sym("U", nu, N)
@@ -268,18 +264,14 @@ class NMPC(LTVMPC):
         """Clearance rows about the previous prediction, the closest ``rows`` per stage.
 
         Returns the kept ``(stage, coefficient, lower)`` and the padded parameter blocks."""
-        N, nx, rows = self.config.horizon, self.layout.nx, self.nmpc.clearance_rows_per_stage
+        N, nx, rows = self.config.horizon, self.layout.nx, self.config.clearance_rows_per_stage
         Cc, Cl = np.zeros((N, rows, nx)), np.full((N, rows), -1.0)
         if not self.obstacles:
             return np.zeros(0, dtype=int), np.zeros((0, nx)), np.zeros(0), Cc, Cl
-        stage, coeff, lower = self.clearance.rows(k, N, dX)
-        keep = np.zeros(len(stage), dtype=bool)
-        for i in np.unique(stage):
-            mine = np.flatnonzero(stage == i)
-            chosen = mine[np.argsort(-lower[mine])[:rows]]  # largest lower bound = closest
-            keep[chosen] = True
-            Cc[i, : chosen.size], Cl[i, : chosen.size] = coeff[chosen], lower[chosen]
-        return stage[keep], coeff[keep], lower[keep], Cc, Cl
+        stage, coeff, lower = self.clearance.rows(k, N, dX, per_stage=rows)
+        slot = np.arange(stage.size) - np.searchsorted(stage, stage)  # rank within its stage
+        Cc[stage, slot], Cl[stage, slot] = coeff, lower
+        return stage, coeff, lower, Cc, Cl
 
     @staticmethod
     def _shift(values: np.ndarray, block: int, tail: int = 0) -> np.ndarray:
@@ -326,7 +318,7 @@ class NMPC(LTVMPC):
         args = {"x0": w0, "p": p, "lbx": self._lbw, "ubx": self._ubw}
         args |= {"lbg": self._lbg, "ubg": self._ubg}
         if self._lam_x0 is not None and self._lam_g0 is not None:
-            block = nx + 2 * self.bounded.size + self.nmpc.clearance_rows_per_stage
+            block = nx + 2 * self.bounded.size + self.config.clearance_rows_per_stage
             args["lam_x0"] = np.concatenate(
                 (
                     self._shift(self._lam_x0[: nx * N], nx),

@@ -17,6 +17,7 @@ mpc:
   disturbance_gain: 0.2       # offset-free tracking: gain of the disturbance estimate
   obstacle_margin: 0.10       # m, clearance kept from every obstacle seen
   obstacle_activation: 0.5    # m, sphere-obstacle pairs closer than this enter the QP
+  clearance_rows_per_stage: 6 # of those, the closest per stage (past the post: 366 rows -> at most 240)
   stop_horizon: 0.3           # s, a collision predicted this soon whatever we do -> controlled stop
   avoid_about_prediction: false  # relinearize about the prediction while avoiding (safer, ~8 ms/step)
   speed_governor: true        # check each command with the nonlinear model; land an overspeeding joint on its limit

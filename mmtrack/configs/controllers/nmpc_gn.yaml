@@ -6,6 +6,5 @@ nmpc:
   hessian: gauss_newton
   max_iterations: 50
   tolerance: 1.0e-6
-  clearance_rows_per_stage: 4
 mpc:
   basis: identity            # one free input per stage (no input parametrization)

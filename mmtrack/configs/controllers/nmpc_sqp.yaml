@@ -9,6 +9,5 @@ nmpc:
   qp_solver: daqp
   max_iterations: 20
   tolerance: 1.0e-6
-  clearance_rows_per_stage: 4
 mpc:
   basis: identity            # one free input per stage (no input parametrization)
