@@ -47,3 +47,21 @@ def test_an_overspeeding_joint_lands_on_its_limit(robot):
         others = np.arange(6) != j
         np.testing.assert_allclose(after[others], before[others], atol=0.05 * robot.qd_max[0])
         checked += 1
+
+
+def test_the_check_is_skipped_only_near_the_reference_and_far_from_the_limits(robot):
+    from mmtrack.control.governor import trusted
+    from mmtrack.plant import StateLayout
+
+    L = StateLayout(robot.n_arm)
+    x_next = np.zeros(17)
+    x_next[11:] = 0.5 * robot.qd_max
+    dx = np.zeros(17)
+    dx[:3] = [1.0, -1.0, 0.8]  # where the base stands does not change the arm's dynamics
+    assert trusted(L, dx, x_next, robot)
+    for j, value in ((6, 0.2), (12, 1.0), (3, 0.3)):  # a joint, a joint speed, the base speed
+        far = dx.copy()
+        far[j] = value
+        assert not trusted(L, far, x_next, robot)
+    x_next[13] = 0.8 * robot.qd_max[2]
+    assert not trusted(L, dx, x_next, robot)

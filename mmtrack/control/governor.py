@@ -9,18 +9,37 @@ joint would end the period beyond its limit, changes the arm torques by
 ``M_qq Δq̈`` with ``Δq̈`` landing that joint on its limit and leaving the other
 joints' accelerations as they were (a Newton step on the end-of-period speeds,
 repeated up to three times: over one period the speeds are not linear in the
-torque). It is inactive on a command that respects the limits.
+torque). It is inactive on a command that respects the limits, and not even evaluated
+where the linear prediction can be trusted (:func:`trusted`): near the reference, with
+every predicted joint speed well inside its limit.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from mmtrack.plant import Plant
+from mmtrack.plant import Plant, StateLayout
+from mmtrack.robot import RobotModel
 
 # the governor aims 1 % under the limits: it lands the joint at the end of the period,
 # and within the period the nonlinear motion overshoots that by a fraction of a percent
 GOVERNOR_MARGIN = 0.01
+# where the linearization about the reference is trusted: deviations up to these
+NEAR_JOINT, NEAR_JOINT_SPEED, NEAR_TWIST = 0.05, 0.5, 0.1  # rad, rad/s, m/s and rad/s
+NEAR_LIMIT = 0.7  # and predicted joint speeds below this fraction of their limits
+
+
+def trusted(layout: StateLayout, dx: np.ndarray, x_next: np.ndarray, robot: RobotModel) -> bool:
+    """Whether the MPC's linear prediction ``x_next`` can stand without the nonlinear check:
+    the state deviation ``dx`` from the reference is small (the arm's dynamics depend on the
+    twist, the joints and their speeds, not on where the base stands) and no predicted joint
+    speed is near its limit."""
+    return bool(
+        np.abs(dx[layout.q]).max() <= NEAR_JOINT
+        and np.abs(dx[layout.qd]).max() <= NEAR_JOINT_SPEED
+        and np.abs(dx[layout.twist]).max() <= NEAR_TWIST
+        and np.all(np.abs(x_next[layout.qd]) <= NEAR_LIMIT * robot.qd_max)
+    )
 
 
 def govern_joint_speeds(

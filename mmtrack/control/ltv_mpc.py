@@ -22,7 +22,7 @@ from mmtrack.control.base import ControlOutput
 from mmtrack.control.basis import BASES, input_basis
 from mmtrack.control.clearance import ClearanceRows
 from mmtrack.control.condense import SLACKS, LTVProblem, condense, predict
-from mmtrack.control.governor import GOVERNOR_MARGIN, govern_joint_speeds
+from mmtrack.control.governor import GOVERNOR_MARGIN, govern_joint_speeds, trusted
 from mmtrack.control.linearize import (
     reference_trajectory,
     rk4_step_jacobians,
@@ -445,7 +445,7 @@ class LTVMPC:
             self._dU = np.vstack((self._dU[1:], np.zeros((1, L.nu))))  # shifted previous plan
             dx1 = A[0] @ dx0 + B[0] @ self._dU[0] + r[0]
         u = U[0] + self._dU[0]
-        if cfg.speed_governor:
+        if cfg.speed_governor and not trusted(self.layout, dx0, self.X[k + 1] + dx1, self.robot):
             governed, changed = govern_joint_speeds(
                 self.model, x, u, self.dt, (1.0 - GOVERNOR_MARGIN) * self.robot.qd_max
             )

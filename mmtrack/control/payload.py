@@ -34,6 +34,10 @@ GYRATION_MAX = 0.2  # m, largest radius of gyration of a graspable part
 class PayloadEstimator:
     """Recursive least squares of ``θ = (m, J)`` from the arm's torque residuals.
 
+    In information form: ``Λ ← λ Λ + (1 − λ) Λ₀ + HᵀH / σ²``, ``b ← λ b + Hᵀ r / σ²``,
+    ``θ = Λ⁻¹ b`` — exponential forgetting that relaxes towards the prior ``Λ₀`` (zero
+    payload) instead of winding the covariance up when nothing excites the estimate.
+
     Parameters
     ----------
     robot
@@ -61,14 +65,15 @@ class PayloadEstimator:
         self.layout = self.model.layout
         self.dt, self.forgetting, self.max_mass = dt, forgetting, max_mass
         self.noise_variance = noise**2
-        self.P0 = np.diag([max_mass**2, (max_mass * GYRATION_MAX**2) ** 2])
+        self.prior = np.diag([max_mass**-2, (max_mass * GYRATION_MAX**2) ** -2])  # Λ₀
         self.baseline = np.zeros(self.layout.n)  # N m, torque residual without a payload
         self.reset()
 
     def reset(self) -> None:
         """Forget the payload (the gripper is open)."""
         self.theta = np.zeros(2)  # the filter's unconstrained estimate
-        self.P = self.P0.copy()
+        self.information = self.prior.copy()  # Λ
+        self.evidence = np.zeros(2)  # b
 
     @property
     def mass(self) -> float:
@@ -97,20 +102,12 @@ class PayloadEstimator:
 
     def update(self, x_prev: np.ndarray, u_prev: np.ndarray, x: np.ndarray) -> None:
         """One RLS step from the transition ``x_prev → x`` under the applied ``u_prev``."""
-        L = self.layout
         residual, x_mid, qdd = self._residual(x_prev, u_prev, x)
-        residual -= self.baseline
         H = self.model.payload_regressor(x_mid, u_prev, qdd)  # (n, 2)
-        lam, P = self.forgetting, self.P
-        S = lam * self.noise_variance * np.eye(L.n) + H @ P @ H.T
-        K = np.linalg.solve(S, H @ P).T  # P Hᵀ S⁻¹ (S and P symmetric)
-        self.theta = self.theta + K @ (residual - H @ self.theta)
-        P = (P - K @ H @ P) / lam
-        P = 0.5 * (P + P.T)
-        # no excitation: forgetting alone must not wind the covariance up past the prior
-        if np.trace(P) > np.trace(self.P0):
-            P *= np.trace(self.P0) / np.trace(P)
-        self.P = P
+        lam, weight = self.forgetting, 1.0 / self.noise_variance
+        self.information = lam * self.information + (1.0 - lam) * self.prior + weight * H.T @ H
+        self.evidence = lam * self.evidence + weight * H.T @ (residual - self.baseline)
+        self.theta = np.linalg.solve(self.information, self.evidence)
 
 
 class GraspedPayload:
