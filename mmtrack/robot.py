@@ -236,15 +236,15 @@ class RobotModel:
         and its rates, wheel and tool speed) at ``fraction`` of its value; joint position
         limits unchanged. Shares the pinocchio model."""
         lim = self.limits
-        scaled = {
-            f.name: (
-                tuple(fraction * np.asarray(getattr(lim, f.name)))
-                if f.name.startswith("joint_") and not f.name.startswith("joint_position")
-                else fraction * getattr(lim, f.name)
-            )
-            for f in dataclasses.fields(lim)
-            if not f.name.startswith("joint_position")
-        }
+        scaled: dict[str, object] = {}
+        for f in dataclasses.fields(lim):
+            value = getattr(lim, f.name)
+            if not f.name.startswith("joint_position"):
+                scaled[f.name] = (
+                    tuple(fraction * v for v in value)
+                    if isinstance(value, tuple)
+                    else fraction * value
+                )
         other = copy.copy(self)
         other.limits = dataclasses.replace(lim, **scaled)
         other.qd_max, other.qdd_max, other.tau_max = (

@@ -61,8 +61,8 @@ class ClearanceRows:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(stage, coefficient, lower)`` for the horizon starting at sample ``k``;
         ``dX`` (N, nx) is the predicted deviation at samples ``k + 1 … k + N``. With
-        ``per_stage``, only the that many closest pairs of each stage (largest lower
-        bound) are kept, in stage order."""
+        ``per_stage``, only that many pairs of each stage are kept, the closest (largest
+        lower bound), in stage order."""
         assert self.spheres is not None
         radii = self.spheres.radii
         n_s = len(radii)

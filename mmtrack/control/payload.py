@@ -13,12 +13,13 @@ with ``Y = ∂τ/∂θ`` from :meth:`mmtrack.plant.Plant.payload_regressor`. (In
 accelerations the effect is far from linear: on the wrist joints a 3 kg part
 outweighs the links' own inertia, and a one-step linearization there finds 0.5 of
 3 kg.) A recursive least-squares filter with exponential forgetting turns the
-residuals, less the residual the model already had before the gripper closed
-(model mismatch is not payload: a running average of the torque residual while the
-gripper is open, frozen while it holds), into ``θ̂``; the controller's model carries ``θ̂`` projected onto physical
-values (``0 ≤ m ≤ max_mass``, ``0 ≤ J ≤ m ρ²`` with a radius of gyration ρ ≤ 0.2 m)
-while the filter itself stays unconstrained (clipping inside the filter stalls it
-when a transient estimate leaves the box). Gravity alone excites ``m``.
+residuals into ``θ̂``, less the residual the model already had before the gripper
+closed (model mismatch is not payload: a running average of the torque residual
+while the gripper is open, frozen while it holds). The controller's model carries
+``θ̂`` projected onto physical values (``0 ≤ m ≤ max_mass``, ``0 ≤ J ≤ m ρ²`` with a
+radius of gyration ρ ≤ 0.2 m) while the filter itself stays unconstrained (clipping
+inside the filter stalls it when a transient estimate leaves the box). Gravity alone
+excites ``m``.
 """
 
 from __future__ import annotations
