@@ -30,7 +30,8 @@ def test_regressor_is_the_exact_torque_of_a_payload(robot):
         u = np.concatenate((rng.normal(size=2), np.zeros(6)))
         qdd = rng.normal(size=6)
         added = loaded.arm_torque(x, u[:2], qdd) - free.arm_torque(x, u[:2], qdd)
-        Y = free.payload_regressor(x, u, qdd)
+        tau, Y = free.payload_regressor(x, u, qdd)
+        np.testing.assert_allclose(tau, free.arm_torque(x, u[:2], qdd), atol=1e-9)
         np.testing.assert_allclose(Y @ [m, J], added, atol=1e-9 * max(1.0, np.abs(added).max()))
     # the sphere of set_payload is the same payload with J = 0.4 m r²
     sphere, same = Plant(robot), Plant(robot)
@@ -116,3 +117,33 @@ def test_the_model_carries_the_estimate_only_while_holding(robot):
     told = GraspedPayload(robot, DT, holding=(0.0, 10.0), tolerance=0.1)
     told.tell(3.0)
     assert told.observe(0.04, x, u, x, 0.02) is None
+
+
+@pytest.mark.parametrize(
+    ("names", "mass"), [(["noise_delay"], 0.0), (["payload", "noise_delay"], 3.0)]
+)
+def test_estimate_learns_from_measurements_behind_a_delay(robot, names, mass):
+    """Behind the delay compensation the MPC sees predicted states; the estimate must be fed
+    the measured ones (fed its own model's predictions, it chased itself: on this reference
+    noise + delay alone made the loop diverge at 6.3 s). Sensor noise, one-period delay,
+    no part or an unknown 3 kg one."""
+    from mmtrack.disturbances import scenario_plant
+    from mmtrack.io.plan_files import read_plan_file
+    from mmtrack.plan_check import build_plan
+    from mmtrack.retime import RetimeConfig, retime
+    from mmtrack.scenario import load_scenarios
+    from mmtrack.simulate import simulate
+    from mmtrack.tracking import load_simulate_config, make_controller, scenario_path
+
+    from .conftest import TRAJECTORIES
+
+    plan = build_plan(read_plan_file(TRAJECTORIES / "straight_pass.yaml"), robot)
+    reference = retime(robot, plan, RetimeConfig(headroom=0.05)).reference
+    scenario = load_scenarios([scenario_path(n) for n in names])
+    plant = scenario_plant(robot, scenario, PlantConfig())
+    controller = make_controller(robot, load_simulate_config(None, None, []), scenario)
+    summary = simulate(robot, plant, reference, controller, scenario=scenario, seed=1).summary
+    assert summary["errors"]["all"]["ee_position"]["rms"] <= 10e-3
+    assert summary["grasp_to_true_part"]["success"]
+    assert controller.measured is False  # the wrapper fed it the measurements
+    assert controller.payload.carried[0] == pytest.approx(mass, rel=0.1, abs=0.2)

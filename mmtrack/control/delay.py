@@ -43,6 +43,8 @@ class DelayCompensated:
 
     def reset(self, reference: Reference) -> None:
         self._controller.reset(reference)
+        if hasattr(self._controller, "observe"):  # it learns from measurements, not predictions
+            self._controller.measured = False
         self._dt = reference.dt
         own = getattr(self._controller, "model", None)
         self._model = own if isinstance(own, Plant) else Plant(self._robot, PlantConfig())
@@ -51,6 +53,8 @@ class DelayCompensated:
 
     def step(self, k: int, x: np.ndarray, u_prev: np.ndarray) -> ControlOutput:
         assert self._model is not None
+        if hasattr(self._controller, "observe"):
+            self._controller.observe(k, x, u_prev)  # the measured transition, applied input
         x_ahead = x
         for u in self._pending:  # the commands already on their way
             x_ahead = self._model.rk4(x_ahead, u, self._dt)

@@ -147,6 +147,7 @@ class LTVMPC:
         shrink = cfg.state_margin * 0.5 * (hi - lo)
         self.x_lo, self.x_hi = lo + shrink, hi - shrink
         self.bounded = np.r_[3, 4, np.arange(5, L.nx)]  # v, ω, q, q̇
+        self.measured = True  # step() receives measured states (see observe)
 
     # -- preparation -------------------------------------------------------
     def reset(self, reference: Reference) -> None:
@@ -181,7 +182,7 @@ class LTVMPC:
         self._observed[[0, 1, 2]] = True
         self._observed[L.qd] = True
         self._x_predicted: np.ndarray | None = None
-        self._last: tuple[float, np.ndarray] | None = None  # time and state of the last step
+        self._last: tuple[float, np.ndarray] | None = None  # time and state last observed
         grasp, place = reference.grasp_window, reference.place_window
         self.payload = GraspedPayload(
             self.robot,
@@ -287,8 +288,13 @@ class LTVMPC:
         self.model.set_payload_inertia(mass, rotational)
         self._linearized[:] = False
 
-    def _estimate_payload(self, t: float, x: np.ndarray, u_prev: np.ndarray) -> None:
-        """Fold the last transition into the payload estimate (while holding an unknown part)."""
+    def observe(self, k: int, x: np.ndarray, u_prev: np.ndarray) -> None:
+        """The *measured* state at sample ``k`` after ``u_prev`` was applied over the last
+        period: folded into the payload estimate (while holding a part it was not told of).
+        :meth:`step` calls it itself unless a wrapper feeds it predicted states
+        (``measured = False``, :class:`mmtrack.control.delay.DelayCompensated`): an
+        estimate fed by its own model's predictions chases itself."""
+        t = float(self.t[min(k, len(self.t) - 1)])
         if self.config.estimate_payload and self._last is not None:
             carry = self.payload.observe(t, self._last[1], u_prev, x, self._last[0])
             if carry is not None:
@@ -382,7 +388,8 @@ class LTVMPC:
             return self._stop(x)
         self._dx0 = dx0 = state_difference(x, self.X[k])
         self._update_disturbance(x)
-        self._estimate_payload(float(self.t[k]), x, u_prev)
+        if self.measured:
+            self.observe(k, x, u_prev)
         A, B, r = self._horizon_model(k)
         r = r + self._disturbance
         Q = self.Q[k + 1 : k + N + 1]

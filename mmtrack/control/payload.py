@@ -86,25 +86,23 @@ class PayloadEstimator:
         """Estimated rotational inertia about the payload's centre [kg m²] (physical)."""
         return float(np.clip(self.theta[1], 0.0, self.mass * GYRATION_MAX**2))
 
-    def _residual(
-        self, x_prev: np.ndarray, u_prev: np.ndarray, x: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Torque residual [N m] of the transition ``x_prev → x`` under ``u_prev``, with the
-        mid-period state and the mean joint acceleration it was evaluated at."""
-        L = self.layout
-        x_mid = 0.5 * (x_prev + x)
-        qdd = (x[L.qd] - x_prev[L.qd]) / self.dt
-        return u_prev[L.tau] - self.model.arm_torque(x_mid, u_prev[:2], qdd), x_mid, qdd
+    def _motion(self, x_prev: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The mid-period state and the mean joint acceleration [rad/s²] of ``x_prev → x``."""
+        qd = self.layout.qd
+        return 0.5 * (x_prev + x), (x[qd] - x_prev[qd]) / self.dt
 
     def update_baseline(self, x_prev: np.ndarray, u_prev: np.ndarray, x: np.ndarray) -> None:
-        """The gripper is open: average the residual the model has without any payload."""
-        residual = self._residual(x_prev, u_prev, x)[0]
+        """The gripper is open: average the torque residual [N m] the model has without any
+        payload over the transition ``x_prev → x`` under the applied ``u_prev``."""
+        x_mid, qdd = self._motion(x_prev, x)
+        residual = u_prev[self.layout.tau] - self.model.arm_torque(x_mid, u_prev[:2], qdd)
         self.baseline += (1.0 - self.forgetting) * (residual - self.baseline)
 
     def update(self, x_prev: np.ndarray, u_prev: np.ndarray, x: np.ndarray) -> None:
         """One RLS step from the transition ``x_prev → x`` under the applied ``u_prev``."""
-        residual, x_mid, qdd = self._residual(x_prev, u_prev, x)
-        H = self.model.payload_regressor(x_mid, u_prev, qdd)  # (n, 2)
+        x_mid, qdd = self._motion(x_prev, x)
+        tau, H = self.model.payload_regressor(x_mid, u_prev, qdd)  # (n,), (n, 2)
+        residual = u_prev[self.layout.tau] - tau
         lam, weight = self.forgetting, 1.0 / self.noise_variance
         self.information = lam * self.information + (1.0 - lam) * self.prior + weight * H.T @ H
         self.evidence = lam * self.evidence + weight * H.T @ (residual - self.baseline)

@@ -9,3 +9,4 @@ nmpc:
   tolerance: 1.0e-6
 mpc:
   basis: identity            # one free input per stage (no input parametrization)
+  clearance_rows_per_stage: 4  # the closest obstacle rows per stage (fixed NLP size)
