@@ -115,8 +115,11 @@ def test_the_model_carries_the_estimate_only_while_holding(robot):
     assert carried[-1] == 0.0 and grasped.updates >= 1
     # told: the estimate stays out of it
     told = GraspedPayload(robot, DT, holding=(0.0, 10.0), tolerance=0.1)
-    told.tell(3.0)
+    told.tell(3.0, 0.003)
     assert told.observe(0.04, x, u, x, 0.02) is None
+    # the gripper opens at the end of the holding window, asked at the time a command acts
+    assert not told.opens(9.98) and told.opens(10.0) and told.carried == (0.0, 0.0)
+    assert not told.opens(10.02) and not told.known
 
 
 @pytest.mark.parametrize(

@@ -279,8 +279,9 @@ class LTVMPC:
 
     def set_payload(self, mass: float, radius: float) -> None:
         """The controller's model carries (or drops) a known payload from now on."""
-        self.payload.tell(mass)
-        self._carry(mass, 0.4 * mass * radius**2)
+        rotational = 0.4 * mass * radius**2
+        self.payload.tell(mass, rotational)
+        self._carry(mass, rotational)
 
     def _carry(self, mass: float, rotational: float) -> None:
         """The model's payload changes: the linearizations along the reference are stale.
@@ -390,6 +391,8 @@ class LTVMPC:
         self._update_disturbance(x)
         if self.measured:
             self.observe(k, x, u_prev)
+        if self.payload.opens(float(self.t[k])):  # the gripper opens when this command acts
+            self._carry(0.0, 0.0)
         A, B, r = self._horizon_model(k)
         r = r + self._disturbance
         Q = self.Q[k + 1 : k + N + 1]

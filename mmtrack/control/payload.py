@@ -129,10 +129,22 @@ class GraspedPayload:
         self.known = False
         self.updates = 0  # model changes made from the estimate
 
-    def tell(self, mass: float) -> None:
+    def tell(self, mass: float, rotational: float) -> None:
         """The payload is known from now on (0: the known payload was released)."""
         self.known = mass > 0
+        self.carried = (mass, rotational)
         self.estimator.reset()
+
+    def opens(self, t: float) -> bool:
+        """Whether the gripper has opened by ``t`` [s] with a payload still in the model;
+        then it is out of the model from now on. Asked with the time a command will act
+        (behind an actuator delay that is later than the measurement): a command that
+        still holds up a released part whips the wrist."""
+        if t < self.holding[1] or self.carried == (0.0, 0.0):
+            return False
+        self.estimator.reset()
+        self.carried, self.known = (0.0, 0.0), False
+        return True
 
     def observe(
         self, t: float, x_prev: np.ndarray, u_prev: np.ndarray, x: np.ndarray, t_prev: float
@@ -145,11 +157,7 @@ class GraspedPayload:
         if not start <= t_prev < end:  # the gripper was open over the transition
             self.estimator.update_baseline(x_prev, u_prev, x)
         if not start <= t < end:
-            if self.carried == (0.0, 0.0):
-                return None
-            self.estimator.reset()  # the gripper opened
-            self.carried = (0.0, 0.0)
-            return self.carried
+            return self.carried if self.opens(t) else None
         if start <= t_prev:  # the transition already carried the part
             self.estimator.update(x_prev, u_prev, x)
         m, J = self.estimator.mass, self.estimator.rotational
