@@ -37,13 +37,16 @@ class DelayCompensated:
         self._controller, self._robot, self.periods = controller, robot, periods
         self._pending: deque[np.ndarray] = deque()
         self._model: Plant | None = None
+        self._learns = False
 
     def __getattr__(self, name: str) -> object:
         return getattr(self._controller, name)
 
     def reset(self, reference: Reference) -> None:
         self._controller.reset(reference)
-        if hasattr(self._controller, "observe"):  # it learns from measurements, not predictions
+        # a controller that learns from measurements gets them, not the predictions below
+        self._learns = hasattr(self._controller, "observe")
+        if self._learns:
             self._controller.measured = False
         self._dt = reference.dt
         own = getattr(self._controller, "model", None)
@@ -53,7 +56,7 @@ class DelayCompensated:
 
     def step(self, k: int, x: np.ndarray, u_prev: np.ndarray) -> ControlOutput:
         assert self._model is not None
-        if hasattr(self._controller, "observe"):
+        if self._learns:
             self._controller.observe(k, x, u_prev)  # the measured transition, applied input
         x_ahead = x
         for u in self._pending:  # the commands already on their way
