@@ -92,3 +92,22 @@ class ClearanceRows:
         first = np.searchsorted(stage[order], stage[order])
         keep = order[np.arange(order.size) - first < per_stage]
         return stage[keep], coeff[keep], low[keep]
+
+
+def collision_unavoidable(
+    rows: np.ndarray | None,
+    coeff: np.ndarray | None,
+    lower: np.ndarray | None,
+    dX: np.ndarray,
+    margin: float,
+    soon: int,
+) -> bool:
+    """Whether the optimal prediction ``dX`` (N, nx) still violates a clearance row
+    (``stage, coefficient, lower`` as from :meth:`ClearanceRows.rows`) within the first
+    ``soon`` stages: then no input keeps the robot clear within its limits."""
+    if rows is None or coeff is None or lower is None or not len(rows):
+        return False
+    # predicted clearance of every row: margin − lower + grad · δx
+    predicted = margin - lower + np.einsum("rx,rx->r", coeff, dX[rows])
+    early = rows < soon
+    return bool(early.any() and predicted[early].min() < 0.0)

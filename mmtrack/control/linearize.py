@@ -100,6 +100,24 @@ def rk4_step_jacobians(
     return x_next, A, B
 
 
+def linearize_along(
+    plant: Plant, X: np.ndarray, U: np.ndarray, dx0: np.ndarray, dU: np.ndarray, h: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, B, r)`` of the deviation model ``δx⁺ = A δx + B δu + r`` about the rollout from
+    ``X[0] + dx0`` under the inputs ``U + dU`` (N, nu), instead of about the reference ``X``
+    (N + 1, nx): N linearizations, each at the rolled-out state."""
+    N = len(U)
+    A = np.empty((N, X.shape[1], X.shape[1]))
+    B = np.empty((N, X.shape[1], U.shape[1]))
+    r = np.empty((N, X.shape[1]))
+    dx = dx0
+    for i in range(N):
+        x_next, A[i], B[i] = rk4_step_jacobians(plant, X[i] + dx, U[i] + dU[i], h)
+        r[i] = state_difference(x_next, X[i + 1]) - A[i] @ dx - B[i] @ dU[i]
+        dx = state_difference(x_next, X[i + 1])
+    return A, B, r
+
+
 def reference_trajectory(reference: Reference) -> tuple[np.ndarray, np.ndarray]:
     """Reference states ``(K, 5 + 2n)`` and inputs ``(K, 2 + n)`` in the plant's layout."""
     X = np.column_stack((reference.base, reference.v, reference.omega, reference.q, reference.qd))

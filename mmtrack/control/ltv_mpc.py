@@ -20,15 +20,17 @@ import numpy as np
 
 from mmtrack.control.base import ControlOutput
 from mmtrack.control.basis import BASES, input_basis
-from mmtrack.control.clearance import ClearanceRows
+from mmtrack.control.clearance import ClearanceRows, collision_unavoidable
 from mmtrack.control.condense import SLACKS, LTVProblem, condense, predict
 from mmtrack.control.governor import GOVERNOR_MARGIN, govern_joint_speeds, trusted
 from mmtrack.control.linearize import (
+    linearize_along,
     reference_trajectory,
     rk4_step_jacobians,
     state_difference,
     state_to_tangent,
 )
+from mmtrack.control.part_target import part_target
 from mmtrack.control.payload import GraspedPayload
 from mmtrack.control.qp import QPSolver
 from mmtrack.control.stop import controlled_stop
@@ -238,30 +240,12 @@ class LTVMPC:
         return C.T @ We @ C + np.diag(diag)
 
     def set_part_offset(
-        self,
-        offset: np.ndarray,
-        yaw: float,
-        t_perceived: float,
-        window: tuple[float, float],
-        ramp_in: float = 0.5,
-        ramp_out: float = 1.0,
+        self, offset: np.ndarray, yaw: float, t_perceived: float, window: tuple[float, float]
     ) -> None:
-        """Move the end-effector target by ``offset`` [m] (world) and ``yaw`` [rad] from
-        ``t_perceived`` on: ramped in over ``ramp_in`` [s], held through the grasp
-        ``window``, ramped out over ``ramp_out`` [s] after it. The arm takes the shift
-        (least-norm joint change through the EE Jacobian at the reference)."""
-        L, t = self.layout, self.t
-        rise = np.clip((t - t_perceived) / ramp_in, 0.0, 1.0)
-        fall = np.clip(1.0 - (t - window[1]) / ramp_out, 0.0, 1.0)
-        alpha = np.minimum(rise, fall)
-        alpha = alpha * alpha * (3 - 2 * alpha)  # smooth: no step in the target's rate
-        d6 = np.concatenate((offset, [0.0, 0.0, yaw]))
-        target = np.zeros((len(self.X), L.nx))
-        for j in np.flatnonzero(alpha > 0):
-            x = self.X[j]
-            J = self.robot.ee_jacobian(x[:3], x[L.q])[:, 3:]
-            target[j, L.q] = alpha[j] * np.linalg.lstsq(J, d6, rcond=None)[0]
-        self._target = target
+        """The part is ``offset`` [m] / ``yaw`` [rad] from where the plan said, perceived at
+        ``t_perceived`` [s]: the EE target moves to it through the grasp ``window``
+        (:func:`mmtrack.control.part_target.part_target`)."""
+        self._target = part_target(self.robot, self.X, self.t, offset, yaw, t_perceived, window)
 
     def add_obstacle(self, obstacle: Obstacle) -> None:
         """From now on the controller keeps its collision spheres clear of ``obstacle``."""
@@ -329,7 +313,14 @@ class LTVMPC:
             # while avoiding, the robot leaves the reference: expand about the prediction
             try:
                 with np.errstate(all="ignore"):
-                    A, B, r = self._about_prediction(k)
+                    A, B, r = linearize_along(
+                        self.model,
+                        self.X[k : k + cfg.horizon + 1],
+                        self.U[k : k + cfg.horizon],
+                        self._dx0,
+                        np.vstack((self._dU[1:], self._dU[-1:])),  # the last plan, one stage on
+                        self.dt,
+                    )
             except np.linalg.LinAlgError:  # the rollout left the model's domain
                 A = np.full(1, np.nan)
             if np.isfinite(A).all() and np.isfinite(B).all() and np.isfinite(r).all():
@@ -339,22 +330,6 @@ class LTVMPC:
         for j in np.flatnonzero(~self._linearized[k : k + N]) + k:
             self._linearize(int(j))
         return self._A[k : k + N], self._B[k : k + N], self._r[k : k + N]
-
-    def _about_prediction(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Linearization about the previous prediction, shifted by one stage."""
-        N = self.config.horizon
-        dU = np.vstack((self._dU[1:], self._dU[-1:]))
-        A = np.empty((N, self.layout.nx, self.layout.nx))
-        B = np.empty((N, self.layout.nx, self.layout.nu))
-        r = np.empty((N, self.layout.nx))
-        dx = self._dx0
-        for i in range(N):
-            j = k + i
-            xp, up = self.X[j] + dx, self.U[j] + dU[i]
-            x_next, A[i], B[i] = rk4_step_jacobians(self.model, xp, up, self.dt)
-            r[i] = state_difference(x_next, self.X[j + 1]) - A[i] @ dx - B[i] @ dU[i]
-            dx = state_difference(x_next, self.X[j + 1])
-        return A, B, r
 
     def _update_disturbance(self, x: np.ndarray) -> None:
         """Offset-free tracking: integrate the one-step prediction error of the observed states."""
@@ -370,15 +345,9 @@ class LTVMPC:
         lower: np.ndarray | None,
         dX: np.ndarray,
     ) -> bool:
-        """Whether the optimal prediction ``dX`` (N, nx) still violates a clearance row
-        (``stage, coefficient, lower`` as from :class:`ClearanceRows`) within the stop
-        horizon: then no input keeps the robot clear within its limits."""
-        if rows is None or coeff is None or lower is None or not len(rows):
-            return False
-        # predicted clearance of every row: margin − lower + grad · δx
-        predicted = self.config.obstacle_margin - lower + np.einsum("rx,rx->r", coeff, dX[rows])
-        soon = rows < max(1, round(self.config.stop_horizon / self.dt))
-        return bool(soon.any() and predicted[soon].min() < 0.0)
+        """:func:`collision_unavoidable` within this controller's stop horizon."""
+        soon = max(1, round(self.config.stop_horizon / self.dt))
+        return collision_unavoidable(rows, coeff, lower, dX, self.config.obstacle_margin, soon)
 
     # -- the step ----------------------------------------------------------
     def step(self, k: int, x: np.ndarray, u_prev: np.ndarray) -> ControlOutput:
