@@ -191,6 +191,19 @@ def test_everything_at_once_has_no_collision(robot, references):
     assert summary["grasp_to_true_part"]["success"]
 
 
+def test_everything_on_pick_and_place_keeps_the_joints_near_their_speed_limits(
+    robot, pick_and_place
+):
+    """The hardest run: a 0.6 m swerve with an unknown 3 kg part, slip, noise and delay.
+    With the braking reserve while avoiding, the joints stay within 5 % of their speed
+    limits (without it, wrist 1 reached 2×)."""
+    run = run_scenario(robot, pick_and_place, shipped("everything"), seed=1)
+    assert run.summary["collision_count"] == 0
+    assert run.summary["grasp_to_true_part"]["success"]
+    peak = np.abs(run.state[:, 5 + robot.n_arm :]).max(axis=0) / robot.qd_max
+    assert peak.max() <= 1.05
+
+
 @pytest.fixture(scope="module")
 def pick_and_place(robot):
     plan = build_plan(read_plan_file(TRAJECTORIES / "pick_and_place.yaml"), robot)

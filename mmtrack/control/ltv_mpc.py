@@ -85,6 +85,7 @@ class MPCConfig:
     stop_horizon: float = 0.3
     avoid_about_prediction: bool = False
     speed_governor: bool = True
+    avoid_speed_fraction: float = 0.8
     estimate_payload: bool = True
     payload_tolerance: float = 0.1
     weights: MPCWeights = field(default_factory=MPCWeights)
@@ -112,6 +113,8 @@ class MPCConfig:
             raise ValueError("need 0 <= obstacle_margin < obstacle_activation")
         if self.clearance_rows_per_stage < 1:
             raise ValueError("clearance_rows_per_stage must be at least 1")
+        if not 0.0 < self.avoid_speed_fraction <= 1.0:
+            raise ValueError("avoid_speed_fraction must be in (0, 1]")
         if self.payload_tolerance <= 0:
             raise ValueError("payload_tolerance must be positive")
 
@@ -149,6 +152,10 @@ class LTVMPC:
         shrink = cfg.state_margin * 0.5 * (hi - lo)
         self.x_lo, self.x_hi = lo + shrink, hi - shrink
         self.bounded = np.r_[3, 4, np.arange(5, L.nx)]  # v, ω, q, q̇
+        # while avoiding, the prediction is least reliable: keep a braking reserve on q̇
+        reserve = np.ones(L.nx)
+        reserve[L.qd] = cfg.avoid_speed_fraction
+        self.avoiding_bounds = reserve[self.bounded] * self.x_lo, reserve[self.bounded] * self.x_hi
         self.measured = True  # step() receives measured states (see observe)
 
     # -- preparation -------------------------------------------------------
@@ -373,6 +380,7 @@ class LTVMPC:
         rows = np.argwhere(mask)
         state_rows = np.column_stack((rows[:, 0], self.bounded[rows[:, 1]]))
         x_ref = self.X[stages][:, self.bounded][mask]
+        lo, hi = self.avoiding_bounds if self.obstacles else (self.x_lo, self.x_hi)
         U = self.U[k : k + N]
         S = self.S[k : k + N]
         ntheta = self.Phi.shape[1]
@@ -391,8 +399,8 @@ class LTVMPC:
             du_lb=-self.u_max - U,
             du_ub=self.u_max - U,
             state_rows=state_rows.astype(int),
-            state_lb=np.broadcast_to(self.x_lo, mask.shape)[mask] - x_ref,
-            state_ub=np.broadcast_to(self.x_hi, mask.shape)[mask] - x_ref,
+            state_lb=np.broadcast_to(lo, mask.shape)[mask] - x_ref,
+            state_ub=np.broadcast_to(hi, mask.shape)[mask] - x_ref,
             slack_weight=cfg.slack_weight,
             slack_linear=cfg.slack_linear,
             x_target=None if self._target is None else self._target[k + 1 : k + N + 1],

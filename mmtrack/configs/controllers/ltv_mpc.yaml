@@ -21,6 +21,7 @@ mpc:
   stop_horizon: 0.3           # s, a collision predicted this soon whatever we do -> controlled stop
   avoid_about_prediction: false  # relinearize about the prediction while avoiding (safer, ~8 ms/step)
   speed_governor: true        # check each command with the nonlinear model; land an overspeeding joint on its limit
+  avoid_speed_fraction: 0.8   # while an obstacle is present, predicted joint speeds kept under 80 % of the limits
   estimate_payload: true      # estimate an untold payload (mass, inertia) while the gripper holds it
   payload_tolerance: 0.1      # kg, estimate change that updates the model (each costs a relinearization)
   weights:
