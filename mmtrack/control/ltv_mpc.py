@@ -28,38 +28,16 @@ from mmtrack.control.linearize import (
     reference_trajectory,
     rk4_step_jacobians,
     state_difference,
-    state_to_tangent,
 )
 from mmtrack.control.part_target import part_target
 from mmtrack.control.payload import GraspedPayload
 from mmtrack.control.qp import QPSolver
 from mmtrack.control.stop import controlled_stop
+from mmtrack.control.tables import MPCWeights, input_map, stage_weight
 from mmtrack.plant import Plant, PlantConfig
 from mmtrack.robot import RobotModel
 from mmtrack.scenario import Obstacle
 from mmtrack.trajectory import PHASES, Reference
-
-
-@dataclass(frozen=True)
-class MPCWeights:
-    """Stage-cost weights (SI units: per m², per rad², per (m/s)², per (N m)², …).
-
-    ``grasp_factor`` multiplies the end-effector weights inside the grasp and
-    place windows.
-    """
-
-    ee_position: float = 1e5
-    ee_orientation: float = 1e3
-    grasp_factor: float = 10.0
-    base_position: float = 1e2
-    base_heading: float = 1e2
-    base_twist: float = 1.0
-    joint_position: float = 1.0
-    joint_velocity: float = 0.1
-    base_acceleration: float = 1.0
-    torque: float = 1e-2
-    base_acceleration_rate: float = 0.1
-    torque_rate: float = 1e-3
 
 
 @dataclass(frozen=True)
@@ -182,7 +160,10 @@ class LTVMPC:
         self._r = np.empty((len(self.X) - 1, L.nx))
         self._linearized = np.zeros(len(self.X) - 1, dtype=bool)
         # tables of the reference (cheap: one Jacobian and one CRBA per sample)
-        self.Q = np.array([self._stage_weight(j) for j in range(len(self.X))])
+        W = self.config.weights
+        self.Q = np.array(
+            [stage_weight(self.robot, L, x, W, w) for x, w in zip(self.X, in_window, strict=True)]
+        )
         self._target: np.ndarray | None = None
         # offset-free tracking: a constant additive disturbance on the base pose and the
         # joint velocities, estimated from the one-step prediction error
@@ -211,7 +192,7 @@ class LTVMPC:
         self._dX = np.zeros((self.config.horizon, L.nx))  # last predicted deviations
         self.stopped_at: float | None = None
         self._hold: np.ndarray | None = None  # posture held after a controlled stop
-        self.S = np.array([self._input_map(j) for j in range(len(self.X))])
+        self.S = np.array([input_map(self.robot, L, x) for x in self.X])
         self._dU = np.zeros((N, self.layout.nu))
         self.screen = self._used(self.X[:, self.bounded])
 
@@ -226,25 +207,6 @@ class LTVMPC:
         )
         self._r[j] = state_difference(x_next, self.X[j + 1])
         self._linearized[j] = True
-
-    def _stage_weight(self, j: int) -> np.ndarray:
-        """``Q`` of the state at reference sample ``j``: EE pose error through the EE Jacobian."""
-        L, W = self.layout, self.config.weights
-        x = self.X[j]
-        J = self.robot.ee_jacobian(x[:3], x[L.q])  # (6, 3 + n), base columns in the body frame
-        C = J @ state_to_tangent(L, x)
-        factor = W.grasp_factor if self.in_window[j] else 1.0
-        We = factor * np.diag([W.ee_position] * 3 + [W.ee_orientation] * 3)
-        diag = np.concatenate(
-            (
-                [W.base_position] * 2,
-                [W.base_heading],
-                [W.base_twist] * 2,
-                [W.joint_position] * L.n,
-                [W.joint_velocity] * L.n,
-            )
-        )
-        return C.T @ We @ C + np.diag(diag)
 
     def set_part_offset(
         self, offset: np.ndarray, yaw: float, t_perceived: float, window: tuple[float, float]
@@ -292,24 +254,6 @@ class LTVMPC:
             if carry is not None:
                 self._carry(*carry)
         self._last = (t, x)
-
-    def _input_map(self, j: int) -> np.ndarray:
-        """``S_j``: the input correction in acceleration coordinates, ``δu = S_j δũ``.
-
-        ``δũ = (δv̇, δω̇, δq̈)`` with ``δτ = M_qq δq̈ + M_qb δa_b`` at the reference, so the
-        decision variables all act like accelerations: this removes the spread of the
-        arm's inertias from the QP without changing the problem (on the straight plan the
-        Hessian's condition number drops from ~10¹² to ~5·10⁶ and DAQP's iteration-limit
-        failures, 14 % of the steps in raw torques, disappear).
-        """
-        L = self.layout
-        x = self.X[j]
-        M = self.robot.mass_matrix(x[:3], x[L.q])
-        S = np.eye(L.nu)
-        S[2:, 2:] = M[3:, 3:]
-        S[2:, 0] = M[3:, 0]
-        S[2:, 1] = M[3:, 2]
-        return S
 
     def _horizon_model(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         cfg = self.config

@@ -1,0 +1,73 @@
+"""Tables the LTV-MPC (and the NMPC) build once per reference sample: stage weights and
+the input map to acceleration coordinates."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mmtrack.control.linearize import state_to_tangent
+from mmtrack.plant import StateLayout
+from mmtrack.robot import RobotModel
+
+
+@dataclass(frozen=True)
+class MPCWeights:
+    """Stage-cost weights (SI units: per m², per rad², per (m/s)², per (N m)², …).
+
+    ``grasp_factor`` multiplies the end-effector weights inside the grasp and
+    place windows.
+    """
+
+    ee_position: float = 1e5
+    ee_orientation: float = 1e3
+    grasp_factor: float = 10.0
+    base_position: float = 1e2
+    base_heading: float = 1e2
+    base_twist: float = 1.0
+    joint_position: float = 1.0
+    joint_velocity: float = 0.1
+    base_acceleration: float = 1.0
+    torque: float = 1e-2
+    base_acceleration_rate: float = 0.1
+    torque_rate: float = 1e-3
+
+
+def stage_weight(
+    robot: RobotModel, L: StateLayout, x: np.ndarray, W: MPCWeights, in_window: bool
+) -> np.ndarray:
+    """``Q`` (nx, nx) of the state deviation at reference state ``x``: the EE pose error
+    through the EE Jacobian (× ``grasp_factor`` inside a grasp/place window) plus the
+    state's own diagonal."""
+    J = robot.ee_jacobian(x[:3], x[L.q])  # (6, 3 + n), base columns in the body frame
+    C = J @ state_to_tangent(L, x)
+    factor = W.grasp_factor if in_window else 1.0
+    We = factor * np.diag([W.ee_position] * 3 + [W.ee_orientation] * 3)
+    diag = np.concatenate(
+        (
+            [W.base_position] * 2,
+            [W.base_heading],
+            [W.base_twist] * 2,
+            [W.joint_position] * L.n,
+            [W.joint_velocity] * L.n,
+        )
+    )
+    return C.T @ We @ C + np.diag(diag)
+
+
+def input_map(robot: RobotModel, L: StateLayout, x: np.ndarray) -> np.ndarray:
+    """``S`` (nu, nu): the input correction in acceleration coordinates, ``δu = S δũ``.
+
+    ``δũ = (δv̇, δω̇, δq̈)`` with ``δτ = M_qq δq̈ + M_qb δa_b`` at reference state ``x``, so
+    the decision variables all act like accelerations: this removes the spread of the
+    arm's inertias from the QP without changing the problem (on the straight plan the
+    Hessian's condition number drops from ~10¹² to ~5·10⁶ and DAQP's iteration-limit
+    failures, 14 % of the steps in raw torques, disappear).
+    """
+    M = robot.mass_matrix(x[:3], x[L.q])
+    S = np.eye(L.nu)
+    S[2:, 2:] = M[3:, 3:]
+    S[2:, 0] = M[3:, 0]
+    S[2:, 1] = M[3:, 2]
+    return S
