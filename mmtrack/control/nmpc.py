@@ -114,6 +114,11 @@ class NMPC(LTVMPC):
         self._payload = (mass, radius)
         self._build()
 
+    def observe(self, k: int, x: np.ndarray, u_prev: np.ndarray) -> None:
+        """No online payload estimate: the NLP is built for one payload (a known one, through
+        :meth:`set_payload`), and an estimate would change only the model around it (the
+        delay predictor's, the stop's), not the NLP."""
+
     # -- the nonlinear program ---------------------------------------------
     def _discrete_model(self) -> ca.Function:
         """``F(x, u)``: one RK4 step of one control period (the LTV-MPC's discretization)."""
