@@ -19,13 +19,13 @@ from pathlib import Path
 import numpy as np
 
 from mmtrack.control.ltv_mpc import LTVMPC, MPCConfig
-from mmtrack.generate import GeneratorConfig, generate_plan
-from mmtrack.io.plan_files import read_plan_file
-from mmtrack.plan_check import build_plan
-from mmtrack.plant import Plant
-from mmtrack.retime import retime
-from mmtrack.robot import load_robot
-from mmtrack.simulate import InitialOffset, simulate
+from mmtrack.model.robot import load_robot
+from mmtrack.plan.files import read_plan_file
+from mmtrack.plan.generator import GeneratorConfig, generate_plan
+from mmtrack.plan.retime import retime
+from mmtrack.plan.validate import build_plan
+from mmtrack.sim.loop import InitialOffset, simulate
+from mmtrack.sim.plant import Plant
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMETRIZED = MPCConfig()

@@ -12,10 +12,10 @@ import platform
 import time
 from pathlib import Path
 
-from mmtrack.io.plan_files import read_plan_file
-from mmtrack.plan_check import build_plan
-from mmtrack.retime import RetimeConfig, retime
-from mmtrack.robot import load_robot
+from mmtrack.model.robot import load_robot
+from mmtrack.plan.files import read_plan_file
+from mmtrack.plan.retime import RetimeConfig, retime
+from mmtrack.plan.validate import build_plan
 
 ROOT = Path(__file__).resolve().parents[1]
 

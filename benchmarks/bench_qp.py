@@ -20,11 +20,11 @@ import numpy as np
 from mmtrack.control.condense import SLACKS
 from mmtrack.control.ltv_mpc import LTVMPC, MPCConfig
 from mmtrack.control.qp import SOLVERS, QPSolver
-from mmtrack.generate import GeneratorConfig, generate_plan
-from mmtrack.plant import Plant
-from mmtrack.retime import retime
-from mmtrack.robot import load_robot
-from mmtrack.simulate import InitialOffset, simulate
+from mmtrack.model.robot import load_robot
+from mmtrack.plan.generator import GeneratorConfig, generate_plan
+from mmtrack.plan.retime import retime
+from mmtrack.sim.loop import InitialOffset, simulate
+from mmtrack.sim.plant import Plant
 
 
 def record(robot, ref, cfg, offset):

@@ -16,16 +16,16 @@ from pathlib import Path
 
 import numpy as np
 
-from mmtrack.disturbances import scenario_plant
 from mmtrack.errors import SolverError
-from mmtrack.io.plan_files import read_plan_file
-from mmtrack.plan_check import build_plan
-from mmtrack.plant import PlantConfig
-from mmtrack.retime import retime
-from mmtrack.robot import load_robot
-from mmtrack.scenario import Scenario, load_scenarios
-from mmtrack.simulate import simulate
-from mmtrack.tracking import load_simulate_config, make_controller
+from mmtrack.jobs.simulate import load_simulate_config, make_controller
+from mmtrack.model.robot import load_robot
+from mmtrack.plan.files import read_plan_file
+from mmtrack.plan.retime import retime
+from mmtrack.plan.validate import build_plan
+from mmtrack.sim.loop import simulate
+from mmtrack.sim.plant import PlantConfig
+from mmtrack.sim.runtime import scenario_plant
+from mmtrack.sim.scenario import Scenario, load_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "mmtrack" / "configs" / "scenarios").glob("*.yaml"))

@@ -3,7 +3,7 @@
 import sys
 
 try:
-    from mmtrack.cli import main
+    from mmtrack.cli.app import main
 except KeyboardInterrupt:  # Ctrl-C while still importing: same exit as later on
     sys.exit(130)
 

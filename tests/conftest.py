@@ -2,8 +2,8 @@ from pathlib import Path
 
 import pytest
 
-from mmtrack.generate import GeneratorConfig, generate_plan
-from mmtrack.robot import RobotModel, load_robot
+from mmtrack.model.robot import RobotModel, load_robot
+from mmtrack.plan.generator import GeneratorConfig, generate_plan
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAJECTORIES = ROOT / "trajectories"

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from mmtrack.control.casadi_dynamics import CasadiArmDynamics
-from mmtrack.plant import Plant
+from mmtrack.sim.plant import Plant
 
 
 @pytest.fixture(scope="module")

@@ -5,9 +5,9 @@ import pytest
 
 from mmtrack.control.classical import ClassicalConfig, ClassicalController, unicycle_tracking
 from mmtrack.control.ltv_mpc import LTVMPC
-from mmtrack.plant import Plant
-from mmtrack.retime import retime
-from mmtrack.simulate import InitialOffset, simulate
+from mmtrack.plan.retime import retime
+from mmtrack.sim.loop import InitialOffset, simulate
+from mmtrack.sim.plant import Plant
 
 
 def test_zero_error_gives_the_reference_twist():

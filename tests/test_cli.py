@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from mmtrack.cli import app
+from mmtrack.cli.app import app
 from mmtrack.io.hdf5 import read_reference
 
 from .conftest import TRAJECTORIES

@@ -4,8 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mmtrack.collision import clearances, distance, robot_spheres, sphere_centres
-from mmtrack.scenario import Obstacle
+from mmtrack.model.collision import Obstacle, clearances, distance, robot_spheres, sphere_centres
 
 
 @pytest.mark.parametrize(

@@ -6,7 +6,7 @@ import pytest
 
 from mmtrack.config import apply_overrides, from_dict, to_dict
 from mmtrack.errors import ConfigError
-from mmtrack.planning import PlanJobConfig, load_plan_config
+from mmtrack.jobs.plan import PlanJobConfig, load_plan_config
 
 
 @dataclass(frozen=True)

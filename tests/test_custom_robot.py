@@ -6,11 +6,11 @@ import re
 import numpy as np
 from typer.testing import CliRunner
 
-from mmtrack.cli import app
-from mmtrack.io.plan_files import parse_plan_text
-from mmtrack.plan_check import build_plan
-from mmtrack.retime import retime
-from mmtrack.robot import load_robot
+from mmtrack.cli.app import app
+from mmtrack.model.robot import load_robot
+from mmtrack.plan.files import parse_plan_text
+from mmtrack.plan.retime import retime
+from mmtrack.plan.validate import build_plan
 
 from .conftest import ROOT
 

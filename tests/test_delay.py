@@ -7,10 +7,10 @@ import pytest
 
 from mmtrack.control.base import ControlOutput
 from mmtrack.control.delay import DelayCompensated
-from mmtrack.control.linearize import reference_trajectory
 from mmtrack.errors import SolverError
-from mmtrack.planning import PlanJobConfig, run_plan
-from mmtrack.tracking import load_simulate_config, run_simulate
+from mmtrack.jobs.plan import PlanJobConfig, run_plan
+from mmtrack.jobs.simulate import load_simulate_config, run_simulate
+from mmtrack.model.state import reference_trajectory
 
 from .conftest import TRAJECTORIES
 

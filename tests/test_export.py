@@ -15,9 +15,9 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from mmtrack.cli import app
-from mmtrack.export import command_table, resample
-from mmtrack.export_job import load_run
+from mmtrack.cli.app import app
+from mmtrack.jobs.export import load_run
+from mmtrack.report.tables import command_table, resample
 
 from .conftest import TRAJECTORIES
 

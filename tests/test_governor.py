@@ -3,7 +3,7 @@
 import numpy as np
 
 from mmtrack.control.governor import govern_joint_speeds
-from mmtrack.plant import Plant, PlantConfig
+from mmtrack.sim.plant import Plant, PlantConfig
 
 DT = 0.02
 
@@ -51,7 +51,7 @@ def test_an_overspeeding_joint_lands_on_its_limit(robot):
 
 def test_the_check_is_skipped_only_near_the_reference_and_far_from_the_limits(robot):
     from mmtrack.control.governor import trusted
-    from mmtrack.plant import StateLayout
+    from mmtrack.model.state import StateLayout
 
     L = StateLayout(robot.n_arm)
     x_next = np.zeros(17)

@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from mmtrack.cli import app
+from mmtrack.cli.app import app
 from mmtrack.control.casadi_dynamics import CasadiArmDynamics
-from mmtrack.control.linearize import reference_trajectory
 from mmtrack.control.ltv_mpc import LTVMPC, MPCConfig
 from mmtrack.control.nmpc import NMPC, NMPCConfig
-from mmtrack.plant import Plant
-from mmtrack.retime import retime
-from mmtrack.scenario import Obstacle
+from mmtrack.model.collision import Obstacle
+from mmtrack.model.state import reference_trajectory
+from mmtrack.plan.retime import retime
+from mmtrack.sim.plant import Plant
 
 from .conftest import ROOT
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from mmtrack.control.payload import GraspedPayload, PayloadEstimator
-from mmtrack.plant import Plant, PlantConfig
+from mmtrack.sim.plant import Plant, PlantConfig
 
 DT = 0.02
 
@@ -130,13 +130,13 @@ def test_estimate_learns_from_measurements_behind_a_delay(robot, names, mass):
     the measured ones (fed its own model's predictions, it chased itself: on this reference
     noise + delay alone made the loop diverge at 6.3 s). Sensor noise, one-period delay,
     no part or an unknown 3 kg one."""
-    from mmtrack.disturbances import scenario_plant
-    from mmtrack.io.plan_files import read_plan_file
-    from mmtrack.plan_check import build_plan
-    from mmtrack.retime import RetimeConfig, retime
-    from mmtrack.scenario import load_scenarios
-    from mmtrack.simulate import simulate
-    from mmtrack.tracking import load_simulate_config, make_controller, scenario_path
+    from mmtrack.jobs.simulate import load_simulate_config, make_controller, scenario_path
+    from mmtrack.plan.files import read_plan_file
+    from mmtrack.plan.retime import RetimeConfig, retime
+    from mmtrack.plan.validate import build_plan
+    from mmtrack.sim.loop import simulate
+    from mmtrack.sim.runtime import scenario_plant
+    from mmtrack.sim.scenario import load_scenarios
 
     from .conftest import TRAJECTORIES
 

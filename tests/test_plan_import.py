@@ -9,8 +9,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mmtrack.errors import InputError, MmtrackError
-from mmtrack.io.plan_files import format_plan, parse_plan_text, read_plan_file
-from mmtrack.plan_check import build_plan
+from mmtrack.plan.files import format_plan, parse_plan_text, read_plan_file
+from mmtrack.plan.validate import build_plan
 
 from .conftest import TRAJECTORIES
 

@@ -5,14 +5,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mmtrack.control.linearize import (
-    continuous_jacobians,
-    reference_trajectory,
-    rk4_step_jacobians,
-)
-from mmtrack.plant import Plant, PlantConfig
-from mmtrack.retime import retime
-from mmtrack.robot import RobotModel
+from mmtrack.control.linearize import continuous_jacobians, rk4_step_jacobians
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import reference_trajectory
+from mmtrack.plan.retime import retime
+from mmtrack.sim.plant import Plant, PlantConfig
 
 
 def random_xu(rng, plant):

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from mmtrack.errors import InfeasibleError
-from mmtrack.generate import GeneratorConfig, generate_plan
-from mmtrack.retime import RetimeConfig, retime
-from mmtrack.robot import RobotModel
+from mmtrack.model.robot import RobotModel
+from mmtrack.plan.generator import GeneratorConfig, generate_plan
+from mmtrack.plan.retime import RetimeConfig, retime
 
 TOL = 1e-9
 

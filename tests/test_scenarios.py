@@ -4,16 +4,17 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from mmtrack.cli import app
+from mmtrack.cli.app import app
 from mmtrack.control.ltv_mpc import LTVMPC
-from mmtrack.disturbances import scenario_plant
-from mmtrack.io.plan_files import read_plan_file
-from mmtrack.plan_check import build_plan
-from mmtrack.plant import PlantConfig
-from mmtrack.retime import RetimeConfig, retime
-from mmtrack.scenario import Obstacle, Scenario, load_scenarios
-from mmtrack.simulate import simulate
-from mmtrack.tracking import load_simulate_config, make_controller, scenario_path
+from mmtrack.jobs.simulate import load_simulate_config, make_controller, scenario_path
+from mmtrack.model.collision import Obstacle
+from mmtrack.plan.files import read_plan_file
+from mmtrack.plan.retime import RetimeConfig, retime
+from mmtrack.plan.validate import build_plan
+from mmtrack.sim.loop import simulate
+from mmtrack.sim.plant import PlantConfig
+from mmtrack.sim.runtime import scenario_plant
+from mmtrack.sim.scenario import Scenario, load_scenarios
 
 from .conftest import TRAJECTORIES
 
@@ -81,7 +82,7 @@ def test_slip_at_full_speed_needs_headroom_in_the_reference(robot):
 
 
 def test_payload_changes_plant_dynamics(robot):
-    from mmtrack.plant import Plant
+    from mmtrack.sim.plant import Plant
 
     plant = Plant(robot)
     x = np.zeros(17)

@@ -7,15 +7,15 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from mmtrack.cli import app
+from mmtrack.cli.app import app
 from mmtrack.control.ltv_mpc import LTVMPC, MPCConfig
 from mmtrack.io.hdf5 import read_run
-from mmtrack.io.plan_files import read_plan_file
-from mmtrack.plan_check import build_plan
-from mmtrack.plant import Plant
-from mmtrack.retime import retime
-from mmtrack.simulate import InitialOffset, simulate
-from mmtrack.trajectory import Reference
+from mmtrack.model.trajectory import Reference
+from mmtrack.plan.files import read_plan_file
+from mmtrack.plan.retime import retime
+from mmtrack.plan.validate import build_plan
+from mmtrack.sim.loop import InitialOffset, simulate
+from mmtrack.sim.plant import Plant
 
 from .conftest import TRAJECTORIES
 

@@ -7,7 +7,7 @@ from typing import Protocol
 
 import numpy as np
 
-from mmtrack.trajectory import Reference
+from mmtrack.model.trajectory import Reference
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@
 Recursive Newton–Euler (inverse dynamics) and the articulated-body algorithm
 (forward dynamics, O(n), no matrix inverse) over the pinocchio model's joint
 placements, joint axes and spatial inertias, written with CasADi SX, with the base
-motion imposed exactly as in :mod:`mmtrack.plant`: the planar base has body velocity
+motion imposed exactly as in :mod:`mmtrack.sim.plant`: the planar base has body velocity
 ``(v, 0, ω)`` and joint acceleration ``(v̇, 0, ω̇)``; gravity enters as an upward
 acceleration of the base. Spatial vectors are (linear; angular), pinocchio's
 convention. The model of the NMPC (:mod:`mmtrack.control.nmpc`).
@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from mmtrack.robot import RobotModel
+from mmtrack.model.robot import RobotModel
 
 
 def _skew(p: ca.SX) -> ca.SX:

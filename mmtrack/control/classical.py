@@ -27,10 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from mmtrack.control.base import ControlOutput
-from mmtrack.control.linearize import reference_trajectory
-from mmtrack.plant import StateLayout
-from mmtrack.robot import RobotModel
-from mmtrack.trajectory import Reference
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import StateLayout, reference_trajectory
+from mmtrack.model.trajectory import Reference
 
 
 @dataclass(frozen=True)

@@ -15,12 +15,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from mmtrack.collision import distances, robot_spheres, sphere_centres
-from mmtrack.control.linearize import state_to_tangent
 from mmtrack.errors import ConfigError
-from mmtrack.plant import StateLayout
-from mmtrack.robot import RobotModel
-from mmtrack.scenario import Obstacle
+from mmtrack.model.collision import Obstacle, distances, robot_spheres, sphere_centres
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import StateLayout, state_to_tangent
 
 
 class ClearanceRows:

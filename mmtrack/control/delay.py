@@ -17,17 +17,17 @@ from collections import deque
 import numpy as np
 
 from mmtrack.control.base import Controller, ControlOutput
-from mmtrack.control.linearize import reference_trajectory
-from mmtrack.plant import Plant, PlantConfig
-from mmtrack.robot import RobotModel
-from mmtrack.trajectory import Reference
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import reference_trajectory
+from mmtrack.model.trajectory import Reference
+from mmtrack.sim.plant import Plant, PlantConfig
 
 
 class DelayCompensated:
     """``controller`` driving an actuator that applies each command ``periods`` later.
 
     The loop must fill the delay line with the reference's first input, as
-    :meth:`mmtrack.disturbances.ScenarioRuntime.delayed` does. Every other attribute
+    :meth:`mmtrack.sim.runtime.ScenarioRuntime.delayed` does. Every other attribute
     (obstacles, part offset, payload, stop state) is the wrapped controller's.
     """
 

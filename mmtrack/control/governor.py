@@ -18,8 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from mmtrack.plant import Plant, StateLayout
-from mmtrack.robot import RobotModel
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import StateLayout
+from mmtrack.sim.plant import Plant
 
 # the governor aims 1 % under the limits: it lands the joint at the end of the period,
 # and within the period the nonlinear motion overshoots that by a fraction of a percent

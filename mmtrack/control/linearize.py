@@ -16,8 +16,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dpotrs
 
-from mmtrack.plant import Plant, StateLayout
-from mmtrack.trajectory import Reference
+from mmtrack.model.state import state_difference
+from mmtrack.sim.plant import Plant
 
 
 def continuous_jacobians(
@@ -116,27 +116,3 @@ def linearize_along(
         r[i] = state_difference(x_next, X[i + 1]) - A[i] @ dx - B[i] @ dU[i]
         dx = state_difference(x_next, X[i + 1])
     return A, B, r
-
-
-def reference_trajectory(reference: Reference) -> tuple[np.ndarray, np.ndarray]:
-    """Reference states ``(K, 5 + 2n)`` and inputs ``(K, 2 + n)`` in the plant's layout."""
-    X = np.column_stack((reference.base, reference.v, reference.omega, reference.q, reference.qd))
-    U = np.column_stack((reference.v_dot, reference.omega_dot, reference.tau))
-    return X, U
-
-
-def state_to_tangent(layout: StateLayout, x: np.ndarray) -> np.ndarray:
-    """(3 + n, nx): state deviation -> configuration tangent (base in the body frame)."""
-    c, s = np.cos(x[2]), np.sin(x[2])
-    T = np.zeros((3 + layout.n, layout.nx))
-    T[0:2, 0:2] = [[c, s], [-s, c]]
-    T[2, 2] = 1.0
-    T[3:, layout.q] = np.eye(layout.n)
-    return T
-
-
-def state_difference(x: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
-    """``x − x_ref`` with the heading difference wrapped to (−π, π]."""
-    d = x - x_ref
-    d[..., 2] = np.angle(np.exp(1j * d[..., 2]))
-    return d

@@ -23,21 +23,17 @@ from mmtrack.control.basis import BASES, input_basis
 from mmtrack.control.clearance import ClearanceRows, collision_unavoidable
 from mmtrack.control.condense import SLACKS, LTVProblem, condense, predict
 from mmtrack.control.governor import GOVERNOR_MARGIN, govern_joint_speeds, trusted
-from mmtrack.control.linearize import (
-    linearize_along,
-    reference_trajectory,
-    rk4_step_jacobians,
-    state_difference,
-)
+from mmtrack.control.linearize import linearize_along, rk4_step_jacobians
 from mmtrack.control.part_target import part_target
 from mmtrack.control.payload import GraspedPayload
 from mmtrack.control.qp import QPSolver
 from mmtrack.control.stop import controlled_stop
 from mmtrack.control.tables import MPCWeights, input_map, stage_weight
-from mmtrack.plant import Plant, PlantConfig
-from mmtrack.robot import RobotModel
-from mmtrack.scenario import Obstacle
-from mmtrack.trajectory import PHASES, Reference
+from mmtrack.model.collision import Obstacle
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import reference_trajectory, state_difference
+from mmtrack.model.trajectory import PHASES, Reference
+from mmtrack.sim.plant import Plant, PlantConfig
 
 
 @dataclass(frozen=True)
@@ -145,7 +141,7 @@ class LTVMPC:
         N = self.config.horizon
         # beyond the end the reference holds its last sample (at rest)
         hold = np.repeat(X[-1:], N + 1, axis=0)
-        hold[:, 3:5] = 0.0
+        hold[:, self.layout.twist] = 0.0
         hold[:, self.layout.qd] = 0.0
         self.X = np.vstack((X, hold))
         self.U = np.vstack((U, np.repeat(U[-1:], N + 1, axis=0)))

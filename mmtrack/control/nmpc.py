@@ -31,12 +31,12 @@ import numpy as np
 
 from mmtrack.control.base import ControlOutput
 from mmtrack.control.casadi_dynamics import CasadiArmDynamics
-from mmtrack.control.linearize import state_difference
 from mmtrack.control.ltv_mpc import LTVMPC, MPCConfig
 from mmtrack.control.qp import quiet_stdout
 from mmtrack.errors import SolverError
-from mmtrack.robot import RobotModel
-from mmtrack.trajectory import Reference
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import state_difference
+from mmtrack.model.trajectory import Reference
 
 NLP_SOLVERS = ("ipopt", "sqpmethod")
 # statuses that mean converged although the solver does not flag success

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from mmtrack.plant import StateLayout
-from mmtrack.robot import RobotModel
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import StateLayout
 
 
 def part_target(

@@ -9,7 +9,7 @@ measured at both ends)
     τ − τ_nominal(x̄, q̈̄) = Y(x̄, q̈̄) θ,   θ = (m, J),   x̄ = mid-period state,
     q̈̄ = Δq̇ / Δt,
 
-with ``Y = ∂τ/∂θ`` from :meth:`mmtrack.plant.Plant.payload_regressor`. (In joint
+with ``Y = ∂τ/∂θ`` from :meth:`mmtrack.sim.plant.Plant.payload_regressor`. (In joint
 accelerations the effect is far from linear: on the wrist joints a 3 kg part
 outweighs the links' own inertia, and a one-step linearization there finds 0.5 of
 3 kg.) A recursive least-squares filter with exponential forgetting turns the
@@ -26,8 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from mmtrack.plant import Plant, PlantConfig
-from mmtrack.robot import RobotModel
+from mmtrack.model.robot import RobotModel
+from mmtrack.sim.plant import Plant, PlantConfig
 
 GYRATION_MAX = 0.2  # m, largest radius of gyration of a graspable part
 

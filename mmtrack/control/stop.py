@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from mmtrack.control.base import ControlOutput
-from mmtrack.plant import Plant
-from mmtrack.robot import RobotModel
+from mmtrack.model.robot import RobotModel
+from mmtrack.sim.plant import Plant
 
 HOLD_OMEGA_N = 5.0  # rad/s, natural frequency of the posture hold (critically damped)
 

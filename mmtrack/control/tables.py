@@ -7,9 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mmtrack.control.linearize import state_to_tangent
-from mmtrack.plant import StateLayout
-from mmtrack.robot import RobotModel
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import StateLayout, state_to_tangent
 
 
 @dataclass(frozen=True)

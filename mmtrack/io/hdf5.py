@@ -39,7 +39,7 @@ import numpy as np
 
 from mmtrack import __version__
 from mmtrack.errors import IOFailure
-from mmtrack.trajectory import PHASES, Plan, Reference
+from mmtrack.model.trajectory import PHASES, Plan, Reference
 
 SCHEMA = "mmtrack/1"
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"

@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from mmtrack.errors import IOFailure, UsageError
-from mmtrack.export import RunData, limit_usage
 from mmtrack.io.atomic import atomic_path, check_target
+from mmtrack.model.state import StateLayout
+from mmtrack.report.tables import RunData, limit_usage
 
 PLOTS = ("top_view", "ee_error", "actuators", "controller_time", "joints")
 
@@ -121,8 +122,8 @@ def _controller_time(plt, run: RunData):  # type: ignore[no-untyped-def]
 
 
 def _joints(plt, run: RunData):  # type: ignore[no-untyped-def]
-    t, q = run.data["t"], run.data["state"][:, 5 : 5 + len(run.joints)]
     n = len(run.joints)
+    t, q = run.data["t"], run.data["state"][:, StateLayout(n).q]
     fig, axes = plt.subplots(
         int(np.ceil(n / 2)), 2, figsize=(12, 2.4 * np.ceil(n / 2)), sharex=True
     )

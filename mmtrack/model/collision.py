@@ -14,8 +14,35 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from mmtrack.robot import RobotModel
-from mmtrack.scenario import Obstacle
+from mmtrack.model.robot import RobotModel
+
+SHAPES = ("sphere", "cylinder", "box")
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A sphere, a vertical cylinder or a box (yawed), possibly moving at constant velocity.
+
+    ``position`` is the centre of the sphere/box, or the centre of the cylinder's
+    base circle (the cylinder rises ``height`` above it). It is where the obstacle
+    is at ``appears_at`` [s]; the controller knows nothing of it before then.
+    """
+
+    name: str = "obstacle"
+    shape: str = "sphere"
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    radius: float = 0.2
+    height: float = 1.0
+    size: tuple[float, float, float] = (0.4, 0.4, 0.4)
+    yaw: float = 0.0
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    appears_at: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.shape not in SHAPES:
+            raise ValueError(f"obstacle shape must be one of {', '.join(SHAPES)}")
+        if self.radius <= 0 or self.height <= 0 or min(self.size) <= 0:
+            raise ValueError("obstacle radius, height and size must be positive")
 
 
 @dataclass(frozen=True)

@@ -14,9 +14,9 @@ import numpy as np
 import pinocchio as pin
 
 from mmtrack.errors import InputError
-from mmtrack.io.plan_files import RawPlan
-from mmtrack.robot import RobotModel
-from mmtrack.trajectory import PHASES, Part, Plan, Pose, Station
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.trajectory import PHASES, Part, Plan, Pose, Station
+from mmtrack.plan.files import RawPlan
 
 
 @dataclass(frozen=True)

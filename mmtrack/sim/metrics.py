@@ -7,8 +7,9 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from mmtrack.robot import RobotModel
-from mmtrack.trajectory import PHASES, Reference
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import StateLayout
+from mmtrack.model.trajectory import PHASES, Reference
 
 ERROR_NAMES = ("ee_position", "ee_orientation", "base_position", "base_heading", "joint_max")
 ERROR_UNITS = ("m", "rad", "m", "rad", "rad")
@@ -23,11 +24,11 @@ def tracking_errors(
     Columns: end-effector position [m], orientation angle [rad], base position [m],
     |heading error| [rad], largest |joint error| [rad].
     """
-    n = robot.n_arm
+    L = StateLayout(robot.n_arm)
     out = np.empty((len(X), len(ERROR_NAMES)))
     ee = np.empty((len(X), 3))
     for k, x in enumerate(X):
-        m = robot.ee_pose(x[:3], x[5 : 5 + n])
+        m = robot.ee_pose(x[L.pose], x[L.q])
         ee[k] = m.translation
         target = pin.SE3(
             pin.Quaternion(reference.ee[k, 6], *reference.ee[k, 3:6]).matrix(), reference.ee[k, :3]
@@ -36,7 +37,7 @@ def tracking_errors(
         out[k, 1] = np.linalg.norm(pin.log3(target.rotation.T @ m.rotation))
     out[:, 2] = np.linalg.norm(X[:, :2] - reference.base[:, :2], axis=1)
     out[:, 3] = np.abs(np.angle(np.exp(1j * (X[:, 2] - reference.base[:, 2]))))
-    out[:, 4] = np.abs(X[:, 5 : 5 + n] - reference.q).max(axis=1)
+    out[:, 4] = np.abs(X[:, L.q] - reference.q).max(axis=1)
     return out, ee
 
 

@@ -19,9 +19,9 @@ from rich.markup import escape
 from rich.table import Table
 
 from mmtrack import __version__
+from mmtrack.cli.console import print_plan_summary, print_run_summary, stderr
+from mmtrack.cli.console import progress as progress_bar
 from mmtrack.config import apply_overrides, from_dict
-from mmtrack.console import print_plan_summary, print_run_summary, stderr
-from mmtrack.console import progress as progress_bar
 from mmtrack.errors import EXIT_CODES, IOFailure, MmtrackError, UsageError
 
 app = typer.Typer(
@@ -125,7 +125,7 @@ def plan(
 
     def job() -> None:
         from mmtrack.io.hdf5 import write_reference
-        from mmtrack.planning import load_plan_config, run_plan
+        from mmtrack.jobs.plan import load_plan_config, run_plan
 
         _check_output(output, json_output, force)
         cfg = load_plan_config(config, set_ or [], robot)
@@ -146,7 +146,7 @@ def plan(
 
 
 def _parse_offset(text: str | None):  # type: ignore[no-untyped-def]
-    from mmtrack.simulate import InitialOffset
+    from mmtrack.sim.loop import InitialOffset
 
     if text is None:
         return None
@@ -196,7 +196,7 @@ def simulate(
 
     def job() -> None:
         from mmtrack.io.hdf5 import write_run
-        from mmtrack.tracking import load_simulate_config, run_simulate
+        from mmtrack.jobs.simulate import load_simulate_config, run_simulate
 
         _check_output(output, json_output, force)
         offset = _parse_offset(initial_offset)
@@ -258,8 +258,8 @@ def export(
     """Export command sequences, error series or the error report of a run."""
 
     def job() -> None:
-        from mmtrack.export_job import FORMATS, hdf5_payload, load_run, render_text
         from mmtrack.io.hdf5 import write_export
+        from mmtrack.jobs.export import FORMATS, hdf5_payload, load_run, render_text
 
         suffix = Path(output).suffix.lower() if output != "-" else ""
         chosen = fmt or {".h5": "hdf5", ".hdf5": "hdf5", ".csv": "csv"}.get(suffix, "json")
@@ -294,9 +294,9 @@ def compare(
     """Headline figures of several runs side by side."""
 
     def job() -> None:
-        from mmtrack.export import COMPARE_COLUMNS
-        from mmtrack.export_job import compare as compare_runs
-        from mmtrack.io.tables import rows_csv, to_json
+        from mmtrack.jobs.export import compare as compare_runs
+        from mmtrack.report.tables import COMPARE_COLUMNS
+        from mmtrack.report.writers import rows_csv, to_json
 
         rows = compare_runs(runs)
         chosen = "json" if json_output else fmt or ("table" if sys.stdout.isatty() else "csv")
@@ -331,8 +331,8 @@ def report(
     """Plots of a run (PNG): path, errors, actuators vs limits, controller time, joints."""
 
     def job() -> None:
-        from mmtrack.export_job import load_run
-        from mmtrack.report import write_report
+        from mmtrack.jobs.export import load_run
+        from mmtrack.report.plots import write_report
 
         source, data = _read_binary_input(run_file)
         run = load_run(source, data)
@@ -362,9 +362,9 @@ def generate(
     """Make a USC-style pick-and-transport plan (base never stops during the pick)."""
 
     def job() -> None:
-        from mmtrack.generate import GeneratorConfig, generate_plan
-        from mmtrack.io.plan_files import FORMATS, format_plan
-        from mmtrack.robot import load_robot
+        from mmtrack.model.robot import load_robot
+        from mmtrack.plan.files import FORMATS, format_plan
+        from mmtrack.plan.generator import GeneratorConfig, generate_plan
 
         chosen = fmt or (Path(output).suffix.lstrip(".").replace("yml", "yaml") or "yaml")
         if output == "-" and fmt is None:

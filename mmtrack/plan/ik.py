@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 from mmtrack.errors import InputError
-from mmtrack.robot import RobotModel
+from mmtrack.model.robot import RobotModel
 
 
 def solve_ik(

@@ -12,11 +12,11 @@ from typing import Any
 
 import numpy as np
 
-from mmtrack.collision import clearances, robot_spheres
-from mmtrack.plant import Plant
-from mmtrack.robot import RobotModel
-from mmtrack.scenario import Scenario
-from mmtrack.trajectory import Reference
+from mmtrack.model.collision import clearances, robot_spheres
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.trajectory import Reference
+from mmtrack.sim.plant import Plant
+from mmtrack.sim.scenario import Scenario
 
 
 def scenario_plant(robot: RobotModel, scenario: Scenario, config: Any) -> Plant:

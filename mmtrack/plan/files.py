@@ -1,7 +1,7 @@
 """Reading and writing plan files (CSV, YAML, JSON).
 
 Parsing only turns a file into named columns plus metadata (:class:`RawPlan`);
-the physical validation against a robot lives in :mod:`mmtrack.plan_check`.
+the physical validation against a robot lives in :mod:`mmtrack.plan.validate`.
 
 Formats (SI units, angles in rad)
 ---------------------------------
@@ -31,7 +31,7 @@ from typing import Any
 import yaml
 
 from mmtrack.errors import InputError
-from mmtrack.trajectory import Plan, Pose
+from mmtrack.model.trajectory import Plan, Pose
 
 FORMATS = ("csv", "yaml", "json")
 METADATA_KEYS = ("joint_names", "part", "stations", "allow_reverse", "grasp_window", "notes")

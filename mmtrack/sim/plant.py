@@ -23,7 +23,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dpotrf, dpotrs
 
-from mmtrack.robot import RobotModel
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import StateLayout
 
 
 @dataclass(frozen=True)
@@ -42,26 +43,6 @@ class PlantConfig:
     def __post_init__(self) -> None:
         if self.dt <= 0:
             raise ValueError("plant dt must be positive")
-
-
-class StateLayout:
-    """Index helpers for the state and input vectors of an ``n``-joint arm."""
-
-    def __init__(self, n: int) -> None:
-        self.n = n
-        self.nx = 5 + 2 * n
-        self.nu = 2 + n
-        self.pose = slice(0, 3)
-        self.twist = slice(3, 5)
-        self.q = slice(5, 5 + n)
-        self.qd = slice(5 + n, 5 + 2 * n)
-        self.tau = slice(2, 2 + n)
-
-    def names(self, joints: tuple[str, ...]) -> tuple[list[str], list[str]]:
-        """Column names of the state and the input."""
-        state = ["x", "y", "theta", "v", "omega", *joints, *(f"{j}_dot" for j in joints)]
-        inputs = ["v_dot", "omega_dot", *(f"tau_{j}" for j in joints)]
-        return state, inputs
 
 
 class Plant:

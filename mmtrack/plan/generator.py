@@ -19,9 +19,9 @@ import numpy as np
 import pinocchio as pin
 
 from mmtrack.errors import InputError
-from mmtrack.ik import solve_ik
-from mmtrack.robot import RobotModel
-from mmtrack.trajectory import Part, Plan, Pose, Station
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.trajectory import Part, Plan, Pose, Station
+from mmtrack.plan.ik import solve_ik
 
 SHAPES = ("straight", "curved", "pick_place")
 

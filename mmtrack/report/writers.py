@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from mmtrack.export import Table
+from mmtrack.report.tables import Table
 
 
 def table_csv(table: Table) -> str:

@@ -9,11 +9,11 @@ from pathlib import Path
 from typing import Any
 
 from mmtrack.config import load_layers, to_dict
-from mmtrack.io.plan_files import read_plan_file
-from mmtrack.plan_check import ImportConfig, build_plan
-from mmtrack.retime import RetimeConfig, RetimeResult, retime
-from mmtrack.robot import RobotModel, load_robot
-from mmtrack.trajectory import Plan
+from mmtrack.model.robot import RobotModel, load_robot
+from mmtrack.model.trajectory import Plan
+from mmtrack.plan.files import read_plan_file
+from mmtrack.plan.retime import RetimeConfig, RetimeResult, retime
+from mmtrack.plan.validate import ImportConfig, build_plan
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from mmtrack.trajectory import Plan
+from mmtrack.model.trajectory import Plan
 
 
 def chord_length(points: np.ndarray) -> np.ndarray:

@@ -28,10 +28,16 @@ import toppra.algorithm
 import toppra.constraint
 
 from mmtrack.errors import InfeasibleError, InputError
-from mmtrack.limits import MotionSamples, WindowLimits, active_limits, peak_usage, usage_series
-from mmtrack.path import PlanPath, lateral_ratio, path_rates
-from mmtrack.robot import RobotModel
-from mmtrack.trajectory import PHASES, Plan, Reference
+from mmtrack.model.limits import (
+    MotionSamples,
+    WindowLimits,
+    active_limits,
+    peak_usage,
+    usage_series,
+)
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.trajectory import PHASES, Plan, Reference
+from mmtrack.plan.path import PlanPath, lateral_ratio, path_rates
 
 logging.getLogger("toppra").setLevel(logging.ERROR)
 

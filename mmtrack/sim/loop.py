@@ -11,15 +11,15 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from mmtrack.control.base import Controller
-from mmtrack.control.linearize import reference_trajectory
-from mmtrack.disturbances import ScenarioRuntime
 from mmtrack.errors import SolverError
-from mmtrack.limits import MotionSamples, WindowLimits, peak_usage, usage_series
-from mmtrack.metrics import error_summary, tracking_errors
-from mmtrack.plant import Plant
-from mmtrack.robot import RobotModel
-from mmtrack.scenario import Scenario
-from mmtrack.trajectory import Reference
+from mmtrack.model.limits import MotionSamples, WindowLimits, peak_usage, usage_series
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import StateLayout, reference_trajectory
+from mmtrack.model.trajectory import Reference
+from mmtrack.sim.metrics import error_summary, tracking_errors
+from mmtrack.sim.plant import Plant
+from mmtrack.sim.runtime import ScenarioRuntime
+from mmtrack.sim.scenario import Scenario
 
 
 @dataclass(frozen=True)
@@ -40,7 +40,7 @@ class Run:
     t : (K,) [s]; state : (K, 5 + 2n) plant state at each control instant
     command : (K, 2 + n) applied (saturated) input; setpoint : (K, 5 + 2n) the
     controller's predicted next state (joint position/velocity set-points)
-    errors : (K, 5) see :data:`mmtrack.metrics.ERROR_NAMES`
+    errors : (K, 5) see :data:`mmtrack.sim.metrics.ERROR_NAMES`
     controller_seconds, solve_seconds : (K,) time per step [s]
     iterations : (K,); ok : (K,) bool; status : list of solver status strings
     """
@@ -81,7 +81,7 @@ def simulate(
 ) -> Run:
     """Track ``reference`` with ``controller`` on ``plant`` from the (offset) initial state.
 
-    With a ``scenario`` (build ``plant`` with :func:`mmtrack.disturbances.scenario_plant`),
+    With a ``scenario`` (build ``plant`` with :func:`mmtrack.sim.runtime.scenario_plant`),
     its events, noise and delay apply; every random draw comes from ``seed``.
 
     BLAS runs single-threaded meanwhile: the controllers' matrices are small, and
@@ -171,15 +171,16 @@ def _closed_loop(
 
 def run_summary(robot: RobotModel, reference: Reference, run: Run) -> dict[str, Any]:
     """Stable JSON summary of a run (SI units; times in ms where the key says so)."""
-    L = 5 + robot.n_arm
+    L = StateLayout(robot.n_arm)
+    twist, base_input = run.state[:, L.twist], run.command[:, L.base_input]
     samples = MotionSamples(
-        v=run.state[:, 3],
-        omega=run.state[:, 4],
-        v_dot=run.command[:, 0],
-        omega_dot=run.command[:, 1],
-        qd=run.state[:, L:],
-        qdd=np.zeros_like(run.state[:, L:]),
-        tau=run.command[:, 2:],
+        v=twist[:, 0],
+        omega=twist[:, 1],
+        v_dot=base_input[:, 0],
+        omega_dot=base_input[:, 1],
+        qd=run.state[:, L.qd],
+        qdd=np.zeros_like(run.state[:, L.qd]),
+        tau=run.command[:, L.tau],
         tool_speed=np.zeros(len(run.t)),
         in_window=np.zeros(len(run.t)),
     )
@@ -187,7 +188,7 @@ def run_summary(robot: RobotModel, reference: Reference, run: Run) -> dict[str, 
     usage = {
         k: v for k, v in usage.items() if not k.startswith(("joint_acceleration", "tool", "window"))
     }
-    q = run.state[:, 5:L]
+    q = run.state[:, L.q]
     position_violation = float(
         np.maximum(np.maximum(q - robot.q_upper, robot.q_lower - q), 0).max()
     )

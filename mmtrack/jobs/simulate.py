@@ -16,18 +16,19 @@ from mmtrack.control.classical import ClassicalConfig, ClassicalController
 from mmtrack.control.delay import DelayCompensated
 from mmtrack.control.ltv_mpc import LTVMPC, MPCConfig
 from mmtrack.control.nmpc import NMPC, NMPCConfig
-from mmtrack.disturbances import scenario_plant
 from mmtrack.errors import ConfigError, InputError
 from mmtrack.io.hdf5 import HDF5_SIGNATURE, read_reference
-from mmtrack.metrics import ERROR_NAMES, ERROR_UNITS
-from mmtrack.plan_check import ImportConfig
-from mmtrack.planning import PlanJobConfig, default_config_path, run_plan
-from mmtrack.plant import PlantConfig, StateLayout
-from mmtrack.retime import RetimeConfig
-from mmtrack.robot import RobotModel, load_robot
-from mmtrack.scenario import Scenario, load_scenarios
-from mmtrack.simulate import InitialOffset, Run, simulate
-from mmtrack.trajectory import Plan, Reference
+from mmtrack.jobs.plan import PlanJobConfig, default_config_path, run_plan
+from mmtrack.model.robot import RobotModel, load_robot
+from mmtrack.model.state import StateLayout
+from mmtrack.model.trajectory import Plan, Reference
+from mmtrack.plan.retime import RetimeConfig
+from mmtrack.plan.validate import ImportConfig
+from mmtrack.sim.loop import InitialOffset, Run, simulate
+from mmtrack.sim.metrics import ERROR_NAMES, ERROR_UNITS
+from mmtrack.sim.plant import PlantConfig
+from mmtrack.sim.runtime import scenario_plant
+from mmtrack.sim.scenario import Scenario, load_scenarios
 
 CONTROLLERS = ("ltv_mpc", "nmpc", "classical")
 
@@ -138,12 +139,13 @@ class SimulateJob:
         L = StateLayout(robot.n_arm)
         state_names, input_names = L.names(robot.joint_names)
         joints = list(robot.joint_names)
-        right, left = robot.wheel_speeds(run.setpoint[:, 3], run.setpoint[:, 4])
+        twist = run.setpoint[:, L.twist]
+        right, left = robot.wheel_speeds(twist[:, 0], twist[:, 1])
         return {
             "t": (run.t, "s", ["t"]),
             "state": (run.state, "m, m, rad, m/s, rad/s, rad, rad/s", state_names),
             "command": (run.command, "m/s^2, rad/s^2, N m", input_names),
-            "base_twist_cmd": (run.setpoint[:, 3:5], "m/s, rad/s", ["v", "omega"]),
+            "base_twist_cmd": (twist, "m/s, rad/s", ["v", "omega"]),
             "wheel_speed_cmd": (np.column_stack((right, left)), "rad/s", ["right", "left"]),
             "joint_position_setpoint": (run.setpoint[:, L.q], "rad", joints),
             "joint_velocity_setpoint": (run.setpoint[:, L.qd], "rad/s", joints),

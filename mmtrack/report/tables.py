@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 
 from mmtrack.errors import InputError
-from mmtrack.trajectory import PHASES, Reference
+from mmtrack.model.state import StateLayout
+from mmtrack.model.trajectory import PHASES, Reference
 
 REPORT_SCHEMA = "mmtrack-report/1"
 HOLD_PREFIXES = ("tau_",)
@@ -173,18 +174,19 @@ def _error_stats(errors: np.ndarray) -> dict[str, float]:
 def limit_usage(run: RunData) -> dict[str, np.ndarray]:
     """Usage (fraction of the limit) per actuator and per sample."""
     lim, d = run.meta["limits"], run.data
-    n = len(run.joints)
-    state, command = d["state"], d["command"]
+    L = StateLayout(len(run.joints))
+    twist, base_input = d["state"][:, L.twist], d["command"][:, L.base_input]
+    tau, qd = d["command"][:, L.tau], d["state"][:, L.qd]
     out = {
-        "base_v": np.abs(state[:, 3]) / lim["base_v"],
-        "base_omega": np.abs(state[:, 4]) / lim["base_omega"],
-        "base_v_dot": np.abs(command[:, 0]) / lim["base_v_dot"],
-        "base_omega_dot": np.abs(command[:, 1]) / lim["base_omega_dot"],
+        "base_v": np.abs(twist[:, 0]) / lim["base_v"],
+        "base_omega": np.abs(twist[:, 1]) / lim["base_omega"],
+        "base_v_dot": np.abs(base_input[:, 0]) / lim["base_v_dot"],
+        "base_omega_dot": np.abs(base_input[:, 1]) / lim["base_omega_dot"],
         "wheel_speed": np.abs(d["wheel_speed_cmd"]).max(axis=1) / lim["wheel_speed"],
     }
     for j, joint in enumerate(run.joints):
-        out[f"joint_torque:{joint}"] = np.abs(command[:, 2 + j]) / lim["joint_torque"][j]
-        out[f"joint_velocity:{joint}"] = np.abs(state[:, 5 + n + j]) / lim["joint_velocity"][j]
+        out[f"joint_torque:{joint}"] = np.abs(tau[:, j]) / lim["joint_torque"][j]
+        out[f"joint_velocity:{joint}"] = np.abs(qd[:, j]) / lim["joint_velocity"][j]
     return out
 
 

@@ -8,7 +8,8 @@ from typing import Any
 import yaml
 
 from mmtrack.errors import InputError, IOFailure, UsageError
-from mmtrack.export import (
+from mmtrack.io.hdf5 import read_run
+from mmtrack.report.tables import (
     RunData,
     Table,
     command_table,
@@ -18,8 +19,7 @@ from mmtrack.export import (
     resample,
     ros_trajectory,
 )
-from mmtrack.io.hdf5 import read_run
-from mmtrack.io.tables import table_csv, table_dict, to_json
+from mmtrack.report.writers import table_csv, table_dict, to_json
 
 WHAT = ("commands", "errors", "summary", "all")
 FORMATS = ("hdf5", "csv", "json", "ros")

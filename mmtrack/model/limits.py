@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mmtrack.robot import RobotModel
+from mmtrack.model.robot import RobotModel
 
 
 @dataclass(frozen=True)

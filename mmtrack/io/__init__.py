@@ -1,0 +1,1 @@
+"""File formats shared by the stages: mmtrack's HDF5 schema and atomic writes."""

@@ -1,0 +1,1 @@
+"""The CLI's jobs as library calls (plan, simulate, export): configs in, results out."""
