@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mmtrack.control.ltv_mpc import LTVMPC, MPCConfig
+from mmtrack.control.config import MPCConfig
+from mmtrack.control.factory import ltv_mpc
 from mmtrack.model.robot import load_robot
 from mmtrack.plan.files import read_plan_file
 from mmtrack.plan.generator import GeneratorConfig, generate_plan
@@ -65,20 +66,22 @@ def main() -> None:
     rows = []
     for i, path in enumerate(sorted(ROOT.glob("trajectories/*.yaml"))):
         ref = retime(robot, build_plan(read_plan_file(path), robot)).reference
-        rows.append(row(path.name, "p=4", simulate(robot, plant, ref, LTVMPC(robot, PARAMETRIZED))))
+        rows.append(
+            row(path.name, "p=4", simulate(robot, plant, ref, ltv_mpc(robot, PARAMETRIZED)))
+        )
         if not args.quick or i == 0:
-            rows.append(row(path.name, "p=N", simulate(robot, plant, ref, LTVMPC(robot, FULL))))
+            rows.append(row(path.name, "p=N", simulate(robot, plant, ref, ltv_mpc(robot, FULL))))
             rows.append(
-                row(path.name, "p=4, N=20", simulate(robot, plant, ref, LTVMPC(robot, SHORT)))
+                row(path.name, "p=4, N=20", simulate(robot, plant, ref, ltv_mpc(robot, SHORT)))
             )
         offset = InitialOffset(0.05, 0.0, np.radians(5.0))
-        run = simulate(robot, plant, ref, LTVMPC(robot, PARAMETRIZED), offset)
+        run = simulate(robot, plant, ref, ltv_mpc(robot, PARAMETRIZED), offset)
         rows.append(row(path.name, "p=4, 5 cm/5° off", run, offset=True))
     # a 20 s plan end to end: retime + closed loop
     start = time.perf_counter()
     plan = generate_plan(robot, GeneratorConfig(shape="pick_place", place_distance=7.5))
     ref = retime(robot, plan).reference
-    run = simulate(robot, plant, ref, LTVMPC(robot, PARAMETRIZED))
+    run = simulate(robot, plant, ref, ltv_mpc(robot, PARAMETRIZED))
     wall = time.perf_counter() - start
     long_run = {
         "duration_s": ref.duration,

@@ -18,7 +18,8 @@ import time
 import numpy as np
 
 from mmtrack.control.condense import SLACKS
-from mmtrack.control.ltv_mpc import LTVMPC, MPCConfig
+from mmtrack.control.config import MPCConfig
+from mmtrack.control.factory import ltv_mpc
 from mmtrack.control.qp import SOLVERS, QPSolver
 from mmtrack.model.robot import load_robot
 from mmtrack.plan.generator import GeneratorConfig, generate_plan
@@ -28,8 +29,8 @@ from mmtrack.sim.plant import Plant
 
 
 def record(robot, ref, cfg, offset):
-    ctrl = LTVMPC(robot, cfg)
-    solve, qps, count = ctrl.solver.solve, [], [0]
+    ctrl = ltv_mpc(robot, cfg)
+    solve, qps, count = ctrl.solver.qp.solve, [], [0]
 
     def spy(qp):
         count[0] += 1
@@ -37,7 +38,7 @@ def record(robot, ref, cfg, offset):
             qps.append(qp)
         return solve(qp)
 
-    ctrl.solver.solve = spy
+    ctrl.solver.qp.solve = spy
     simulate(robot, Plant(robot), ref, ctrl, offset)
     return qps, ctrl
 
@@ -57,8 +58,8 @@ def main() -> None:
         for offset in (None, InitialOffset(0.05, 0.0, np.radians(5))):
             recorded, ctrl = record(robot, ref, cfg, offset)
             qps += recorded
-        nu = ctrl.layout.nu
-        u_max = ctrl.u_max
+        nu = ctrl.model.layout.nu
+        u_max = ctrl.model.u_max
         reference = QPSolver("qpoases")
         first = []
         for qp in qps:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from mmtrack.control.classical import ClassicalConfig, ClassicalController, unicycle_tracking
-from mmtrack.control.ltv_mpc import LTVMPC
+from mmtrack.control.factory import ltv_mpc
 from mmtrack.plan.retime import retime
 from mmtrack.sim.loop import InitialOffset, simulate
 from mmtrack.sim.plant import Plant
@@ -33,7 +33,7 @@ def test_kinematic_closed_loop_converges():
 def test_classical_tracks_but_mpc_is_better_in_the_grasp_window(robot, straight_plan):
     ref = retime(robot, straight_plan).reference
     classical = simulate(robot, Plant(robot), ref, ClassicalController(robot)).summary
-    mpc = simulate(robot, Plant(robot), ref, LTVMPC(robot)).summary
+    mpc = simulate(robot, Plant(robot), ref, ltv_mpc(robot)).summary
     assert classical["errors"]["all"]["ee_position"]["rms"] < 0.03
     assert classical["violations"]["count_over_100pct"] == 0
     assert (

@@ -5,12 +5,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mmtrack.control.base import ControlOutput
-from mmtrack.control.delay import DelayCompensated
+from mmtrack.control.layers.delay import DelayCompensated
 from mmtrack.errors import SolverError
 from mmtrack.jobs.plan import PlanJobConfig, run_plan
 from mmtrack.jobs.simulate import load_simulate_config, run_simulate
 from mmtrack.model.state import reference_trajectory
+from mmtrack.sim.controller import ControlOutput
 
 from .conftest import TRAJECTORIES
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from mmtrack.control.governor import govern_joint_speeds
+from mmtrack.control.layers.governor import govern_joint_speeds
 from mmtrack.sim.plant import Plant, PlantConfig
 
 DT = 0.02
@@ -50,7 +50,7 @@ def test_an_overspeeding_joint_lands_on_its_limit(robot):
 
 
 def test_the_check_is_skipped_only_near_the_reference_and_far_from_the_limits(robot):
-    from mmtrack.control.governor import trusted
+    from mmtrack.control.layers.governor import trusted
     from mmtrack.model.state import StateLayout
 
     L = StateLayout(robot.n_arm)

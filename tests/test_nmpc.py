@@ -8,8 +8,9 @@ from typer.testing import CliRunner
 
 from mmtrack.cli.app import app
 from mmtrack.control.casadi_dynamics import CasadiArmDynamics
-from mmtrack.control.ltv_mpc import LTVMPC, MPCConfig
-from mmtrack.control.nmpc import NMPC, NMPCConfig
+from mmtrack.control.config import MPCConfig
+from mmtrack.control.factory import ltv_mpc, nmpc
+from mmtrack.control.solvers.nmpc import NMPCConfig
 from mmtrack.model.collision import Obstacle
 from mmtrack.model.state import reference_trajectory
 from mmtrack.plan.retime import retime
@@ -35,7 +36,7 @@ def reference(robot, straight_plan):
 def controllers(robot, reference):
     built = {}
     for name, cfg in SOLVERS.items():
-        c = NMPC(robot, MPCConfig(horizon=N), cfg)
+        c = nmpc(robot, MPCConfig(horizon=N), cfg)
         c.reset(reference)
         built[name] = c
     return built
@@ -48,7 +49,7 @@ def _fresh(controller, reference):
 
 @pytest.fixture(scope="module")
 def ltv_full(robot, reference):
-    ltv = LTVMPC(robot, MPCConfig(horizon=N, basis="identity", basis_size=N))
+    ltv = ltv_mpc(robot, MPCConfig(horizon=N, basis="identity", basis_size=N))
     ltv.reset(reference)
     return ltv
 
@@ -63,7 +64,7 @@ def test_on_the_reference_every_solver_matches_the_ltv_mpc(controllers, ltv_full
     out = c.step(k, X[k], U[k - 1])
     assert out.ok, out.status
     expected = _fresh(ltv_full, reference).step(k, X[k], U[k - 1]).u
-    assert np.max(np.abs(out.u - expected) / c.u_max) < 5e-3
+    assert np.max(np.abs(out.u - expected) / c.problem.u_max) < 5e-3
 
 
 def test_agrees_with_the_ltv_mpc_near_the_reference(controllers, ltv_full, reference):
@@ -122,9 +123,9 @@ def test_clearance_rows_keep_the_closest_pairs_per_stage(robot, controllers, ref
     k = len(X) // 2
     centre = X[k + 2, :2] + [0.0, 0.55]  # beside the base, within the activation distance
     c.add_obstacle(Obstacle(shape="sphere", position=(*centre, 0.4), radius=0.1))
-    dX = np.zeros((N, c.layout.nx))
-    stage, coeff, lower, Cc, Cl = c._clearance_parameters(k, dX)
-    all_stage, _, all_lower = c.clearance.rows(k, N, dX)
+    dX = np.zeros((N, c.model.layout.nx))
+    stage, coeff, lower, Cc, Cl = c.solver._clearance_parameters(c.problem, k, dX)
+    all_stage, _, all_lower = c.problem.clearance.rows(k, N, dX)
     rows = c.config.clearance_rows_per_stage
     assert len(all_stage) > len(stage) > 0  # some rows had to be dropped
     for i in range(N):
@@ -133,7 +134,7 @@ def test_clearance_rows_keep_the_closest_pairs_per_stage(robot, controllers, ref
         np.testing.assert_allclose(kept, mine)
         padding = Cl[i] == -1.0
         assert np.all(Cc[i][padding] == 0.0)
-    assert coeff.shape == (len(stage), c.layout.nx)
+    assert coeff.shape == (len(stage), c.model.layout.nx)
 
 
 def test_payload_enters_the_model(robot):

@@ -4,7 +4,7 @@ controller's model carries it only while the gripper holds the part."""
 import numpy as np
 import pytest
 
-from mmtrack.control.payload import GraspedPayload, PayloadEstimator
+from mmtrack.control.layers.payload import GraspedPayload, PayloadEstimator
 from mmtrack.sim.plant import Plant, PlantConfig
 
 DT = 0.02
@@ -148,5 +148,5 @@ def test_estimate_learns_from_measurements_behind_a_delay(robot, names, mass):
     summary = simulate(robot, plant, reference, controller, scenario=scenario, seed=1).summary
     assert summary["errors"]["all"]["ee_position"]["rms"] <= 10e-3
     assert summary["grasp_to_true_part"]["success"]
-    assert controller.measured is False  # the wrapper fed it the measurements
-    assert controller.payload.carried[0] == pytest.approx(mass, rel=0.1, abs=0.2)
+    assert controller._learner.observes_in_step is False  # the wrapper fed it the measurements
+    assert controller._learner.payload.payload.carried[0] == pytest.approx(mass, rel=0.1, abs=0.2)

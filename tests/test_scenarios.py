@@ -5,7 +5,7 @@ import pytest
 from typer.testing import CliRunner
 
 from mmtrack.cli.app import app
-from mmtrack.control.ltv_mpc import LTVMPC
+from mmtrack.control.factory import ltv_mpc
 from mmtrack.jobs.simulate import load_simulate_config, make_controller, scenario_path
 from mmtrack.model.collision import Obstacle
 from mmtrack.plan.files import read_plan_file
@@ -100,7 +100,7 @@ class Blind:
     """The MPC without obstacle awareness (no ``add_obstacle``): it drives into things."""
 
     def __init__(self, robot):
-        self.inner = LTVMPC(robot)
+        self.inner = ltv_mpc(robot)
         self.name = "blind"
 
     def reset(self, reference):
@@ -222,11 +222,11 @@ def test_joint_speeds_while_swerving(robot, pick_and_place, options, within_limi
     """pick_and_place + obstacle_path: the base swerves ~1 m off the reference, where the
     arm's linearization about the reference no longer holds. Alone, the MPC whips the arm
     past its speed limits (7-14×); the governor keeps every joint inside them."""
-    from mmtrack.control.ltv_mpc import MPCConfig
+    from mmtrack.control.config import MPCConfig
 
     scenario = shipped("obstacle_path")
     plant = scenario_plant(robot, scenario, PlantConfig())
-    controller = LTVMPC(robot, MPCConfig(**options))
+    controller = ltv_mpc(robot, MPCConfig(**options))
     run = simulate(robot, plant, pick_and_place, controller, scenario=scenario, seed=1)
     summary = run.summary
     assert summary["collision_count"] == 0 and summary["min_clearance_m"] >= 0.09

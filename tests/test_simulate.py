@@ -8,7 +8,8 @@ import pytest
 from typer.testing import CliRunner
 
 from mmtrack.cli.app import app
-from mmtrack.control.ltv_mpc import LTVMPC, MPCConfig
+from mmtrack.control.config import MPCConfig
+from mmtrack.control.factory import ltv_mpc
 from mmtrack.io.hdf5 import read_run
 from mmtrack.model.trajectory import Reference
 from mmtrack.plan.files import read_plan_file
@@ -38,7 +39,7 @@ def truncated(ref: Reference, seconds: float) -> Reference:
 @pytest.mark.parametrize("name", ["straight_pass.yaml", "curved_pass.yaml", "pick_and_place.yaml"])
 def test_nominal_tracking_targets(robot, name):
     ref = reference_of(robot, name)
-    run = simulate(robot, Plant(robot), ref, LTVMPC(robot))
+    run = simulate(robot, Plant(robot), ref, ltv_mpc(robot))
     e = run.summary["errors"]
     assert e["all"]["ee_position"]["rms"] <= 2e-3
     assert e["all"]["ee_position"]["max"] <= 5e-3
@@ -50,7 +51,9 @@ def test_nominal_tracking_targets(robot, name):
 
 def test_recovers_from_initial_offset_within_limits(robot):
     ref = reference_of(robot, "straight_pass.yaml")
-    run = simulate(robot, Plant(robot), ref, LTVMPC(robot), InitialOffset(0.05, 0.0, np.radians(5)))
+    run = simulate(
+        robot, Plant(robot), ref, ltv_mpc(robot), InitialOffset(0.05, 0.0, np.radians(5))
+    )
     err = run.errors[:, 0]
     assert err[0] > 0.05  # the arm starts far off
     late = run.t[np.flatnonzero(err > 5e-3)[-1]]
@@ -65,7 +68,7 @@ def test_prediction_linearization_and_smooth_basis_track(robot):
         MPCConfig(basis="bspline", basis_size=5),
         MPCConfig(basis="laguerre", basis_size=4),
     ):
-        run = simulate(robot, Plant(robot), ref, LTVMPC(robot, cfg), InitialOffset(0.02, 0, 0))
+        run = simulate(robot, Plant(robot), ref, ltv_mpc(robot, cfg), InitialOffset(0.02, 0, 0))
         assert run.summary["errors"]["all"]["ee_position"]["rms"] < 1.5e-2, cfg  # 20 mm at start
         settled = (run.t > 0.6) & (run.t < 1.1)  # before the horizon sees the truncated end
         assert run.errors[settled, 0].max() < 2e-3, cfg
@@ -73,16 +76,16 @@ def test_prediction_linearization_and_smooth_basis_track(robot):
 
 def test_solver_failure_falls_back_and_is_counted(robot):
     ref = truncated(reference_of(robot, "straight_pass.yaml"), 2.0)
-    ctrl = LTVMPC(robot)
+    ctrl = ltv_mpc(robot)
     calls = {"n": 0}
-    solve = ctrl.solver.solve
+    solve = ctrl.solver.qp.solve
 
     def flaky(qp):
         calls["n"] += 1
         result = solve(qp)
         return dataclasses.replace(result, ok=False) if calls["n"] % 3 == 0 else result
 
-    ctrl.solver.solve = flaky
+    ctrl.solver.qp.solve = flaky
     run = simulate(robot, Plant(robot), ref, ctrl)
     assert run.summary["qp_failures"] == calls["n"] // 3
     settled = run.t < 1.1  # before the horizon sees the truncated end

@@ -6,7 +6,7 @@ placements, joint axes and spatial inertias, written with CasADi SX, with the ba
 motion imposed exactly as in :mod:`mmtrack.sim.plant`: the planar base has body velocity
 ``(v, 0, ω)`` and joint acceleration ``(v̇, 0, ω̇)``; gravity enters as an upward
 acceleration of the base. Spatial vectors are (linear; angular), pinocchio's
-convention. The model of the NMPC (:mod:`mmtrack.control.nmpc`).
+convention. The model of the NMPC (:mod:`mmtrack.control.solvers.nmpc`).
 """
 
 from __future__ import annotations

@@ -26,10 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mmtrack.control.base import ControlOutput
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout, reference_trajectory
 from mmtrack.model.trajectory import Reference
+from mmtrack.sim.controller import ControlOutput
 
 
 @dataclass(frozen=True)

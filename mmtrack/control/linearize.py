@@ -17,7 +17,7 @@ import pinocchio as pin
 from scipy.linalg.lapack import dpotrs
 
 from mmtrack.model.state import state_difference
-from mmtrack.sim.plant import Plant
+from mmtrack.sim.plant import Plant, rk4
 
 
 def continuous_jacobians(
@@ -37,14 +37,14 @@ def evaluate(
     nv = n + 3
     theta, v = x[2], x[3]
     c, s = np.cos(theta), np.sin(theta)
-    q_full, v_full, a_full = plant._whole_body(x, u)
+    q_full, v_full, a_full = plant.whole_body(x, u)
     a_full[3:] = 0.0
-    bias = pin.rnea(plant._model, plant._data, q_full, v_full, a_full)[3:]
+    bias = pin.rnea(plant.pinocchio_model, plant.pinocchio_data, q_full, v_full, a_full)[3:]
     M, factor = plant.arm_factor(q_full)
     qdd = dpotrs(factor, u[L.tau] - bias, lower=0)[0]
     a_full[3:] = qdd
     dtau_dq, dtau_dv, _ = pin.computeRNEADerivatives(
-        plant._model, plant._data, q_full, v_full, a_full
+        plant.pinocchio_model, plant.pinocchio_data, q_full, v_full, a_full
     )
     # one Cholesky solve for every column: [∂τ/∂ξ (nv) | ∂τ/∂ξ̇ (nv) | M_qb (3) | I (n)]
     rhs = np.empty((n, 2 * nv + 3 + n))
@@ -81,23 +81,42 @@ def _columns(n: int) -> tuple[np.ndarray, np.ndarray]:
     return state, inputs
 
 
+class _Sensitive:
+    """A state ``x`` with its sensitivities ``x_x = ∂x/∂x₀`` and ``x_u = ∂x/∂u`` (None: the
+    identity and zero of the initial state), closed under the operations of an RK4 step: the
+    plant's RK4 step taken on it gives the step's exact Jacobians."""
+
+    __slots__ = ("x", "x_u", "x_x")
+
+    def __init__(self, x: np.ndarray, x_x: np.ndarray | None, x_u: np.ndarray | None) -> None:
+        self.x, self.x_x, self.x_u = x, x_x, x_u
+
+    def __add__(self, other: _Sensitive) -> _Sensitive:
+        assert other.x_x is not None and other.x_u is not None
+        x_x = np.eye(self.x.size) + other.x_x if self.x_x is None else self.x_x + other.x_x
+        x_u = other.x_u if self.x_u is None else self.x_u + other.x_u
+        return _Sensitive(self.x + other.x, x_x, x_u)
+
+    def __rmul__(self, scale: float) -> _Sensitive:
+        assert self.x_x is not None and self.x_u is not None
+        return _Sensitive(scale * self.x, scale * self.x_x, scale * self.x_u)
+
+
 def rk4_step_jacobians(
     plant: Plant, x: np.ndarray, u: np.ndarray, h: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """One RK4 step ``x⁺ = F(x, u)`` of length ``h`` and its exact ``A = ∂F/∂x``, ``B = ∂F/∂u``."""
-    k1, J1x, J1u = evaluate(plant, x, u)
-    k2, J2x, J2u = evaluate(plant, x + 0.5 * h * k1, u)
-    k3, J3x, J3u = evaluate(plant, x + 0.5 * h * k2, u)
-    k4, J4x, J4u = evaluate(plant, x + h * k3, u)
-    eye = np.eye(x.size)
-    K1x, K1u = J1x, J1u
-    K2x, K2u = J2x @ (eye + 0.5 * h * K1x), J2x @ (0.5 * h * K1u) + J2u
-    K3x, K3u = J3x @ (eye + 0.5 * h * K2x), J3x @ (0.5 * h * K2u) + J3u
-    K4x, K4u = J4x @ (eye + h * K3x), J4x @ (h * K3u) + J4u
-    A = eye + (h / 6.0) * (K1x + 2 * K2x + 2 * K3x + K4x)
-    B = (h / 6.0) * (K1u + 2 * K2u + 2 * K3u + K4u)
-    x_next = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x_next, A, B
+    """One RK4 step ``x⁺ = F(x, u)`` of length ``h`` and its exact ``A = ∂F/∂x``, ``B = ∂F/∂u``
+    (the plant's :func:`~mmtrack.sim.plant.rk4` on the state and its sensitivities)."""
+
+    def f(z: _Sensitive) -> _Sensitive:
+        xdot, fx, fu = evaluate(plant, z.x, u)
+        if z.x_x is None or z.x_u is None:  # the initial state: ∂x/∂x₀ = I, ∂x/∂u = 0
+            return _Sensitive(xdot, fx, fu)
+        return _Sensitive(xdot, fx @ z.x_x, fx @ z.x_u + fu)
+
+    step = rk4(f, _Sensitive(x, None, None), h)
+    assert step.x_x is not None and step.x_u is not None
+    return step.x, step.x_x, step.x_u
 
 
 def linearize_along(

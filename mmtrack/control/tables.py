@@ -3,34 +3,11 @@ the input map to acceleration coordinates."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from mmtrack.control.config import MPCWeights
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout, state_to_tangent
-
-
-@dataclass(frozen=True)
-class MPCWeights:
-    """Stage-cost weights (SI units: per m², per rad², per (m/s)², per (N m)², …).
-
-    ``grasp_factor`` multiplies the end-effector weights inside the grasp and
-    place windows.
-    """
-
-    ee_position: float = 1e5
-    ee_orientation: float = 1e3
-    grasp_factor: float = 10.0
-    base_position: float = 1e2
-    base_heading: float = 1e2
-    base_twist: float = 1.0
-    joint_position: float = 1.0
-    joint_velocity: float = 0.1
-    base_acceleration: float = 1.0
-    torque: float = 1e-2
-    base_acceleration_rate: float = 0.1
-    torque_rate: float = 1e-3
 
 
 def stage_weight(

@@ -11,11 +11,11 @@ from typing import Any
 import numpy as np
 
 from mmtrack.config import load_layers, to_dict
-from mmtrack.control.base import Controller
-from mmtrack.control.classical import ClassicalConfig, ClassicalController
-from mmtrack.control.delay import DelayCompensated
-from mmtrack.control.ltv_mpc import LTVMPC, MPCConfig
-from mmtrack.control.nmpc import NMPC, NMPCConfig
+from mmtrack.control.classical import ClassicalConfig
+from mmtrack.control.config import MPCConfig
+from mmtrack.control.factory import CONTROLLERS
+from mmtrack.control.factory import make_controller as build_controller
+from mmtrack.control.solvers.nmpc import NMPCConfig
 from mmtrack.errors import ConfigError, InputError
 from mmtrack.io.hdf5 import HDF5_SIGNATURE, read_reference
 from mmtrack.jobs.plan import PlanJobConfig, default_config_path, run_plan
@@ -24,13 +24,12 @@ from mmtrack.model.state import StateLayout
 from mmtrack.model.trajectory import Plan, Reference
 from mmtrack.plan.retime import RetimeConfig
 from mmtrack.plan.validate import ImportConfig
+from mmtrack.sim.controller import Controller
 from mmtrack.sim.loop import InitialOffset, Run, simulate
 from mmtrack.sim.metrics import ERROR_NAMES, ERROR_UNITS
 from mmtrack.sim.plant import PlantConfig
 from mmtrack.sim.runtime import scenario_plant
 from mmtrack.sim.scenario import Scenario, load_scenarios
-
-CONTROLLERS = ("ltv_mpc", "nmpc", "classical")
 
 
 @dataclass(frozen=True)
@@ -97,16 +96,8 @@ def make_controller(
 ) -> Controller:
     """The controller ``cfg.controller`` names, with its options; wrapped in a delay
     compensation when the ``scenario``'s actuator delay is known to the controller."""
-    controller: Controller
-    if cfg.controller == "classical":
-        controller = ClassicalController(robot, cfg.classical)
-    elif cfg.controller == "nmpc":
-        controller = NMPC(robot, cfg.mpc, cfg.nmpc)
-    else:
-        controller = LTVMPC(robot, cfg.mpc)
-    if scenario is not None and scenario.delay_periods and scenario.delay_known_to_controller:
-        return DelayCompensated(controller, robot, scenario.delay_periods)
-    return controller
+    known_delay = scenario.delay_periods if scenario and scenario.delay_known_to_controller else 0
+    return build_controller(robot, cfg.controller, cfg.mpc, cfg.nmpc, cfg.classical, known_delay)
 
 
 @dataclass(frozen=True)

@@ -231,6 +231,11 @@ class RobotModel:
     def name(self) -> str:
         return self.config.name
 
+    @property
+    def u_max(self) -> np.ndarray:
+        """Bounds of the input ``(v̇, ω̇, τ)`` [m/s², rad/s², N m] (symmetric)."""
+        return np.concatenate(([self.limits.base_v_dot, self.limits.base_omega_dot], self.tau_max))
+
     def derated(self, fraction: float) -> RobotModel:
         """This robot with every rate limit (joint speeds, accelerations, torques, base twist
         and its rates, wheel and tool speed) at ``fraction`` of its value; joint position

@@ -10,12 +10,12 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from mmtrack.control.base import Controller
 from mmtrack.errors import SolverError
 from mmtrack.model.limits import MotionSamples, WindowLimits, peak_usage, usage_series
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout, reference_trajectory
 from mmtrack.model.trajectory import Reference
+from mmtrack.sim.controller import Controller
 from mmtrack.sim.metrics import error_summary, tracking_errors
 from mmtrack.sim.plant import Plant
 from mmtrack.sim.runtime import ScenarioRuntime

@@ -17,7 +17,9 @@ actuator limits before they act.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 import pinocchio as pin
@@ -43,6 +45,19 @@ class PlantConfig:
     def __post_init__(self) -> None:
         if self.dt <= 0:
             raise ValueError("plant dt must be positive")
+
+
+Vector = TypeVar("Vector")
+
+
+def rk4(f: Callable[[Vector], Vector], x: Vector, h: float) -> Vector:
+    """One classical Runge–Kutta step of length ``h`` of ``ẋ = f(x)``: the one integrator of
+    mmtrack, for numpy arrays (the plant) and CasADi expressions (the NMPC) alike."""
+    k1 = f(x)
+    k2 = f(x + 0.5 * h * k1)  # type: ignore[operator]
+    k3 = f(x + 0.5 * h * k2)  # type: ignore[operator]
+    k4 = f(x + h * k3)  # type: ignore[operator]
+    return x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)  # type: ignore[operator]
 
 
 class Plant:
@@ -74,8 +89,7 @@ class Plant:
         self.robot = robot
         self.config = config or PlantConfig()
         self.layout = StateLayout(robot.n_arm)
-        lim = robot.limits
-        self.u_max = np.concatenate(([lim.base_v_dot, lim.base_omega_dot], robot.tau_max))
+        self.u_max = robot.u_max
         self._model = pin.Model(robot.model)
         for j in range(2, self._model.njoints):  # arm joints (0: universe, 1: planar base)
             inertia = self._model.inertias[j]
@@ -83,6 +97,7 @@ class Plant:
                 inertia.mass * mass_scale, inertia.lever, inertia.inertia * inertia_scale
             )
         self._nominal_inertias = [pin.Inertia(i) for i in self._model.inertias]
+        self.payload = (0.0, 0.0)  # (mass [kg], rotational inertia [kg m²]) carried
         self._data = self._model.createData()
         self.slip = (slip_longitudinal, slip_lateral_gain)
         nv = robot.model.nv
@@ -94,10 +109,11 @@ class Plant:
         """Input clipped at the actuator limits (if enabled)."""
         return np.clip(u, -self.u_max, self.u_max) if self.config.saturate else u
 
-    def _whole_body(
+    def whole_body(
         self, x: np.ndarray, u: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Pinocchio configuration, velocity and (arm-free) acceleration of ``(x, u)``."""
+        """Pinocchio configuration, velocity and (arm-free) acceleration of ``(x, u)``: the
+        plant's own work arrays, valid until the next call (slip included)."""
         L = self.layout
         q_full, v_full, a_full = self._q_full, self._v_full, self._a_full
         q_full[0], q_full[1] = x[0], x[1]
@@ -118,6 +134,11 @@ class Plant:
         """The plant's own pinocchio model (scaled inertias, payload attached)."""
         return self._model
 
+    @property
+    def pinocchio_data(self) -> pin.Data:
+        """The work data of :attr:`pinocchio_model`."""
+        return self._data
+
     def set_payload(self, mass: float, radius: float = 0.05) -> None:
         """Attach a solid sphere of ``mass`` [kg] at the end-effector frame (0 releases it)."""
         self.set_payload_inertia(mass, 0.4 * mass * radius**2)
@@ -125,6 +146,7 @@ class Plant:
     def set_payload_inertia(self, mass: float, rotational: float) -> None:
         """Attach a payload of ``mass`` [kg] centred at the end-effector frame with the
         isotropic rotational inertia ``rotational`` [kg m²] about its centre."""
+        self.payload = (mass, rotational)
         frame = self._model.frames[self.robot.ee_frame_id]
         joint = frame.parentJoint
         self._model.inertias[joint] = pin.Inertia(self._nominal_inertias[joint])
@@ -143,7 +165,7 @@ class Plant:
         Pinocchio's body regressor of the end-effector frame (the wrench per inertial
         parameter, after the RNEA pass) mapped to the joints through the frame Jacobian.
         """
-        q_full, v_full, a_full = self._whole_body(x, u)
+        q_full, v_full, a_full = self.whole_body(x, u)
         a_full[3:] = qdd
         model, data, frame = self._model, self._data, self.robot.ee_frame_id
         tau = pin.rnea(model, data, q_full, v_full, a_full)[3:].copy()
@@ -167,13 +189,13 @@ class Plant:
         """Arm torques [N m] that give joint accelerations ``qdd`` [rad/s²] in state ``x``
         under base accelerations ``(v̇, ω̇)`` (inverse dynamics of this plant's model)."""
         u = np.concatenate((base_acceleration, np.zeros(self.layout.n)))
-        q_full, v_full, a_full = self._whole_body(x, u)
+        q_full, v_full, a_full = self.whole_body(x, u)
         a_full[3:] = qdd
         return pin.rnea(self._model, self._data, q_full, v_full, a_full)[3:].copy()
 
     def arm_acceleration(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``q̈`` from the partitioned arm equation [rad/s²]."""
-        q_full, v_full, a_full = self._whole_body(x, u)
+        q_full, v_full, a_full = self.whole_body(x, u)
         a_full[3:] = 0.0
         bias = pin.rnea(self._model, self._data, q_full, v_full, a_full)[3:]
         _, factor = self.arm_factor(q_full)
@@ -197,12 +219,7 @@ class Plant:
 
     def rk4(self, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
         """One classical Runge–Kutta step of length ``h`` [s] with ``u`` held."""
-        f = self.derivative
-        k1 = f(x, u)
-        k2 = f(x + 0.5 * h * k1, u)
-        k3 = f(x + 0.5 * h * k2, u)
-        k4 = f(x + h * k3, u)
-        return x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        return rk4(lambda z: self.derivative(z, u), x, h)
 
     def advance(self, x: np.ndarray, u: np.ndarray, duration: float) -> np.ndarray:
         """Integrate over ``duration`` [s] under a zero-order hold of the saturated ``u``."""
@@ -215,5 +232,5 @@ class Plant:
 
     def kinetic_energy(self, x: np.ndarray) -> float:
         """Whole-body kinetic energy [J] (base moving as a unicycle)."""
-        q_full, v_full, _ = self._whole_body(x, np.zeros(self.layout.nu))
+        q_full, v_full, _ = self.whole_body(x, np.zeros(self.layout.nu))
         return float(pin.computeKineticEnergy(self._model, self._data, q_full, v_full))

@@ -15,6 +15,7 @@ import numpy as np
 from mmtrack.model.collision import clearances, robot_spheres
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import Reference
+from mmtrack.sim.controller import CarriesPayload, Controller, SeesObstacles, SeesPart, Stops
 from mmtrack.sim.plant import Plant
 from mmtrack.sim.scenario import Scenario
 
@@ -44,7 +45,7 @@ class ScenarioRuntime:
     scenario: Scenario
     robot: RobotModel
     plant: Plant
-    controller: Any
+    controller: Controller
     reference: Reference
     rng: np.random.Generator
     events: list[dict[str, Any]] = field(default_factory=list)
@@ -95,7 +96,7 @@ class ScenarioRuntime:
         for j, obstacle in enumerate(s.obstacles):
             if self._once(f"obstacle{j}", t, obstacle.appears_at):
                 self.events.append({"t": t, "event": "obstacle_appears", "name": obstacle.name})
-                if hasattr(self.controller, "add_obstacle"):
+                if isinstance(self.controller, SeesObstacles):
                     self.controller.add_obstacle(obstacle)
         if self._once("perceive", t, self.perceive_at):
             assert s.part is not None and self.reference.grasp_window is not None
@@ -109,7 +110,7 @@ class ScenarioRuntime:
                     "yaw_rad": self.part_yaw,
                 }
             )
-            if hasattr(self.controller, "set_part_offset"):
+            if isinstance(self.controller, SeesPart):
                 self.controller.set_part_offset(
                     perceived, self.part_yaw, t, self.reference.grasp_window
                 )
@@ -120,10 +121,12 @@ class ScenarioRuntime:
             ):
                 if self._once(key, t, due):
                     self.plant.set_payload(mass, s.payload.radius)
-                    if s.payload.known_to_controller and hasattr(self.controller, "set_payload"):
+                    if s.payload.known_to_controller and isinstance(
+                        self.controller, CarriesPayload
+                    ):
                         self.controller.set_payload(mass, s.payload.radius)
                     self.events.append({"t": t, "event": f"payload_{key}", "mass_kg": mass})
-        stopped = getattr(self.controller, "stopped_at", None)
+        stopped = self.controller.stopped_at if isinstance(self.controller, Stops) else None
         if stopped is not None and self._once("stop", t, stopped):
             self.events.append({"t": stopped, "event": "controlled_stop"})
         clearance = self._clearance(t, x)

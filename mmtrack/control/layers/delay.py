@@ -13,51 +13,73 @@ the loop under a one-period delay (measured: the straight plan diverges).
 from __future__ import annotations
 
 from collections import deque
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from mmtrack.control.base import Controller, ControlOutput
+from mmtrack.model.collision import Obstacle
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import reference_trajectory
 from mmtrack.model.trajectory import Reference
+from mmtrack.sim.controller import (
+    CarriesPayload,
+    Controller,
+    ControlOutput,
+    SeesObstacles,
+    SeesPart,
+    Stops,
+)
 from mmtrack.sim.plant import Plant, PlantConfig
+
+
+@runtime_checkable
+class LearnsFromMeasurements(Protocol):
+    """A controller that learns from the measured transitions (a payload estimate)."""
+
+    def observe(self, k: int, x: np.ndarray, u_prev: np.ndarray) -> None: ...
+
+    def defer_observation(self) -> None: ...
+
+
+@runtime_checkable
+class HasModel(Protocol):
+    """A controller with its own model of the robot (a payload it carries is in it)."""
+
+    model: Plant
 
 
 class DelayCompensated:
     """``controller`` driving an actuator that applies each command ``periods`` later.
 
     The loop must fill the delay line with the reference's first input, as
-    :meth:`mmtrack.sim.runtime.ScenarioRuntime.delayed` does. Every other attribute
-    (obstacles, part offset, payload, stop state) is the wrapped controller's.
+    :meth:`mmtrack.sim.runtime.ScenarioRuntime.delayed` does. The scenario events go to
+    the wrapped controller (those it takes).
     """
 
     def __init__(self, controller: Controller, robot: RobotModel, periods: int) -> None:
         if periods < 1:
             raise ValueError("delay compensation needs at least one period")
         self._controller, self._robot, self.periods = controller, robot, periods
+        self.name = controller.name
         self._pending: deque[np.ndarray] = deque()
         self._model: Plant | None = None
-        self._learns = False
-
-    def __getattr__(self, name: str) -> object:
-        return getattr(self._controller, name)
+        # a controller that learns from measurements gets them, not the predictions below
+        self._learner = controller if isinstance(controller, LearnsFromMeasurements) else None
+        if self._learner is not None:
+            self._learner.defer_observation()
 
     def reset(self, reference: Reference) -> None:
         self._controller.reset(reference)
-        # a controller that learns from measurements gets them, not the predictions below
-        self._learns = hasattr(self._controller, "observe")
-        if self._learns:
-            self._controller.measured = False
         self._dt = reference.dt
-        own = getattr(self._controller, "model", None)
-        self._model = own if isinstance(own, Plant) else Plant(self._robot, PlantConfig())
+        own = self._controller.model if isinstance(self._controller, HasModel) else None
+        self._model = own if own is not None else Plant(self._robot, PlantConfig())
         _, U = reference_trajectory(reference)
         self._pending = deque([U[0].copy()] * self.periods)
 
     def step(self, k: int, x: np.ndarray, u_prev: np.ndarray) -> ControlOutput:
         assert self._model is not None
-        if self._learns:
-            self._controller.observe(k, x, u_prev)  # the measured transition, applied input
+        if self._learner is not None:
+            self._learner.observe(k, x, u_prev)  # the measured transition, applied input
         x_ahead = x
         for u in self._pending:  # the commands already on their way
             x_ahead = self._model.rk4(x_ahead, u, self._dt)
@@ -66,3 +88,22 @@ class DelayCompensated:
         # the actuator clips what it receives (the controller's model may not saturate)
         self._pending.append(np.clip(out.u, -self._model.u_max, self._model.u_max))
         return out
+
+    # -- scenario events, to the wrapped controller if it takes them ----------
+    def add_obstacle(self, obstacle: Obstacle) -> None:
+        if isinstance(self._controller, SeesObstacles):
+            self._controller.add_obstacle(obstacle)
+
+    def set_part_offset(
+        self, offset: np.ndarray, yaw: float, t_perceived: float, window: tuple[float, float]
+    ) -> None:
+        if isinstance(self._controller, SeesPart):
+            self._controller.set_part_offset(offset, yaw, t_perceived, window)
+
+    def set_payload(self, mass: float, radius: float) -> None:
+        if isinstance(self._controller, CarriesPayload):
+            self._controller.set_payload(mass, radius)
+
+    @property
+    def stopped_at(self) -> float | None:
+        return self._controller.stopped_at if isinstance(self._controller, Stops) else None

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mmtrack.control.solvers.base import Solution
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout
 from mmtrack.sim.plant import Plant
@@ -64,3 +65,25 @@ def govern_joint_speeds(
         governed = governed.copy()
         governed[L.tau] = np.clip(governed[L.tau] + dtau, -tau_max, tau_max)
     return governed, governed is not u
+
+
+class SpeedGovernor:
+    """The governor as a layer: checks the solution's first input where the linear
+    prediction cannot be trusted and lands an overspeeding joint on its limit."""
+
+    def __init__(self, model: Plant, robot: RobotModel) -> None:
+        self.model, self.robot = model, robot
+        self.qd_limit = (1.0 - GOVERNOR_MARGIN) * robot.qd_max
+
+    def govern(
+        self, x: np.ndarray, solution: Solution, dt: float
+    ) -> tuple[np.ndarray, np.ndarray, bool]:
+        """``(u, x_next, changed)``: the input to send from state ``x``, the prediction that
+        follows it, and whether the input differs from the solution's."""
+        first = solution.first
+        if first is None or trusted(self.model.layout, first.dx0, solution.x_next, self.robot):
+            return solution.u, solution.x_next, False
+        governed, changed = govern_joint_speeds(self.model, x, solution.u, dt, self.qd_limit)
+        if not changed:
+            return solution.u, solution.x_next, False
+        return governed, first.x_next(governed - solution.u), True

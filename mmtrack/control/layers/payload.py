@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from mmtrack.model.robot import RobotModel
+from mmtrack.model.trajectory import Reference
 from mmtrack.sim.plant import Plant, PlantConfig
 
 GYRATION_MAX = 0.2  # m, largest radius of gyration of a graspable part
@@ -167,3 +168,60 @@ class GraspedPayload:
         self.carried = (m, J)
         self.updates += 1
         return self.carried
+
+
+class PayloadLayer:
+    """The payload in the controller's ``model`` while the gripper holds the part: as told
+    (:meth:`tell`) or, with ``estimate``, estimated online (:class:`GraspedPayload`); with
+    ``release_on_open`` it leaves the model at the time a command acts after the gripper
+    opened. Each method returns whether the model changed (the solver must follow)."""
+
+    def __init__(
+        self,
+        model: Plant,
+        robot: RobotModel,
+        estimate: bool,
+        release_on_open: bool,
+        tolerance: float,
+    ) -> None:
+        self.model, self.robot = model, robot
+        self.estimate, self.release_on_open, self.tolerance = estimate, release_on_open, tolerance
+        self.payload: GraspedPayload | None = None
+        self._last: tuple[float, np.ndarray] | None = None  # time and state last observed
+
+    def reset(self, reference: Reference) -> None:
+        self.model.set_payload(0.0)
+        grasp, place = reference.grasp_window, reference.place_window
+        holding = (grasp[1] if grasp else np.inf, place[1] if place else np.inf)
+        self.payload = GraspedPayload(self.robot, reference.dt, holding, self.tolerance)
+        self._last = None
+
+    def tell(self, mass: float, radius: float) -> bool:
+        """A known payload: a solid sphere of ``mass`` [kg] and ``radius`` [m] (0: released)."""
+        assert self.payload is not None
+        rotational = 0.4 * mass * radius**2
+        self.payload.tell(mass, rotational)
+        self.model.set_payload_inertia(mass, rotational)
+        return True
+
+    def observe(self, t: float, x: np.ndarray, u_prev: np.ndarray) -> bool:
+        """The *measured* state ``x`` at ``t`` [s] after ``u_prev`` acted over the last period.
+        (The disturbance estimate is kept through a model change: resetting it tracked worse
+        under model mismatch.)"""
+        assert self.payload is not None
+        changed = False
+        if self.estimate and self._last is not None:
+            carry = self.payload.observe(t, self._last[1], u_prev, x, self._last[0])
+            if carry is not None:
+                self.model.set_payload_inertia(*carry)
+                changed = True
+        self._last = (t, x)
+        return changed
+
+    def before_command(self, t: float) -> bool:
+        """The command about to be computed acts at ``t`` [s]: drop a released payload."""
+        assert self.payload is not None
+        if self.release_on_open and self.payload.opens(t):
+            self.model.set_payload_inertia(0.0, 0.0)
+            return True
+        return False

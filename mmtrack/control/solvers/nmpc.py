@@ -1,7 +1,7 @@
 """Nonlinear MPC by multiple shooting on the plant's model: what the LTV-MPC is measured against.
 
-The optimal control problem is the LTV-MPC's (:mod:`mmtrack.control.ltv_mpc`) with
-the linearized prediction replaced by the nonlinear model: decision variables
+The tracking problem (:class:`mmtrack.control.problem.TrackingProblem`) with the
+linearized prediction replaced by the nonlinear model: decision variables
 ``X_1 … X_N`` (states), ``U_0 … U_{N−1}`` (inputs, one per stage, no input
 basis) and the two slacks of the soft constraints, subject to
 
@@ -22,21 +22,20 @@ one stage (primal and dual).
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from mmtrack.control.base import ControlOutput
 from mmtrack.control.casadi_dynamics import CasadiArmDynamics
-from mmtrack.control.ltv_mpc import LTVMPC, MPCConfig
+from mmtrack.control.config import MPCConfig
+from mmtrack.control.problem import TrackingProblem
 from mmtrack.control.qp import quiet_stdout
+from mmtrack.control.solvers.base import Solution
 from mmtrack.errors import SolverError
-from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import state_difference
-from mmtrack.model.trajectory import Reference
+from mmtrack.sim.plant import Plant, rk4
 
 NLP_SOLVERS = ("ipopt", "sqpmethod")
 # statuses that mean converged although the solver does not flag success
@@ -73,57 +72,51 @@ class NMPCConfig:
             raise ValueError("nmpc.max_iterations must be >= 1 and nmpc.tolerance > 0")
 
 
-class NMPC(LTVMPC):
-    """Multiple-shooting NMPC on the same problem tables as :class:`LTVMPC`.
+class NMPCSolver:
+    """Multiple-shooting NMPC of the tracking problem on the controller's ``model``.
 
     Parameters
     ----------
-    robot
-        The controller's model of the robot.
+    model
+        The controller's model (its payload is in the NLP; rebuilt when it changes).
     config
-        The MPC problem (horizon, weights, margins); the input basis is ignored.
+        The MPC problem options (horizon, weights, margins); the input basis is ignored.
     nmpc
         Solver options.
     """
 
-    def __init__(
-        self, robot: RobotModel, config: MPCConfig | None = None, nmpc: NMPCConfig | None = None
-    ) -> None:
-        # one free input per stage: the LTV-MPC's tables with the identity basis
-        super().__init__(robot, dataclasses.replace(config or MPCConfig(), basis="identity"))
+    def __init__(self, model: Plant, config: MPCConfig, nmpc: NMPCConfig | None = None) -> None:
+        self.model, self.config = model, config
         self.nmpc = nmpc or NMPCConfig()
         self.name = "nmpc_ipopt" if self.nmpc.solver == "ipopt" else "nmpc_sqp"
         if self.nmpc.hessian == "gauss_newton":
             self.name += "_gn"
         self._solver: ca.Function | None = None
-        self._built_for: tuple[float, float, float] | None = None  # dt, payload mass, radius
-        self._payload = (0.0, 0.0)
+        self._built_for: tuple[float, tuple[float, float]] | None = None  # dt, payload
+        self._problem: TrackingProblem | None = None
 
-    def reset(self, reference: Reference) -> None:
-        super().reset(reference)
-        self._payload = (0.0, 0.0)
-        self._build()
-        N, L = self.config.horizon, self.layout
+    def reset(self, problem: TrackingProblem) -> None:
+        self._problem = problem
+        self._build(problem)
+        L = self.model.layout
         self._started = False
         self._lam_x0: np.ndarray | None = None
         self._lam_g0: np.ndarray | None = None
-        self._solution = np.zeros((N + 1, L.nx)), np.zeros((N, L.nu))
+        self._solution = np.zeros((problem.horizon + 1, L.nx)), np.zeros((problem.horizon, L.nu))
 
-    def set_payload(self, mass: float, radius: float) -> None:
-        super().set_payload(mass, radius)
-        self._payload = (mass, radius)
-        self._build()
+    def model_changed(self) -> None:
+        """The model carries another payload: the NLP is formulated anew."""
+        assert self._problem is not None
+        self._build(self._problem)
 
-    def observe(self, k: int, x: np.ndarray, u_prev: np.ndarray) -> None:
-        """No online payload estimate: the NLP is built for one payload (a known one, through
-        :meth:`set_payload`), and an estimate would change only the model around it (the
-        delay predictor's, the stop's), not the NLP."""
+    def follow(self, du: np.ndarray) -> None:
+        """Nothing to do: the next solve warm-starts from its own solution."""
 
     # -- the nonlinear program ---------------------------------------------
-    def _discrete_model(self) -> ca.Function:
+    def _discrete_model(self, dt: float) -> ca.Function:
         """``F(x, u)``: one RK4 step of one control period (the LTV-MPC's discretization)."""
-        L = self.layout
-        arm = CasadiArmDynamics(self.robot, self.model.pinocchio_model)
+        L = self.model.layout
+        arm = CasadiArmDynamics(self.model.robot, self.model.pinocchio_model)
         x, u = ca.SX.sym("x", L.nx), ca.SX.sym("u", L.nu)
 
         def f(x: ca.SX) -> ca.SX:
@@ -132,85 +125,69 @@ class NMPC(LTVMPC):
             qdd = arm.forward(q, qd, ca.vertcat(v, omega, u[0], u[1]), u[L.tau])
             return ca.vertcat(v * ca.cos(theta), v * ca.sin(theta), omega, u[0], u[1], qd, qdd)
 
-        h = self.dt
-        k1 = f(x)
-        k2 = f(x + 0.5 * h * k1)
-        k3 = f(x + 0.5 * h * k2)
-        k4 = f(x + h * k3)
-        return ca.Function("F", [x, u], [x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)])
+        return ca.Function("F", [x, u], [rk4(f, x, dt)])
 
-    def _build(self) -> None:
+    def _build(self, problem: TrackingProblem) -> None:
         """Formulate the NLP once per (period, payload); parameters carry the tables."""
-        key = (self.dt, *self._payload)
+        key = (problem.dt, self.model.payload)
         if self._built_for == key:
             return
-        cfg, L = self.config, self.layout
-        N, nx, nu, rows = cfg.horizon, L.nx, L.nu, self.config.clearance_rows_per_stage
-        F = self._discrete_model()
-        X1 = ca.SX.sym("X", nx, N)  # X_1 … X_N; X_0 is the measured state (a parameter)
-        U = ca.SX.sym("U", nu, N)
+        L, N = self.model.layout, problem.horizon
+        rows = self.config.clearance_rows_per_stage
+        X1 = ca.SX.sym("X", L.nx, N)  # X_1 … X_N; X_0 is the measured state (a parameter)
+        U = ca.SX.sym("U", L.nu, N)
         eps = ca.SX.sym("eps", 2)  # slacks: state bounds, clearance
-        x0 = ca.SX.sym("x0", nx)
-        Xr = ca.SX.sym("Xr", nx, N + 1)
-        Ur = ca.SX.sym("Ur", nu, N)
-        target = ca.SX.sym("target", nx, N)
-        Qp = ca.SX.sym("Q", nx * nx, N)
-        d = ca.SX.sym("d", nx)
-        du_prev = ca.SX.sym("du_prev", nu)
-        Cc = ca.SX.sym("Cc", nx * rows, N)
-        Cl = ca.SX.sym("Cl", rows, N)
-        R, R_rate = ca.DM(self.R), ca.DM(self.R_rate)
-        b = self.bounded
-        J = 0
-        X = ca.horzcat(x0, X1)
-        g: list[ca.SX] = []
-        lbg: list[np.ndarray] = []
-        ubg: list[np.ndarray] = []
-        du_last = du_prev
-        for i in range(N):
-            dx = X[:, i + 1] - Xr[:, i + 1]
-            e = dx - target[:, i]
-            du = U[:, i] - Ur[:, i]
-            rate = du - du_last
-            Q = ca.reshape(Qp[:, i], nx, nx)
-            J += self.w[i] * (e.T @ Q @ e + du.T @ R @ du + rate.T @ R_rate @ rate)
-            du_last = du
-            g.append(X[:, i + 1] - F(X[:, i], U[:, i]) - d)
-            lbg.append(np.zeros(nx))
-            ubg.append(np.zeros(nx))
-            g += [X[b, i + 1] - eps[0], X[b, i + 1] + eps[0]]
-            lbg += [np.full(b.size, -np.inf), self.x_lo]
-            ubg += [self.x_hi, np.full(b.size, np.inf)]
-            # clearance rows: coefficient · δx_{i+1} + ε ≥ lower (padding rows: 0 ≥ −1)
-            g.append(ca.reshape(Cc[:, i], rows, nx) @ dx + eps[1] - Cl[:, i])
-            lbg.append(np.zeros(rows))
-            ubg.append(np.full(rows, np.inf))
-        J += cfg.slack_weight * ca.sumsqr(eps) + cfg.slack_linear * ca.sum1(eps)
-        self._lbg, self._ubg = np.concatenate(lbg), np.concatenate(ubg)
+        p = _Parameters(L.nx, L.nu, N, rows)
+        J, g = self._objective_and_constraints(problem, X1, U, eps, p)
         w = ca.vertcat(ca.vec(X1), ca.vec(U), eps)
-        p = ca.vertcat(
-            x0,
-            ca.vec(Xr),
-            ca.vec(Ur),
-            ca.vec(target),
-            ca.vec(Qp),
-            d,
-            du_prev,
-            ca.vec(Cc),
-            ca.vec(Cl),
-        )
-        nlp = {"x": w, "p": p, "f": J, "g": ca.vertcat(*g)}
+        nlp = {"x": w, "p": p.vector, "f": J, "g": ca.vertcat(*g)}
         opts = self._solver_options()
         if self.nmpc.hessian == "gauss_newton":
-            opts["hess_lag"] = self._gauss_newton_hessian(w, p, J, g)
+            opts["hess_lag"] = self._gauss_newton_hessian(w, p.vector, J, g)
         try:
             self._solver = ca.nlpsol("nmpc", self.nmpc.solver, nlp, opts)
         except RuntimeError as exc:
             raise SolverError(f"cannot build the NMPC ({self.nmpc.solver}): {exc}") from exc
-        u_max = self.u_max
+        u_max, nx = problem.u_max, L.nx
         self._lbw = np.concatenate((np.full(nx * N, -np.inf), np.tile(-u_max, N), np.zeros(2)))
         self._ubw = np.concatenate((np.full(nx * N, np.inf), np.tile(u_max, N), [np.inf] * 2))
         self._built_for = key
+
+    def _objective_and_constraints(
+        self, problem: TrackingProblem, X1: ca.SX, U: ca.SX, eps: ca.SX, p: _Parameters
+    ) -> tuple[ca.SX, list[ca.SX]]:
+        """The stage costs and the shooting, state-bound and clearance constraints (their
+        bounds in ``self._lbg``, ``self._ubg``)."""
+        cfg, nx, N, rows = self.config, self.model.layout.nx, problem.horizon, p.rows
+        F = self._discrete_model(problem.dt)
+        R, R_rate, b = ca.DM(problem.R), ca.DM(problem.R_rate), problem.bounded
+        J = 0
+        X = ca.horzcat(p.x0, X1)
+        g: list[ca.SX] = []
+        lbg: list[np.ndarray] = []
+        ubg: list[np.ndarray] = []
+        du_last = p.du_prev
+        for i in range(N):
+            dx = X[:, i + 1] - p.Xr[:, i + 1]
+            e = dx - p.target[:, i]
+            du = U[:, i] - p.Ur[:, i]
+            rate = du - du_last
+            Q = ca.reshape(p.Q[:, i], nx, nx)
+            J += problem.w[i] * (e.T @ Q @ e + du.T @ R @ du + rate.T @ R_rate @ rate)
+            du_last = du
+            g.append(X[:, i + 1] - F(X[:, i], U[:, i]) - p.d)
+            lbg.append(np.zeros(nx))
+            ubg.append(np.zeros(nx))
+            g += [X[b, i + 1] - eps[0], X[b, i + 1] + eps[0]]
+            lbg += [np.full(b.size, -np.inf), problem.x_lo]
+            ubg += [problem.x_hi, np.full(b.size, np.inf)]
+            # clearance rows: coefficient · δx_{i+1} + ε ≥ lower (padding rows: 0 ≥ −1)
+            g.append(ca.reshape(p.Cc[:, i], rows, nx) @ dx + eps[1] - p.Cl[:, i])
+            lbg.append(np.zeros(rows))
+            ubg.append(np.full(rows, np.inf))
+        J += cfg.slack_weight * ca.sumsqr(eps) + cfg.slack_linear * ca.sum1(eps)
+        self._lbg, self._ubg = np.concatenate(lbg), np.concatenate(ubg)
+        return J, g
 
     def _gauss_newton_hessian(self, w: ca.SX, p: ca.SX, J: ca.SX, g: list[ca.SX]) -> ca.Function:
         """``σ ∇²J``: the Lagrangian Hessian without the constraints' curvature."""
@@ -265,15 +242,17 @@ class NMPC(LTVMPC):
         }
 
     # -- the step ----------------------------------------------------------
-    def _clearance_parameters(self, k: int, dX: np.ndarray) -> tuple[np.ndarray, ...]:
+    def _clearance_parameters(
+        self, problem: TrackingProblem, k: int, dX: np.ndarray
+    ) -> tuple[np.ndarray, ...]:
         """Clearance rows about the previous prediction, the closest ``rows`` per stage.
 
         Returns the kept ``(stage, coefficient, lower)`` and the padded parameter blocks."""
-        N, nx, rows = self.config.horizon, self.layout.nx, self.config.clearance_rows_per_stage
+        N, nx, rows = problem.horizon, self.model.layout.nx, self.config.clearance_rows_per_stage
         Cc, Cl = np.zeros((N, rows, nx)), np.full((N, rows), -1.0)
-        if not self.obstacles:
+        if not problem.obstacles:
             return np.zeros(0, dtype=int), np.zeros((0, nx)), np.zeros(0), Cc, Cl
-        stage, coeff, lower = self.clearance.rows(k, N, dX, per_stage=rows)
+        stage, coeff, lower = problem.clearance_rows(k, dX)
         slot = np.arange(stage.size) - np.searchsorted(stage, stage)  # rank within its stage
         Cc[stage, slot], Cl[stage, slot] = coeff, lower
         return stage, coeff, lower, Cc, Cl
@@ -287,50 +266,64 @@ class NMPC(LTVMPC):
         out[: len(values) - tail] = np.vstack((stages[1:], stages[-1:])).ravel()
         return out
 
-    def step(self, k: int, x: np.ndarray, u_prev: np.ndarray) -> ControlOutput:
-        cfg, L = self.config, self.layout
-        N, nx, nu = cfg.horizon, L.nx, L.nu
-        k = min(k, len(self.reference.t) - 1)
-        if self.stopped_at is not None:
-            return self._stop(x)
-        self._update_disturbance(x)
-        x0 = self.X[k] + state_difference(x, self.X[k])
-        Xr, Ur = self.X[k : k + N + 1], self.U[k : k + N]
+    def _guess(self, problem: TrackingProblem, k: int, x0: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The previous solution one stage on (the reference on the first step), from ``x0``."""
+        N = problem.horizon
         X_prev, U_prev = self._solution
-        if not self._started:  # first step: start from the reference
-            X_guess, U_guess = Xr.copy(), Ur.copy()
+        if not self._started:
+            X_guess, U_guess = problem.X[k : k + N + 1].copy(), problem.U[k : k + N].copy()
         else:
             X_guess = np.vstack((X_prev[1:], X_prev[-1:]))
             U_guess = np.vstack((U_prev[1:], U_prev[-1:]))
         X_guess[0] = x0
-        dX_guess = X_guess[1:] - Xr[1:]
-        stage, coeff, lower, Cc, Cl = self._clearance_parameters(k, dX_guess)
-        target = np.zeros((N, nx)) if self._target is None else self._target[k + 1 : k + N + 1]
+        return X_guess, U_guess
+
+    def _warm_start(self) -> dict[str, np.ndarray]:
+        """The previous multipliers shifted by one stage."""
+        if self._lam_x0 is None or self._lam_g0 is None:
+            return {}
+        nx, nu, N = self.model.layout.nx, self.model.layout.nu, self.config.horizon
+        assert self._problem is not None
+        block = nx + 2 * self._problem.bounded.size + self.config.clearance_rows_per_stage
+        lam_x0 = np.concatenate(
+            (
+                self._shift(self._lam_x0[: nx * N], nx),
+                self._shift(self._lam_x0[nx * N :], nu, tail=2),
+            )
+        )
+        return {"lam_x0": lam_x0, "lam_g0": self._shift(self._lam_g0, block)}
+
+    def solve(
+        self,
+        problem: TrackingProblem,
+        k: int,
+        x: np.ndarray,
+        u_prev: np.ndarray,
+        disturbance: np.ndarray,
+    ) -> Solution:
+        L, N = self.model.layout, problem.horizon
+        nx, nu = L.nx, L.nu
+        x0 = problem.X[k] + state_difference(x, problem.X[k])
+        Xr, Ur = problem.X[k : k + N + 1], problem.U[k : k + N]
+        X_guess, U_guess = self._guess(problem, k, x0)
+        stage, coeff, lower, Cc, Cl = self._clearance_parameters(problem, k, X_guess[1:] - Xr[1:])
+        target = problem.target_window(k)
         p = np.concatenate(
             (
                 x0,
                 Xr.ravel(),
                 Ur.ravel(),
-                target.ravel(),
-                self.Q[k + 1 : k + N + 1].reshape(N, -1).ravel(),
-                self._disturbance,
-                u_prev - self.U[max(k - 1, 0)],
+                (np.zeros((N, nx)) if target is None else target).ravel(),
+                problem.Q[k + 1 : k + N + 1].reshape(N, -1).ravel(),
+                disturbance,
+                u_prev - problem.U[max(k - 1, 0)],
                 Cc.transpose(0, 2, 1).ravel(),
                 Cl.ravel(),
             )
         )
         w0 = np.concatenate((X_guess[1:].ravel(), U_guess.ravel(), np.zeros(2)))
         args = {"x0": w0, "p": p, "lbx": self._lbw, "ubx": self._ubw}
-        args |= {"lbg": self._lbg, "ubg": self._ubg}
-        if self._lam_x0 is not None and self._lam_g0 is not None:
-            block = nx + 2 * self.bounded.size + self.config.clearance_rows_per_stage
-            args["lam_x0"] = np.concatenate(
-                (
-                    self._shift(self._lam_x0[: nx * N], nx),
-                    self._shift(self._lam_x0[nx * N :], nu, tail=2),
-                )
-            )
-            args["lam_g0"] = self._shift(self._lam_g0, block)
+        args |= {"lbg": self._lbg, "ubg": self._ubg} | self._warm_start()
         assert self._solver is not None
         tic = time.perf_counter()
         with quiet_stdout():
@@ -342,7 +335,6 @@ class NMPC(LTVMPC):
         stats = self._solver.stats()
         status = str(stats["return_status"])
         ok = bool(stats["success"]) or status in CONVERGED
-        iterations = int(stats.get("iter_count", 0))
         z = np.asarray(sol["x"]).ravel()
         if ok and np.isfinite(z).all():
             X_sol = np.vstack((x0, z[: nx * N].reshape(N, nx)))
@@ -354,8 +346,35 @@ class NMPC(LTVMPC):
             X_sol, U_sol = X_guess, U_guess
         self._started = True
         self._solution = X_sol, U_sol
-        if ok and self._collision_unavoidable(stage, coeff, lower, X_sol[1:] - Xr[1:]):
-            self.stopped_at = float(self.reference.t[k])
-            return self._stop(x)
-        self._x_predicted = X_sol[1]
-        return ControlOutput(U_sol[0], X_sol[1], seconds, iterations, status, ok)
+        dX = X_sol[1:] - Xr[1:] if ok else None
+        iterations = int(stats.get("iter_count", 0))
+        return Solution(
+            U_sol[0], X_sol[1], dX, (stage, coeff, lower), seconds, iterations, status, ok
+        )
+
+
+class _Parameters:
+    """The NLP's parameters: measured state, reference window, tables, disturbance, rows."""
+
+    def __init__(self, nx: int, nu: int, N: int, rows: int) -> None:
+        self.rows = rows
+        self.x0 = ca.SX.sym("x0", nx)
+        self.Xr = ca.SX.sym("Xr", nx, N + 1)
+        self.Ur = ca.SX.sym("Ur", nu, N)
+        self.target = ca.SX.sym("target", nx, N)
+        self.Q = ca.SX.sym("Q", nx * nx, N)
+        self.d = ca.SX.sym("d", nx)
+        self.du_prev = ca.SX.sym("du_prev", nu)
+        self.Cc = ca.SX.sym("Cc", nx * rows, N)
+        self.Cl = ca.SX.sym("Cl", rows, N)
+        self.vector = ca.vertcat(
+            self.x0,
+            ca.vec(self.Xr),
+            ca.vec(self.Ur),
+            ca.vec(self.target),
+            ca.vec(self.Q),
+            self.d,
+            self.du_prev,
+            ca.vec(self.Cc),
+            ca.vec(self.Cl),
+        )

@@ -1,0 +1,87 @@
+"""Options of the MPC tracking problem, its solvers and its layers (``mpc:`` in
+``configs/controllers/ltv_mpc.yaml``; SI units)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from mmtrack.control.basis import BASES
+
+
+@dataclass(frozen=True)
+class MPCWeights:
+    """Stage-cost weights (SI units: per m², per rad², per (m/s)², per (N m)², …).
+
+    ``grasp_factor`` multiplies the end-effector weights inside the grasp and
+    place windows.
+    """
+
+    ee_position: float = 1e5
+    ee_orientation: float = 1e3
+    grasp_factor: float = 10.0
+    base_position: float = 1e2
+    base_heading: float = 1e2
+    base_twist: float = 1.0
+    joint_position: float = 1.0
+    joint_velocity: float = 0.1
+    base_acceleration: float = 1.0
+    torque: float = 1e-2
+    base_acceleration_rate: float = 0.1
+    torque_rate: float = 1e-3
+
+
+@dataclass(frozen=True)
+class MPCConfig:
+    """LTV-MPC options (see ``configs/controllers/ltv_mpc.yaml``)."""
+
+    horizon: int = 40
+    basis: str = "linear"
+    basis_size: int = 4
+    laguerre_pole: float = 0.9
+    knot_growth: float = 1.0
+    weight_growth: float = 1.05
+    linearize_about: str = "reference"
+    solver: str = "daqp"
+    slack_weight: float = 1e4
+    slack_linear: float = 1e7
+    constraint_screen: float = 0.5
+    state_margin: float = 0.002
+    disturbance_gain: float = 0.2
+    obstacle_margin: float = 0.10
+    obstacle_activation: float = 0.5
+    clearance_rows_per_stage: int = 6
+    stop_horizon: float = 0.3
+    avoid_about_prediction: bool = False
+    speed_governor: bool = True
+    avoid_speed_fraction: float = 0.8
+    estimate_payload: bool = True
+    payload_tolerance: float = 0.1
+    weights: MPCWeights = field(default_factory=MPCWeights)
+
+    def __post_init__(self) -> None:
+        if self.horizon < 1:
+            raise ValueError("horizon must be at least 1")
+        if self.basis not in BASES:
+            raise ValueError(f"basis must be one of {', '.join(BASES)}")
+        if self.basis != "identity" and not 1 <= self.basis_size <= self.horizon:
+            raise ValueError(f"basis_size must be in 1..horizon ({self.horizon})")
+        if self.knot_growth <= 0:
+            raise ValueError("knot_growth must be positive")
+        if self.weight_growth < 1.0:
+            raise ValueError("weight_growth must be >= 1 (non-decreasing weights)")
+        if self.linearize_about not in ("reference", "prediction"):
+            raise ValueError("linearize_about must be 'reference' or 'prediction'")
+        if not 0.0 <= self.constraint_screen < 1.0:
+            raise ValueError("constraint_screen must be in [0, 1)")
+        if not 0.0 <= self.state_margin < 0.5:
+            raise ValueError("state_margin must be in [0, 0.5)")
+        if not 0.0 <= self.disturbance_gain <= 1.0:
+            raise ValueError("disturbance_gain must be in [0, 1]")
+        if self.obstacle_margin < 0 or self.obstacle_activation <= self.obstacle_margin:
+            raise ValueError("need 0 <= obstacle_margin < obstacle_activation")
+        if self.clearance_rows_per_stage < 1:
+            raise ValueError("clearance_rows_per_stage must be at least 1")
+        if not 0.0 < self.avoid_speed_fraction <= 1.0:
+            raise ValueError("avoid_speed_fraction must be in (0, 1]")
+        if self.payload_tolerance <= 0:
+            raise ValueError("payload_tolerance must be positive")

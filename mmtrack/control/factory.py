@@ -1,0 +1,71 @@
+"""Builds the controller a configuration names, its layers composed around its solver."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from mmtrack.control.classical import ClassicalConfig, ClassicalController
+from mmtrack.control.config import MPCConfig
+from mmtrack.control.layers.delay import DelayCompensated
+from mmtrack.control.layers.governor import SpeedGovernor
+from mmtrack.control.layers.payload import PayloadLayer
+from mmtrack.control.mpc import MPCController
+from mmtrack.control.solvers.ltv_qp import LTVQPSolver
+from mmtrack.control.solvers.nmpc import NMPCConfig, NMPCSolver
+from mmtrack.model.robot import RobotModel
+from mmtrack.sim.controller import Controller
+from mmtrack.sim.plant import Plant, PlantConfig
+
+CONTROLLERS = ("ltv_mpc", "nmpc", "classical")
+
+
+def ltv_mpc(robot: RobotModel, config: MPCConfig | None = None) -> MPCController:
+    """The parametrized LTV-MPC: condensed QP, disturbance observer, payload estimate,
+    speed governor (if configured) and controlled stop."""
+    config = config or MPCConfig()
+    model = Plant(robot, PlantConfig(saturate=False))
+    payload = PayloadLayer(
+        model,
+        robot,
+        config.estimate_payload,
+        release_on_open=True,
+        tolerance=config.payload_tolerance,
+    )
+    governor = SpeedGovernor(model, robot) if config.speed_governor else None
+    return MPCController(robot, config, model, LTVQPSolver(model, config), payload, governor)
+
+
+def nmpc(
+    robot: RobotModel, config: MPCConfig | None = None, options: NMPCConfig | None = None
+) -> MPCController:
+    """The multiple-shooting NMPC on the same problem (one free input per stage). Its NLP is
+    built for one payload (a known one, told through ``set_payload``): no online estimate,
+    which would change only the model around the NLP, and no governor."""
+    config = dataclasses.replace(config or MPCConfig(), basis="identity")
+    model = Plant(robot, PlantConfig(saturate=False))
+    payload = PayloadLayer(
+        model, robot, estimate=False, release_on_open=False, tolerance=config.payload_tolerance
+    )
+    return MPCController(robot, config, model, NMPCSolver(model, config, options), payload, None)
+
+
+def make_controller(
+    robot: RobotModel,
+    family: str,
+    mpc: MPCConfig,
+    nmpc_options: NMPCConfig,
+    classical: ClassicalConfig,
+    delay_periods: int = 0,
+) -> Controller:
+    """The controller of ``family`` (:data:`CONTROLLERS`) with its options, wrapped in a
+    delay compensation when the actuator delay ``delay_periods`` is known to it."""
+    controller: Controller
+    if family == "classical":
+        controller = ClassicalController(robot, classical)
+    elif family == "nmpc":
+        controller = nmpc(robot, mpc, nmpc_options)
+    else:
+        controller = ltv_mpc(robot, mpc)
+    if delay_periods:
+        return DelayCompensated(controller, robot, delay_periods)
+    return controller

@@ -1,0 +1,150 @@
+"""The tracking problem every MPC solver solves: built once per reference, solver-independent.
+
+Over a horizon of ``N`` control periods from reference sample ``k``, stage ``i`` costs,
+scaled by the non-decreasing ``w_i = growth^i`` (no terminal ingredient, Alamir 2018),
+
+    w_i [ (δx_{i+1} − δx*_{i+1})ᵀ Q_{k+i+1} (δx_{i+1} − δx*_{i+1})
+          + δu_iᵀ R δu_i + (δu_i − δu_{i−1})ᵀ R_Δ (δu_i − δu_{i−1}) ]
+
+with ``δx = x − X_ref`` (heading wrapped), ``δu = u − U_ref``, ``δx*`` the end-effector
+target shift towards the true part (zero until it is perceived). Inputs are bounded hard
+at the actuator limits; ``v, ω, q, q̇`` softly (tightened by ``state_margin``; while an
+obstacle is present the joint speeds keep a braking reserve); obstacle clearance is a
+soft linearized row per close sphere–obstacle pair (:mod:`mmtrack.control.clearance`).
+
+The problem holds the reference extended by ``N + 1`` samples at rest (the horizon runs
+past the end), the stage weights along it and the scene the controller has learnt of
+(obstacles, part target): a scenario event changes the problem, not the solver.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mmtrack.control.clearance import ClearanceRows
+from mmtrack.control.config import MPCConfig
+from mmtrack.control.part_target import part_target
+from mmtrack.control.tables import stage_weight
+from mmtrack.model.collision import Obstacle
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import StateLayout, reference_trajectory
+from mmtrack.model.trajectory import PHASES, Reference
+
+
+class TrackingProblem:
+    """Costs, weights, bounds, windows, part target and clearance rows along one reference.
+
+    Attributes
+    ----------
+    X, U : (K + N + 1, nx), (K + N + 1, nu) reference states and inputs, held at rest past
+        the end; t : (K + N + 1,) their times [s]
+    Q : (K + N + 1, nx, nx) state weights (end-effector error through its Jacobian, ×
+        ``grasp_factor`` in the grasp/place windows); R, R_rate : (nu, nu); w : (N,)
+    u_max : (nu,) input bounds; bounded : indices of the softly bounded states;
+        x_lo, x_hi : their bounds; target : (K + N + 1, nx) EE target shift or None
+    """
+
+    def __init__(self, robot: RobotModel, reference: Reference, config: MPCConfig) -> None:
+        self.robot, self.reference, self.config = robot, reference, config
+        L = self.layout = StateLayout(robot.n_arm)
+        N = self.horizon = config.horizon
+        self.dt = reference.dt
+        self.samples = len(reference.t)
+        self.w = config.weight_growth ** np.arange(N)
+        W = config.weights
+        self.R = np.diag([W.base_acceleration] * 2 + [W.torque] * L.n)
+        self.R_rate = np.diag([W.base_acceleration_rate] * 2 + [W.torque_rate] * L.n)
+        self.u_max = robot.u_max
+        self._bounds(robot, config)
+        X, U = reference_trajectory(reference)
+        hold = np.repeat(X[-1:], N + 1, axis=0)  # beyond the end: the last sample, at rest
+        hold[:, L.twist] = 0.0
+        hold[:, L.qd] = 0.0
+        self.X = np.vstack((X, hold))
+        self.U = np.vstack((U, np.repeat(U[-1:], N + 1, axis=0)))
+        phases = np.concatenate((reference.phase, np.repeat(reference.phase[-1:], N + 1)))
+        self.in_window = np.isin(phases, [PHASES.index("grasp"), PHASES.index("place")])
+        self.Q = np.array(
+            [stage_weight(robot, L, x, W, w) for x, w in zip(self.X, self.in_window, strict=True)]
+        )
+        extra = np.arange(1, len(self.X) - self.samples + 1)
+        self.t = np.concatenate((reference.t, reference.t[-1] + self.dt * extra))
+        self.clearance = ClearanceRows(
+            robot, self.X, self.t, config.obstacle_margin, config.obstacle_activation
+        )
+        self.target: np.ndarray | None = None
+        self.screen = self.uses_range(self.X[:, self.bounded])
+
+    def _bounds(self, robot: RobotModel, config: MPCConfig) -> None:
+        """Soft bounds of ``v, ω, q, q̇``, tightened by ``state_margin`` so that the slack never
+        buys a real violation; while avoiding, a braking reserve on ``q̇``."""
+        L, lim = self.layout, robot.limits
+        lo = np.concatenate(([-lim.base_v, -lim.base_omega], robot.q_lower, -robot.qd_max))
+        hi = np.concatenate(([lim.base_v, lim.base_omega], robot.q_upper, robot.qd_max))
+        shrink = config.state_margin * 0.5 * (hi - lo)
+        self.x_lo, self.x_hi = lo + shrink, hi - shrink
+        self.bounded = np.r_[L.twist.start, L.twist.stop - 1, np.arange(L.q.start, L.nx)]
+        reserve = np.ones(L.nx)
+        reserve[L.qd] = config.avoid_speed_fraction
+        self.avoiding_bounds = reserve[self.bounded] * self.x_lo, reserve[self.bounded] * self.x_hi
+
+    # -- what the controller learns during the run --------------------------
+    def set_part_offset(
+        self, offset: np.ndarray, yaw: float, t_perceived: float, window: tuple[float, float]
+    ) -> None:
+        """The part is ``offset`` [m] / ``yaw`` [rad] from where the plan said, perceived at
+        ``t_perceived`` [s]: the EE target moves to it through the grasp ``window``."""
+        self.target = part_target(self.robot, self.X, self.t, offset, yaw, t_perceived, window)
+
+    def add_obstacle(self, obstacle: Obstacle) -> None:
+        """From now on the robot's collision spheres keep clear of ``obstacle``."""
+        self.clearance.add(obstacle)
+
+    @property
+    def obstacles(self) -> list[Obstacle]:
+        return self.clearance.obstacles
+
+    # -- one horizon ----------------------------------------------------------
+    def clamp(self, k: int) -> int:
+        """Sample ``k`` held at the reference's last sample."""
+        return min(k, self.samples - 1)
+
+    def stages(self, k: int) -> np.ndarray:
+        """Reference samples ``k + 1 … k + N`` the horizon from ``k`` predicts."""
+        return np.arange(k + 1, k + self.horizon + 1)
+
+    def uses_range(self, x: np.ndarray) -> np.ndarray:
+        """Whether bounded states ``x`` (…, k) use enough of their range to be constrained."""
+        mid, half = 0.5 * (self.x_hi + self.x_lo), 0.5 * (self.x_hi - self.x_lo)
+        return np.abs(x - mid) >= self.config.constraint_screen * half
+
+    def state_rows(self, k: int, dX_guess: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Soft state bounds of the horizon from ``k``: ``(rows, lower, upper)`` with rows
+        ``(stage i, state index)`` bounded on ``δx_{i+1}`` and the bounds as deviations.
+        Only the states whose reference uses enough of its range are constrained; with an
+        obstacle present also those the guess ``dX_guess`` (N, nx) takes there."""
+        stages = self.stages(k)
+        mask = self.screen[stages]
+        if self.obstacles:  # avoiding: the motion leaves the reference, screen the guess
+            mask = mask | self.uses_range(
+                self.X[stages][:, self.bounded] + dX_guess[:, self.bounded]
+            )
+        rows = np.argwhere(mask)
+        state_rows = np.column_stack((rows[:, 0], self.bounded[rows[:, 1]]))
+        x_ref = self.X[stages][:, self.bounded][mask]
+        lo, hi = self.avoiding_bounds if self.obstacles else (self.x_lo, self.x_hi)
+        lower = np.broadcast_to(lo, mask.shape)[mask] - x_ref
+        upper = np.broadcast_to(hi, mask.shape)[mask] - x_ref
+        return state_rows.astype(int), lower, upper
+
+    def target_window(self, k: int) -> np.ndarray | None:
+        """EE target shifts (N, nx) of the horizon from ``k``, None before the part is seen."""
+        return None if self.target is None else self.target[k + 1 : k + self.horizon + 1]
+
+    def clearance_rows(
+        self, k: int, dX_guess: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(stage, coefficient, lower)`` clearance rows about the guess ``dX_guess``, the
+        closest ``clearance_rows_per_stage`` of each stage."""
+        per_stage = self.config.clearance_rows_per_stage
+        return self.clearance.rows(k, self.horizon, dX_guess, per_stage=per_stage)

@@ -1,0 +1,180 @@
+"""The LTV-MPC solver: the tracking problem linearized, condensed with parametrized inputs,
+one small dense QP per step.
+
+The deviation from the reference over ``N`` control periods is predicted with the RK4
+discretization of the model linearized along the reference (default: each reference
+sample is linearized once, when it first enters the horizon, so a step costs one
+linearization; tracking errors are small, so the reference is an accurate expansion
+point) or along its own previous prediction (more accurate far from the reference, ``N``
+linearizations per step). The input correction is ``δU = Φ θ`` with ``p`` basis functions
+per channel, in acceleration coordinates (:func:`mmtrack.control.tables.input_map`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from mmtrack.control.basis import input_basis
+from mmtrack.control.condense import SLACKS, LTVProblem, condense, predict
+from mmtrack.control.config import MPCConfig
+from mmtrack.control.linearize import linearize_along, rk4_step_jacobians
+from mmtrack.control.problem import TrackingProblem
+from mmtrack.control.qp import QPSolver
+from mmtrack.control.solvers.base import FirstStage, Solution
+from mmtrack.control.tables import input_map
+from mmtrack.model.state import state_difference
+from mmtrack.sim.plant import Plant
+
+
+class LTVQPSolver:
+    """Condensed LTV QP on the controller's ``model`` (options: ``config``, the ``mpc:``
+    section; ``basis = "identity"`` with ``basis_size = horizon`` is the ordinary,
+    unparametrized LTV-MPC)."""
+
+    def __init__(self, model: Plant, config: MPCConfig) -> None:
+        self.model, self.config = model, config
+        L = model.layout
+        p = config.horizon if config.basis == "identity" else config.basis_size
+        self.Phi = input_basis(
+            config.basis, config.horizon, p, L.nu, config.laguerre_pole, config.knot_growth
+        )
+        self.qp = QPSolver(config.solver)
+        self.name = "ltv_mpc" if config.basis != "identity" else "ltv_mpc_full"
+
+    def reset(self, problem: TrackingProblem) -> None:
+        L, N, K = self.model.layout, problem.horizon, len(problem.X) - 1
+        # linearizations along the reference, filled when a sample first enters the horizon
+        self._A = np.empty((K, L.nx, L.nx))
+        self._B = np.empty((K, L.nx, L.nu))
+        self._r = np.empty((K, L.nx))
+        self._linearized = np.zeros(K, dtype=bool)
+        self.S = np.array([input_map(problem.robot, L, x) for x in problem.X])
+        self._dX = np.zeros((N, L.nx))  # last predicted deviations
+        self._dU = np.zeros((N, L.nu))  # last planned input deviations
+
+    def model_changed(self) -> None:
+        """The linearizations along the reference are stale."""
+        self._linearized[:] = False
+
+    def follow(self, du: np.ndarray) -> None:
+        self._dU[0] += du
+
+    def _linearize(self, problem: TrackingProblem, j: int) -> None:
+        x_next, self._A[j], self._B[j] = rk4_step_jacobians(
+            self.model, problem.X[j], problem.U[j], problem.dt
+        )
+        self._r[j] = state_difference(x_next, problem.X[j + 1])
+        self._linearized[j] = True
+
+    def _horizon_model(
+        self, problem: TrackingProblem, k: int, dx0: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(A, B, r)`` of the horizon from ``k``: about the prediction where configured
+        (and the rollout stays finite), else about the reference (cached)."""
+        cfg, N = self.config, problem.horizon
+        if cfg.linearize_about == "prediction" or (
+            bool(problem.obstacles) and cfg.avoid_about_prediction
+        ):
+            try:
+                with np.errstate(all="ignore"):
+                    A, B, r = linearize_along(
+                        self.model,
+                        problem.X[k : k + N + 1],
+                        problem.U[k : k + N],
+                        dx0,
+                        np.vstack((self._dU[1:], self._dU[-1:])),  # the last plan, one stage on
+                        problem.dt,
+                    )
+            except np.linalg.LinAlgError:  # the rollout left the model's domain
+                A = np.full(1, np.nan)
+            if np.isfinite(A).all() and np.isfinite(B).all() and np.isfinite(r).all():
+                return A, B, r
+        for j in np.flatnonzero(~self._linearized[k : k + N]) + k:
+            self._linearize(problem, int(j))
+        return self._A[k : k + N], self._B[k : k + N], self._r[k : k + N]
+
+    def _qp_problem(
+        self,
+        problem: TrackingProblem,
+        k: int,
+        dx0: np.ndarray,
+        u_prev: np.ndarray,
+        model: tuple[np.ndarray, np.ndarray, np.ndarray],
+    ) -> LTVProblem:
+        """The horizon from ``k`` as an :class:`LTVProblem` in the basis coefficients."""
+        cfg, L, N = self.config, self.model.layout, problem.horizon
+        A, B, r = model
+        shifted = np.vstack((self._dX[1:], self._dX[-1:]))  # last prediction, one stage on
+        state_rows, state_lb, state_ub = problem.state_rows(k, shifted)
+        U = problem.U[k : k + N]
+        ntheta = self.Phi.shape[1]
+        Phi = np.matmul(self.S[k : k + N], self.Phi.reshape(N, L.nu, ntheta)).reshape(-1, ntheta)
+        qp_problem = LTVProblem(
+            A=A,
+            B=B,
+            r=r,
+            Q=problem.Q[k + 1 : k + N + 1],
+            R=problem.R,
+            R_rate=problem.R_rate,
+            w=problem.w,
+            Phi=Phi,
+            dx0=dx0,
+            du_prev=u_prev - problem.U[max(k - 1, 0)],
+            du_lb=-problem.u_max - U,
+            du_ub=problem.u_max - U,
+            state_rows=state_rows,
+            state_lb=state_lb,
+            state_ub=state_ub,
+            slack_weight=cfg.slack_weight,
+            slack_linear=cfg.slack_linear,
+            x_target=problem.target_window(k),
+        )
+        if problem.obstacles:
+            stage, coeff, lower = problem.clearance_rows(k, shifted)
+            qp_problem = dataclasses.replace(
+                qp_problem, lin_stage=stage, lin_coeff=coeff, lin_lower=lower
+            )
+        return qp_problem
+
+    def solve(
+        self,
+        problem: TrackingProblem,
+        k: int,
+        x: np.ndarray,
+        u_prev: np.ndarray,
+        disturbance: np.ndarray,
+    ) -> Solution:
+        N, nu = problem.horizon, self.model.layout.nu
+        dx0 = state_difference(x, problem.X[k])
+        A, B, r = self._horizon_model(problem, k, dx0)
+        r = r + disturbance
+        qp_problem = self._qp_problem(problem, k, dx0, u_prev, (A, B, r))
+        prediction = predict(qp_problem)
+        result = self.qp.solve(condense(qp_problem, prediction))
+        dX: np.ndarray | None = None
+        if result.ok:
+            theta = result.z[:-SLACKS]
+            dX = prediction.psi + prediction.Psi @ theta
+            self._dU = (qp_problem.Phi @ theta).reshape(N, nu)
+            self._dX, dx1 = dX, dX[0]
+        else:
+            self._dU = np.vstack((self._dU[1:], np.zeros((1, nu))))  # shifted previous plan
+            dx1 = A[0] @ dx0 + B[0] @ self._dU[0] + r[0]
+        clearance = None
+        if qp_problem.lin_stage is not None:
+            assert qp_problem.lin_coeff is not None and qp_problem.lin_lower is not None
+            clearance = (qp_problem.lin_stage, qp_problem.lin_coeff, qp_problem.lin_lower)
+        first = FirstStage(dx0, problem.X[k + 1], dx1, B[0])
+        return Solution(
+            problem.U[k] + self._dU[0],
+            first.x_next(),
+            dX,
+            clearance,
+            result.seconds,
+            result.iterations,
+            result.status,
+            result.ok,
+            first,
+        )
