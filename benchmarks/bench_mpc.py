@@ -25,6 +25,7 @@ from mmtrack.plan.files import read_plan_file
 from mmtrack.plan.generator import GeneratorConfig, generate_plan
 from mmtrack.plan.retime import retime
 from mmtrack.plan.validate import build_plan
+from mmtrack.report.statistics import summarize
 from mmtrack.sim.loop import InitialOffset, simulate
 from mmtrack.sim.plant import Plant
 
@@ -34,21 +35,20 @@ FULL = MPCConfig(basis="identity", basis_size=40)
 SHORT = MPCConfig(horizon=20)
 
 
-def row(name, label, run, offset=False):
-    e = run.summary["errors"]
-    ms = run.summary["controller_ms"]
+def row(robot, ref, name, label, run, offset=False):
+    s = summarize(robot, ref, run)
     out = {
         "plan": name,
         "case": label,
-        "ee_rms_mm": 1e3 * e["all"]["ee_position"]["rms"],
-        "ee_max_mm": 1e3 * e["all"]["ee_position"]["max"],
-        "grasp_max_mm": 1e3 * e["grasp"]["ee_position"]["max"],
-        "ctrl_median_ms": ms["median"],
-        "ctrl_p95_ms": ms["p95"],
-        "ctrl_max_ms": ms["max"],
-        "qp_failures": run.summary["qp_failures"],
-        "limits_over_100pct": run.summary["violations"]["count_over_100pct"],
-        "real_time_factor": run.summary["real_time_factor"],
+        "ee_rms_mm": s.errors.ee_pos_rms_mm,
+        "ee_max_mm": s.errors.ee_pos_max_mm,
+        "grasp_max_mm": s.grasp.ee_pos_max_mm if s.grasp else float("nan"),
+        "ctrl_median_ms": s.solver.median_ms,
+        "ctrl_p95_ms": s.solver.p95_ms,
+        "ctrl_max_ms": s.solver.max_ms,
+        "qp_failures": s.solver.failures,
+        "limits_over_100pct": len(s.violations),
+        "real_time_factor": s.real_time_factor,
     }
     if offset:
         far = np.flatnonzero(run.errors[:, 0] > 5e-3)
@@ -67,16 +67,30 @@ def main() -> None:
     for i, path in enumerate(sorted(ROOT.glob("trajectories/*.yaml"))):
         ref = retime(robot, build_plan(read_plan_file(path), robot)).reference
         rows.append(
-            row(path.name, "p=4", simulate(robot, plant, ref, ltv_mpc(robot, PARAMETRIZED)))
+            row(
+                robot,
+                ref,
+                path.name,
+                "p=4",
+                simulate(robot, plant, ref, ltv_mpc(robot, PARAMETRIZED)),
+            )
         )
         if not args.quick or i == 0:
-            rows.append(row(path.name, "p=N", simulate(robot, plant, ref, ltv_mpc(robot, FULL))))
             rows.append(
-                row(path.name, "p=4, N=20", simulate(robot, plant, ref, ltv_mpc(robot, SHORT)))
+                row(robot, ref, path.name, "p=N", simulate(robot, plant, ref, ltv_mpc(robot, FULL)))
+            )
+            rows.append(
+                row(
+                    robot,
+                    ref,
+                    path.name,
+                    "p=4, N=20",
+                    simulate(robot, plant, ref, ltv_mpc(robot, SHORT)),
+                )
             )
         offset = InitialOffset(0.05, 0.0, np.radians(5.0))
         run = simulate(robot, plant, ref, ltv_mpc(robot, PARAMETRIZED), offset)
-        rows.append(row(path.name, "p=4, 5 cm/5° off", run, offset=True))
+        rows.append(row(robot, ref, path.name, "p=4, 5 cm/5° off", run, offset=True))
     # a 20 s plan end to end: retime + closed loop
     start = time.perf_counter()
     plan = generate_plan(robot, GeneratorConfig(shape="pick_place", place_distance=7.5))
@@ -87,7 +101,7 @@ def main() -> None:
         "duration_s": ref.duration,
         "end_to_end_s": wall,
         "real_time_factor": ref.duration / wall,
-        **row("pick_place 7.5 m", "p=4", run),
+        **row(robot, ref, "pick_place 7.5 m", "p=4", run),
     }
 
     header = (

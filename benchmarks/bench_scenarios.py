@@ -22,6 +22,7 @@ from mmtrack.model.robot import load_robot
 from mmtrack.plan.files import read_plan_file
 from mmtrack.plan.retime import retime
 from mmtrack.plan.validate import build_plan
+from mmtrack.report.statistics import summarize
 from mmtrack.sim.loop import simulate
 from mmtrack.sim.plant import PlantConfig
 from mmtrack.sim.runtime import scenario_plant
@@ -51,7 +52,7 @@ def main() -> None:
             except SolverError as exc:  # a diverged loop is a row of the table
                 rows.append({"plan": plan_path.stem, "scenario": scenario.name, "error": str(exc)})
                 continue
-            s = run.summary
+            s = summarize(robot, ref, run)
             ms = 1e3 * run.controller_seconds
             present = [o.appears_at for o in scenario.obstacles]
             active = run.t >= min(present) if present else np.zeros(len(run.t), dtype=bool)
@@ -59,15 +60,16 @@ def main() -> None:
                 {
                     "plan": plan_path.stem,
                     "scenario": scenario.name,
-                    "ee_rms_mm": 1e3 * s["errors"]["all"]["ee_position"]["rms"],
-                    "ee_max_mm": 1e3 * s["errors"]["all"]["ee_position"]["max"],
-                    "grasp_true_part_max_mm": 1e3
-                    * (s["grasp_to_true_part"]["max_m"] or float("nan")),
-                    "grasp_success": s["grasp_to_true_part"]["success"],
-                    "min_clearance_m": s["min_clearance_m"],
-                    "collisions": s["collision_count"],
-                    "controlled_stop_s": s["controlled_stop_s"],
-                    "limits_over_100pct": s["violations"]["count_over_100pct"],
+                    "ee_rms_mm": s.errors.ee_pos_rms_mm,
+                    "ee_max_mm": s.errors.ee_pos_max_mm,
+                    "grasp_true_part_max_mm": s.scenario.grasp_error_max_mm or float("nan"),
+                    "grasp_success": s.scenario.grasp_success,
+                    "min_clearance_m": None
+                    if s.scenario.min_clearance_mm is None
+                    else 1e-3 * s.scenario.min_clearance_mm,
+                    "collisions": s.scenario.collision_count,
+                    "controlled_stop_s": s.scenario.controlled_stop_s,
+                    "limits_over_100pct": len(s.violations),
                     "ctrl_median_ms": float(np.median(ms)),
                     "ctrl_p95_ms": float(np.percentile(ms, 95)),
                     "error": None,

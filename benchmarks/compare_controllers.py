@@ -41,6 +41,7 @@ from mmtrack.model.trajectory import Reference
 from mmtrack.plan.files import read_plan_file
 from mmtrack.plan.retime import retime
 from mmtrack.plan.validate import build_plan
+from mmtrack.report.statistics import summarize
 from mmtrack.sim.loop import simulate
 from mmtrack.sim.runtime import scenario_plant
 from mmtrack.sim.scenario import Scenario, load_scenarios
@@ -121,31 +122,30 @@ def run_row(
             "scenario": scenario.name,
             "error": str(exc),
         }
-    s = run.summary
-    errors = s["errors"]
-    grasp = errors["grasp"]["ee_position"]
+    s = summarize(robot, reference, run)
+    grasp = s.grasp
     return {
         "controller": controller,
         "plan": plan,
         "scenario": scenario.name,
-        "steps": s["steps"],
-        "ee_rms_mm": 1e3 * errors["all"]["ee_position"]["rms"],
-        "ee_max_mm": 1e3 * errors["all"]["ee_position"]["max"],
-        "grasp_rms_mm": None if grasp["rms"] is None else 1e3 * grasp["rms"],
-        "grasp_max_mm": None if grasp["max"] is None else 1e3 * grasp["max"],
-        "grasp_success": s["grasp_to_true_part"]["success"],
-        "grasp_true_part_max_mm": None
-        if s["grasp_to_true_part"]["max_m"] is None
-        else 1e3 * s["grasp_to_true_part"]["max_m"],
-        "min_clearance_m": s["min_clearance_m"],
-        "collisions": s["collision_count"],
-        "controlled_stop_s": s["controlled_stop_s"],
-        "limits_over_100pct": s["violations"]["count_over_100pct"],
-        "ctrl_median_ms": s["controller_ms"]["median"],
-        "ctrl_p95_ms": s["controller_ms"]["p95"],
-        "ctrl_max_ms": s["controller_ms"]["max"],
-        "real_time_factor": s["real_time_factor"],
-        "solver_failures": s["qp_failures"],
+        "steps": s.steps,
+        "ee_rms_mm": s.errors.ee_pos_rms_mm,
+        "ee_max_mm": s.errors.ee_pos_max_mm,
+        "grasp_rms_mm": None if grasp is None else grasp.ee_pos_rms_mm,
+        "grasp_max_mm": None if grasp is None else grasp.ee_pos_max_mm,
+        "grasp_success": s.scenario.grasp_success,
+        "grasp_true_part_max_mm": s.scenario.grasp_error_max_mm,
+        "min_clearance_m": None
+        if s.scenario.min_clearance_mm is None
+        else 1e-3 * s.scenario.min_clearance_mm,
+        "collisions": s.scenario.collision_count,
+        "controlled_stop_s": s.scenario.controlled_stop_s,
+        "limits_over_100pct": len(s.violations),
+        "ctrl_median_ms": s.solver.median_ms,
+        "ctrl_p95_ms": s.solver.p95_ms,
+        "ctrl_max_ms": s.solver.max_ms,
+        "real_time_factor": s.real_time_factor,
+        "solver_failures": s.solver.failures,
         "build_s": build,
         "error": None,
     }

@@ -6,6 +6,7 @@ import pytest
 from mmtrack.control.classical import ClassicalConfig, ClassicalController, unicycle_tracking
 from mmtrack.control.factory import ltv_mpc
 from mmtrack.plan.retime import retime
+from mmtrack.report.statistics import summarize
 from mmtrack.sim.loop import InitialOffset, simulate
 from mmtrack.sim.plant import Plant
 
@@ -32,14 +33,13 @@ def test_kinematic_closed_loop_converges():
 
 def test_classical_tracks_but_mpc_is_better_in_the_grasp_window(robot, straight_plan):
     ref = retime(robot, straight_plan).reference
-    classical = simulate(robot, Plant(robot), ref, ClassicalController(robot)).summary
-    mpc = simulate(robot, Plant(robot), ref, ltv_mpc(robot)).summary
-    assert classical["errors"]["all"]["ee_position"]["rms"] < 0.03
-    assert classical["violations"]["count_over_100pct"] == 0
-    assert (
-        mpc["errors"]["grasp"]["ee_position"]["max"]
-        < 0.2 * classical["errors"]["grasp"]["ee_position"]["max"]
+    classical = summarize(
+        robot, ref, simulate(robot, Plant(robot), ref, ClassicalController(robot))
     )
+    mpc = summarize(robot, ref, simulate(robot, Plant(robot), ref, ltv_mpc(robot)))
+    assert classical.errors.ee_pos_rms_mm < 30
+    assert classical.violations == []
+    assert mpc.grasp.ee_pos_max_mm < 0.2 * classical.grasp.ee_pos_max_mm
 
 
 def test_classical_recovers_from_offset(robot, straight_plan):

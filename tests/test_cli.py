@@ -29,7 +29,7 @@ def test_plan_writes_reference_and_json(tmp_path):
     assert max(summary["peak_usage_check_pct"].values()) <= 100.0 + 1e-6
     assert summary["margin_overhead_pct"] <= 3.0
     ref, meta = read_reference(out)
-    assert meta["schema"] == "mmtrack/1" and meta["kind"] == "reference"
+    assert meta["schema"] == "mmtrack/2" and meta["kind"] == "reference"
     assert ref.duration == pytest.approx(summary["duration_s"])
     with h5py.File(out) as f:
         for name, ds in f["reference"].items():

@@ -37,9 +37,9 @@ def test_unknown_delay_destabilizes_the_unparametrized_mpc(tmp_path, full_mpc):
 
 def test_known_delay_is_compensated(tmp_path, full_mpc):
     job = run_simulate(PLAN, full_mpc, scenarios=[_scenario(tmp_path, known=True)])
-    errors = job.run.summary["errors"]
-    assert errors["all"]["ee_position"]["rms"] < 1e-3
-    assert job.run.summary["violations"]["count_over_100pct"] == 0
+    stats = job.statistics
+    assert stats.errors.ee_pos_rms_mm < 1.0
+    assert stats.violations == []
 
 
 def test_wrapper_predicts_through_the_pending_commands(robot):

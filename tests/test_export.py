@@ -38,16 +38,22 @@ def test_summary_json_is_stable_and_consistent(run_file):
     result = runner.invoke(app, ["export", str(run_file), "--what", "summary"])
     assert result.exit_code == 0
     report = json.loads(result.stdout)
-    assert report["schema"] == "mmtrack-report/1"
-    for section in ("run", "all", "grasp", "phases", "limits", "violations", "solver"):
+    assert report["schema"] == "mmtrack-run-statistics/1"
+    for section in ("errors", "grasp", "phases", "limits", "violations", "scenario", "solver"):
         assert section in report
     run = load_run(str(run_file))
-    assert report["all"]["ee_pos_max_mm"] == pytest.approx(1e3 * run.data["errors"][:, 0].max())
+    assert report["errors"]["ee_pos_max_mm"] == pytest.approx(1e3 * run.data["errors"][:, 0].max())
     assert report["grasp"]["ee_pos_max_mm"] < 2.0  # the documented jq gate works
     assert set(report["phases"]) >= {"approach", "grasp", "lift", "transport"}
-    assert report["violations"]["count"] == 0
+    assert report["violation_count"] == 0 and report["violations"] == []
     torque = report["limits"]["joint_torque:shoulder_lift_joint"]
-    assert 0 < torque["peak_pct"] <= 100 and torque["time_above_90pct_s"] >= 0
+    assert 0 < torque["peak_pct"] <= 100 and torque["busy_s"] >= 0
+    # the statistics stored by simulate are the ones export computes from the datasets
+    with h5py.File(run_file) as f:
+        stored = json.loads(f["summary"].attrs["json"])
+    assert {k: v for k, v in stored.items() if k not in ("wall_s", "real_time_factor")} == {
+        k: v for k, v in report.items() if k not in ("wall_s", "real_time_factor")
+    }
 
 
 @pytest.mark.parametrize("rate", [125.0, 500.0, 37.0])
@@ -123,7 +129,7 @@ def test_hdf5_export_and_all_json(run_file, tmp_path):
         assert f.attrs["kind"] == "export"
         assert f["commands/tau_elbow_joint"].attrs["units"] == "N m"
         assert f["errors/ee_position"].attrs["units"] == "m"
-        assert json.loads(f["summary"].attrs["json"])["schema"] == "mmtrack-report/1"
+        assert json.loads(f["summary"].attrs["json"])["schema"] == "mmtrack-run-statistics/1"
     result = runner.invoke(app, ["export", str(run_file), "--what", "all", "--format", "json"])
     doc = json.loads(result.stdout)
     assert set(doc) == {"commands", "errors", "summary"}
@@ -170,7 +176,7 @@ def test_pipeline_plan_simulate_export():
         app, ["export", "-", "--what", "summary", "--format", "json"], input=simulated.stdout_bytes
     )
     assert exported.exit_code == 0
-    assert json.loads(exported.stdout)["all"]["ee_pos_max_mm"] < 5.0
+    assert json.loads(exported.stdout)["errors"]["ee_pos_max_mm"] < 5.0
 
 
 def test_export_rejects_files_that_are_not_runs(tmp_path):
@@ -226,7 +232,7 @@ def test_shell_pipeline_keeps_stdout_clean(tmp_path):
     )
     assert done.returncode == 0, done.stderr.decode()
     report = json.loads(done.stdout)  # exactly one JSON document, nothing else
-    assert report["schema"] == "mmtrack-report/1" and report["solver"]["failures"] == 0
+    assert report["schema"] == "mmtrack-run-statistics/1" and report["solver"]["failures"] == 0
 
 
 def test_json_everywhere_is_one_object(tmp_path, run_file):
@@ -238,3 +244,21 @@ def test_json_everywhere_is_one_object(tmp_path, run_file):
         result = runner.invoke(app, args)
         assert result.exit_code == 0, result.output
         assert isinstance(json.loads(result.stdout), dict)
+
+
+def test_reads_schema_1_run_files(run_file, tmp_path):
+    """An ``mmtrack/1`` run file kept the controller, wall time, events and collisions in
+    its summary only: it still exports, with the same statistics."""
+    old = tmp_path / "old.h5"
+    old.write_bytes(run_file.read_bytes())
+    with h5py.File(old, "r+") as f:
+        new = json.loads(f["summary"].attrs["json"])
+        f.attrs["schema"] = "mmtrack/1"
+        legacy = {"controller": f.attrs["controller"], "wall_s": float(f.attrs["wall_s"])}
+        legacy |= {"events": [], "collisions": []}
+        for key in ("controller", "wall_s", "events", "collisions"):
+            del f.attrs[key]
+        f["summary"].attrs["json"] = json.dumps(legacy)
+    result = runner.invoke(app, ["export", str(old), "--what", "summary"])
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.stdout) == new

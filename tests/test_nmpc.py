@@ -168,5 +168,5 @@ def test_simulate_cli_with_the_nmpc(tmp_path):
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout)
     assert summary["controller"] == "nmpc_ipopt_gn"
-    assert summary["qp_failures"] == 0
-    assert summary["errors"]["all"]["ee_position"]["max"] < 5e-3
+    assert summary["solver"]["failures"] == 0
+    assert summary["errors"]["ee_pos_max_mm"] < 5.0

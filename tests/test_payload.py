@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from mmtrack.control.layers.payload import GraspedPayload, PayloadEstimator
+from mmtrack.report.statistics import summarize
 from mmtrack.sim.plant import Plant, PlantConfig
 
 DT = 0.02
@@ -145,8 +146,9 @@ def test_estimate_learns_from_measurements_behind_a_delay(robot, names, mass):
     scenario = load_scenarios([scenario_path(n) for n in names])
     plant = scenario_plant(robot, scenario, PlantConfig())
     controller = make_controller(robot, load_simulate_config(None, None, []), scenario)
-    summary = simulate(robot, plant, reference, controller, scenario=scenario, seed=1).summary
-    assert summary["errors"]["all"]["ee_position"]["rms"] <= 10e-3
-    assert summary["grasp_to_true_part"]["success"]
+    run = simulate(robot, plant, reference, controller, scenario=scenario, seed=1)
+    summary = summarize(robot, reference, run)
+    assert summary.errors.ee_pos_rms_mm <= 10
+    assert summary.scenario.grasp_success
     assert controller._learner.observes_in_step is False  # the wrapper fed it the measurements
     assert controller._learner.payload.payload.carried[0] == pytest.approx(mass, rel=0.1, abs=0.2)

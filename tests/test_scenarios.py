@@ -11,6 +11,7 @@ from mmtrack.model.collision import Obstacle
 from mmtrack.plan.files import read_plan_file
 from mmtrack.plan.retime import RetimeConfig, retime
 from mmtrack.plan.validate import build_plan
+from mmtrack.report.statistics import summarize
 from mmtrack.sim.loop import simulate
 from mmtrack.sim.plant import PlantConfig
 from mmtrack.sim.runtime import scenario_plant
@@ -51,9 +52,9 @@ def test_same_seed_same_run_bit_for_bit(robot, references):
 def test_part_offset_reaches_the_true_part(robot, references):
     for ref in references.values():
         run = run_scenario(robot, ref, shipped("part_offset"))
-        summary = run.summary
-        assert summary["grasp_to_true_part"]["success"], summary["grasp_to_true_part"]
-        assert summary["grasp_to_true_part"]["max_m"] <= 5e-3
+        summary = summarize(robot, ref, run)
+        assert summary.scenario.grasp_success, summary.scenario
+        assert summary.scenario.grasp_error_max_mm <= 5.0
         # the target moved smoothly: the commanded torque rate stays modest
         rate = np.abs(np.diff(run.command[:, 2:], axis=0)).max()
         assert rate < 0.25 * 150  # N m per control period
@@ -62,13 +63,13 @@ def test_part_offset_reaches_the_true_part(robot, references):
 @pytest.mark.parametrize("name", ["slip", "noise_delay", "mismatch", "payload_known", "payload"])
 def test_disturbances_keep_tracking(robot, references, name):
     for plan, ref in references.items():
-        summary = run_scenario(robot, ref, shipped(name), seed=1).summary
+        summary = summarize(robot, ref, run_scenario(robot, ref, shipped(name), seed=1))
         # Known miss (README): on the curved plan the reference drives at the 1 m/s limit for
         # long stretches, so 10 % slip cannot be made up and the base falls behind (14.5 mm RMS).
-        bound = 20e-3 if (name, plan) == ("slip", "curved_pass.yaml") else 10e-3
-        assert summary["errors"]["all"]["ee_position"]["rms"] <= bound, (name, plan)
-        assert summary["grasp_to_true_part"]["success"], (name, plan)
-        assert summary["qp_failures"] == 0
+        bound = 20.0 if (name, plan) == ("slip", "curved_pass.yaml") else 10.0  # mm
+        assert summary.errors.ee_pos_rms_mm <= bound, (name, plan)
+        assert summary.scenario.grasp_success, (name, plan)
+        assert summary.solver.failures == 0
 
 
 def test_slip_at_full_speed_needs_headroom_in_the_reference(robot):
@@ -76,9 +77,9 @@ def test_slip_at_full_speed_needs_headroom_in_the_reference(robot):
     known miss above), but a reference retimed with 5 % headroom is tracked within 10 mm."""
     plan = build_plan(read_plan_file(TRAJECTORIES / "curved_pass.yaml"), robot)
     reference = retime(robot, plan, RetimeConfig(headroom=0.05)).reference
-    summary = run_scenario(robot, reference, shipped("slip"), seed=1).summary
-    assert summary["errors"]["all"]["ee_position"]["rms"] <= 10e-3
-    assert summary["grasp_to_true_part"]["success"]
+    summary = summarize(robot, reference, run_scenario(robot, reference, shipped("slip"), seed=1))
+    assert summary.errors.ee_pos_rms_mm <= 10
+    assert summary.scenario.grasp_success
 
 
 def test_payload_changes_plant_dynamics(robot):
@@ -118,14 +119,14 @@ def test_collisions_are_detected_and_reported(robot, references):
     scenario = Scenario(name="wall", obstacles=(crate,))
     plant = scenario_plant(robot, scenario, PlantConfig())
     run = simulate(robot, plant, ref, Blind(robot), scenario=scenario)
-    summary = run.summary
-    assert summary["collision_count"] > 0 and summary["min_clearance_m"] < 0
-    first = summary["collisions"][0]
+    summary = summarize(robot, ref, run)
+    assert summary.scenario.collision_count > 0 and summary.scenario.min_clearance_mm < 0
+    first = summary.scenario.collisions[0]
     assert (
         first["obstacle"] == "crate" and first["sphere"].startswith("base") and first["depth_m"] > 0
     )
     assert np.all(np.isinf(run.min_clearance[run.t < 1.0]))  # unseen before it appears
-    assert summary["events"][0]["event"] == "obstacle_appears"
+    assert summary.scenario.events[0]["event"] == "obstacle_appears"
 
 
 def test_cli_scenarios_and_seed(tmp_path):
@@ -151,7 +152,7 @@ def test_cli_scenarios_and_seed(tmp_path):
     import json
 
     summary = json.loads(result.stdout)
-    assert summary["scenario"] == "slip+part_offset" and summary["seed"] == 5
+    assert summary["scenario"]["name"] == "slip+part_offset" and summary["scenario"]["seed"] == 5
     bad = CliRunner().invoke(
         app, ["simulate", str(TRAJECTORIES / "straight_pass.yaml"), "--scenario", "meteor"]
     )
@@ -163,19 +164,21 @@ def test_cli_scenarios_and_seed(tmp_path):
     [("straight_pass.yaml", "obstacle_path"), ("straight_pass.yaml", "obstacle_arm")],
 )
 def test_obstacles_avoided_with_margin(robot, references, plan, name):
-    summary = run_scenario(robot, references[plan], shipped(name), seed=1).summary
-    assert summary["collision_count"] == 0
-    assert summary["min_clearance_m"] >= 0.095  # 0.10 m margin, linearized constraints
-    assert summary["controlled_stop_s"] is None
-    assert summary["grasp_to_true_part"]["success"]
+    reference = references[plan]
+    summary = summarize(robot, reference, run_scenario(robot, reference, shipped(name), seed=1))
+    assert summary.scenario.collision_count == 0
+    assert summary.scenario.min_clearance_mm >= 95  # 0.10 m margin, linearized constraints
+    assert summary.scenario.controlled_stop_s is None
+    assert summary.scenario.grasp_success
 
 
 def test_unavoidable_obstacle_gives_a_controlled_stop(robot, references):
-    run = run_scenario(robot, references["straight_pass.yaml"], shipped("obstacle_wall"), seed=1)
-    summary = run.summary
-    assert summary["collision_count"] == 0 and summary["min_clearance_m"] > 0
-    assert summary["controlled_stop_s"] is not None
-    after = run.t > summary["controlled_stop_s"] + 1.5
+    reference = references["straight_pass.yaml"]
+    run = run_scenario(robot, reference, shipped("obstacle_wall"), seed=1)
+    summary = summarize(robot, reference, run)
+    assert summary.scenario.collision_count == 0 and summary.scenario.min_clearance_mm > 0
+    assert summary.scenario.controlled_stop_s is not None
+    after = run.t > summary.scenario.controlled_stop_s + 1.5
     assert np.abs(run.state[after, 3]).max() < 1e-3  # the base is at rest
     arm = slice(5, 5 + robot.n_arm)
     assert np.abs(run.state[after, 5 + robot.n_arm :]).max() < 1e-2  # the arm too
@@ -185,11 +188,12 @@ def test_unavoidable_obstacle_gives_a_controlled_stop(robot, references):
 
 
 def test_everything_at_once_has_no_collision(robot, references):
-    summary = run_scenario(
-        robot, references["straight_pass.yaml"], shipped("everything"), seed=1
-    ).summary
-    assert summary["collision_count"] == 0
-    assert summary["grasp_to_true_part"]["success"]
+    reference = references["straight_pass.yaml"]
+    summary = summarize(
+        robot, reference, run_scenario(robot, reference, shipped("everything"), seed=1)
+    )
+    assert summary.scenario.collision_count == 0
+    assert summary.scenario.grasp_success
 
 
 def test_everything_on_pick_and_place_keeps_the_joints_near_their_speed_limits(
@@ -199,8 +203,9 @@ def test_everything_on_pick_and_place_keeps_the_joints_near_their_speed_limits(
     With the braking reserve while avoiding, the joints stay within 5 % of their speed
     limits (without it, wrist 1 reached 2×)."""
     run = run_scenario(robot, pick_and_place, shipped("everything"), seed=1)
-    assert run.summary["collision_count"] == 0
-    assert run.summary["grasp_to_true_part"]["success"]
+    summary = summarize(robot, pick_and_place, run)
+    assert summary.scenario.collision_count == 0
+    assert summary.scenario.grasp_success
     peak = np.abs(run.state[:, 5 + robot.n_arm :]).max(axis=0) / robot.qd_max
     assert peak.max() <= 1.05
 
@@ -228,9 +233,9 @@ def test_joint_speeds_while_swerving(robot, pick_and_place, options, within_limi
     plant = scenario_plant(robot, scenario, PlantConfig())
     controller = ltv_mpc(robot, MPCConfig(**options))
     run = simulate(robot, plant, pick_and_place, controller, scenario=scenario, seed=1)
-    summary = run.summary
-    assert summary["collision_count"] == 0 and summary["min_clearance_m"] >= 0.09
-    assert summary["controlled_stop_s"] is None
+    summary = summarize(robot, pick_and_place, run)
+    assert summary.scenario.collision_count == 0 and summary.scenario.min_clearance_mm >= 90
+    assert summary.scenario.controlled_stop_s is None
     peak = np.abs(run.state[:, 5 + robot.n_arm :]).max(axis=0) / robot.qd_max
     if within_limits:
         assert peak.max() <= 1.0

@@ -15,6 +15,7 @@ from mmtrack.model.trajectory import Reference
 from mmtrack.plan.files import read_plan_file
 from mmtrack.plan.retime import retime
 from mmtrack.plan.validate import build_plan
+from mmtrack.report.statistics import summarize
 from mmtrack.sim.loop import InitialOffset, simulate
 from mmtrack.sim.plant import Plant
 
@@ -40,13 +41,13 @@ def truncated(ref: Reference, seconds: float) -> Reference:
 def test_nominal_tracking_targets(robot, name):
     ref = reference_of(robot, name)
     run = simulate(robot, Plant(robot), ref, ltv_mpc(robot))
-    e = run.summary["errors"]
-    assert e["all"]["ee_position"]["rms"] <= 2e-3
-    assert e["all"]["ee_position"]["max"] <= 5e-3
-    assert e["grasp"]["ee_position"]["max"] <= 2e-3
-    assert run.summary["qp_failures"] == 0
-    assert run.summary["violations"]["count_over_100pct"] == 0
-    assert max(run.summary["limit_usage_pct"].values()) <= 100.0 + 1e-9
+    stats = summarize(robot, ref, run)
+    assert stats.errors.ee_pos_rms_mm <= 2.0
+    assert stats.errors.ee_pos_max_mm <= 5.0
+    assert stats.grasp is not None and stats.grasp.ee_pos_max_mm <= 2.0
+    assert stats.solver.failures == 0
+    assert stats.violations == []
+    assert max(u.peak_pct for u in stats.limits.values()) <= 100.0 + 1e-9
 
 
 def test_recovers_from_initial_offset_within_limits(robot):
@@ -58,7 +59,7 @@ def test_recovers_from_initial_offset_within_limits(robot):
     assert err[0] > 0.05  # the arm starts far off
     late = run.t[np.flatnonzero(err > 5e-3)[-1]]
     assert late <= 2.0
-    assert run.summary["violations"]["count_over_100pct"] == 0
+    assert summarize(robot, ref, run).violations == []
 
 
 def test_prediction_linearization_and_smooth_basis_track(robot):
@@ -69,7 +70,7 @@ def test_prediction_linearization_and_smooth_basis_track(robot):
         MPCConfig(basis="laguerre", basis_size=4),
     ):
         run = simulate(robot, Plant(robot), ref, ltv_mpc(robot, cfg), InitialOffset(0.02, 0, 0))
-        assert run.summary["errors"]["all"]["ee_position"]["rms"] < 1.5e-2, cfg  # 20 mm at start
+        assert summarize(robot, ref, run).errors.ee_pos_rms_mm < 15, cfg  # 20 mm at start
         settled = (run.t > 0.6) & (run.t < 1.1)  # before the horizon sees the truncated end
         assert run.errors[settled, 0].max() < 2e-3, cfg
 
@@ -87,7 +88,7 @@ def test_solver_failure_falls_back_and_is_counted(robot):
 
     ctrl.solver.qp.solve = flaky
     run = simulate(robot, Plant(robot), ref, ctrl)
-    assert run.summary["qp_failures"] == calls["n"] // 3
+    assert summarize(robot, ref, run).solver.failures == calls["n"] // 3
     settled = run.t < 1.1  # before the horizon sees the truncated end
     assert run.errors[settled, 0].max() < 2e-3  # one in three solves lost, tracking holds
 
@@ -106,7 +107,7 @@ def test_simulate_cli_run_file(tmp_path):
     assert data["state"].shape == (ref.t.size, 17)
     assert data["torque_cmd"].shape == (ref.t.size, 6)
     assert np.all(np.abs(data["torque_cmd"]) <= np.array([150, 150, 150, 28, 28, 28]) + 1e-9)
-    assert summary["errors"]["all"]["ee_position"]["max"] < 5e-3
+    assert summary["errors"]["ee_pos_max_mm"] < 5.0
 
 
 def test_plan_then_simulate_through_stdin(tmp_path):

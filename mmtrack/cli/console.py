@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Callable, Iterator
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
+
+if TYPE_CHECKING:  # the CLI starts without the numerical stack
+    from mmtrack.report.statistics import RunStatistics
 
 stderr = Console(stderr=True)
 
@@ -63,39 +66,44 @@ def progress(quiet: bool) -> Iterator[Callable[[int, int], None] | None]:
         yield update
 
 
-def print_run_summary(summary: dict[str, Any]) -> None:
-    errors = summary["errors"]
+def print_run_summary(stats: RunStatistics) -> None:
+    """The run statistics as a table and a few lines (user text escaped)."""
     table = Table(
-        title=f"{summary['controller']}: tracking over {summary['duration_s']:.2f} s",
+        title=escape(f"{stats.controller}: tracking over {stats.duration_s:.2f} s"),
         title_justify="left",
     )
     for column in ("error", "RMS (all)", "max (all)", "RMS (grasp)", "max (grasp)"):
         table.add_column(column, justify="right" if column != "error" else "left")
     rows = (
-        ("EE position [mm]", "ee_position", 1e3),
-        ("EE orientation [deg]", "ee_orientation", 57.29577951308232),
-        ("base position [mm]", "base_position", 1e3),
-        ("base heading [deg]", "base_heading", 57.29577951308232),
+        ("EE position [mm]", "ee_pos_rms_mm", "ee_pos_max_mm"),
+        ("EE orientation [deg]", "ee_rot_rms_deg", "ee_rot_max_deg"),
+        ("base position [mm]", "base_pos_rms_mm", "base_pos_max_mm"),
     )
-    for label, key, scale in rows:
+    for label, rms, peak in rows:
         cells = [
-            errors[part][key][stat] * scale for part in ("all", "grasp") for stat in ("rms", "max")
+            "n/a" if part is None else f"{getattr(part, key):.2f}"
+            for part in (stats.errors, stats.grasp)
+            for key in (rms, peak)
         ]
-        table.add_row(escape(label), *(f"{c:.2f}" for c in cells))
+        table.add_row(escape(label), *cells)
     stderr.print(table)
-    if summary.get("scenario", "nominal") != "nominal":
-        part = summary["grasp_to_true_part"]
-        clearance = summary["min_clearance_m"]
+    s = stats.scenario
+    if s.name != "nominal":
+        grasp = "n/a" if s.grasp_error_max_mm is None else f"max {s.grasp_error_max_mm:.2f} mm"
+        clearance = "n/a" if s.min_clearance_mm is None else f"{s.min_clearance_mm:.1f} mm"
+        stop = "none" if s.controlled_stop_s is None else f"at {s.controlled_stop_s:.2f} s"
         stderr.print(
-            f"scenario {summary['scenario']} (seed {summary['seed']}): grasp to the true part "
-            f"max {1e3 * (part['max_m'] or 0):.2f} mm, success {part['success']}; min clearance "
-            f"{'n/a' if clearance is None else f'{clearance:.3f} m'}; collisions {summary['collision_count']}",
+            escape(
+                f"scenario {s.name} (seed {s.seed}): grasp to the true part {grasp}, success "
+                f"{s.grasp_success}; min clearance {clearance}; collisions {s.collision_count}; "
+                f"controlled stop {stop}"
+            ),
             soft_wrap=True,
         )
-    ms = summary["controller_ms"]
+    solver = stats.solver
     stderr.print(
-        f"controller time per step: median {ms['median']:.3f} ms, p95 {ms['p95']:.3f} ms, "
-        f"max {ms['max']:.3f} ms; QP failures {summary['qp_failures']}; limits over 100 %: "
-        f"{summary['violations']['count_over_100pct']}; real-time factor {summary['real_time_factor']:.1f}",
+        f"controller time per step: median {solver.median_ms:.3f} ms, p95 {solver.p95_ms:.3f} ms, "
+        f"max {solver.max_ms:.3f} ms; solver failures {solver.failures}; limits over 100 %: "
+        f"{len(stats.violations)}; real-time factor {stats.real_time_factor:.1f}",
         soft_wrap=True,
     )

@@ -1,13 +1,13 @@
 """HDF5 files of mmtrack (the only module that imports h5py).
 
-Schema ``mmtrack/1``; ``kind`` is ``reference`` (``mmtrack plan``) or ``run``
-(``mmtrack simulate``):
+Schema ``mmtrack/2`` (``mmtrack/1`` files are read too); ``kind`` is ``reference``
+(``mmtrack plan``), ``run`` (``mmtrack simulate``) or ``export``:
 
 * root attributes: ``schema``, ``kind``, ``mmtrack_version``, ``versions``
   (JSON: python, numpy, scipy, pin, toppra, casadi, h5py), ``command_line``,
-  ``input_sha256`` (of the input file), ``seed``, ``scenario`` (JSON), ``config``
-  (resolved config, JSON),
-  ``limits`` (robot and window limits used, JSON, SI units), ``robot``, ``source``;
+  ``input_sha256`` (of the input file), ``seed``, ``robot``, ``source``, ``controller``,
+  ``wall_s`` (run wall time [s]), and JSON: ``config`` (resolved config), ``limits``
+  (robot limits used, SI units), ``scenario``, ``events`` and ``collisions`` (of the run);
 * group ``reference/``: one dataset per quantity, time along axis 0, each
   with ``units`` and ``names`` (column names) attributes, gzip, chunked along
   time; group attributes ``dt``, ``grasp_window``, ``place_window`` [s]
@@ -16,9 +16,11 @@ Schema ``mmtrack/1``; ``kind`` is ``reference`` (``mmtrack plan``) or ``run``
   ``phase``), so a file is self-contained;
 * group ``run/`` (run files): ``t``, ``state``, ``command`` (applied input),
   ``base_twist_cmd`` (v, ω), ``wheel_speed_cmd``, ``joint_position_setpoint``,
-  ``joint_velocity_setpoint``, ``torque_cmd``, ``errors``, ``controller_time``,
-  ``solve_time``, ``iterations``, ``solver_ok``, ``solver_status``;
-* group ``summary/``: attribute ``json`` with the summary of the job.
+  ``joint_velocity_setpoint``, ``torque_cmd``, ``errors``, ``min_clearance``,
+  ``true_part_error``, ``controller_time``, ``solve_time``, ``iterations``,
+  ``solver_ok``, ``solver_status``;
+* group ``summary/``: attribute ``json``: the job's summary (run files: the run statistics,
+  :mod:`mmtrack.report.statistics`).
 
 ``kind = export`` files (``mmtrack export --format hdf5``) hold one group per
 exported table (``commands/``, ``errors/``), one dataset per column with its
@@ -41,7 +43,9 @@ from mmtrack import __version__
 from mmtrack.errors import IOFailure
 from mmtrack.model.trajectory import PHASES, Plan, Reference
 
-SCHEMA = "mmtrack/1"
+SCHEMA = "mmtrack/2"
+READABLE = ("mmtrack/1", SCHEMA)  # mmtrack/1: run facts only in the summary (see _upgrade)
+JSON_ATTRIBUTES = ("config", "limits", "scenario", "events", "collisions")
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
 _AXES3 = ["x", "y", "theta"]
@@ -93,11 +97,12 @@ def _write_root(f: h5py.File, kind: str, meta: dict[str, Any]) -> None:
     f.attrs["kind"] = kind
     f.attrs["mmtrack_version"] = __version__
     f.attrs["versions"] = json.dumps(_versions())
-    for key in ("command_line", "input_sha256", "robot", "source"):
+    for key in ("command_line", "input_sha256", "robot", "source", "controller"):
         f.attrs[key] = str(meta.get(key, ""))
     f.attrs["seed"] = int(meta.get("seed", 0))
-    for key in ("config", "limits", "scenario"):
-        f.attrs[key] = json.dumps(meta.get(key, {}))
+    f.attrs["wall_s"] = float(meta.get("wall_s", 0.0))
+    for key in JSON_ATTRIBUTES:
+        f.attrs[key] = json.dumps(meta.get(key, [] if key in ("events", "collisions") else {}))
     f.create_group("summary").attrs["json"] = json.dumps(meta.get("summary", {}))
 
 
@@ -192,9 +197,9 @@ def _open(path: Path | bytes, name: str | None = None) -> h5py.File:
     if schema is None:
         f.close()
         raise IOFailure(f"{label}: not an mmtrack file (no schema attribute)")
-    if schema != SCHEMA:
+    if schema not in READABLE:
         f.close()
-        raise IOFailure(f"{label}: schema {schema!r}, this mmtrack reads {SCHEMA!r}")
+        raise IOFailure(f"{label}: schema {schema!r}, this mmtrack reads {', '.join(READABLE)}")
     return f
 
 
@@ -220,13 +225,23 @@ def read_reference(path: Path | bytes, name: str | None = None) -> tuple[Referen
                 **arrays,
             )
             meta = {k: f.attrs[k] for k in f.attrs}
-            meta["config"] = json.loads(meta["config"])
-            meta["limits"] = json.loads(meta["limits"])
-            meta["scenario"] = json.loads(meta.get("scenario", "{}"))
+            for key in JSON_ATTRIBUTES:
+                if key in meta:
+                    meta[key] = json.loads(meta[key])
             meta["summary"] = json.loads(f["summary"].attrs["json"])
+            if meta["schema"] == "mmtrack/1":
+                _upgrade(meta)
         except (KeyError, ValueError, OSError) as exc:
             raise IOFailure(f"{label}: incomplete or damaged mmtrack file ({exc})") from exc
     return reference, meta
+
+
+def _upgrade(meta: dict[str, Any]) -> None:
+    """An ``mmtrack/1`` file kept what ``mmtrack/2`` records at the root in its summary."""
+    summary = meta["summary"]
+    meta.setdefault("scenario", {})
+    for key, default in (("controller", ""), ("wall_s", 0.0), ("events", []), ("collisions", [])):
+        meta.setdefault(key, summary.get(key, default))
 
 
 def read_run(

@@ -9,16 +9,10 @@ import yaml
 
 from mmtrack.errors import InputError, IOFailure, UsageError
 from mmtrack.io.hdf5 import read_run
-from mmtrack.report.tables import (
-    RunData,
-    Table,
-    command_table,
-    compare_rows,
-    error_report,
-    error_table,
-    resample,
-    ros_trajectory,
-)
+from mmtrack.report.compare import compare_rows
+from mmtrack.report.run import RunData
+from mmtrack.report.statistics import run_statistics
+from mmtrack.report.tables import Table, command_table, error_table, resample, ros_trajectory
 from mmtrack.report.writers import table_csv, table_dict, to_json
 
 WHAT = ("commands", "errors", "summary", "all")
@@ -60,10 +54,10 @@ def render_text(run: RunData, what: str, fmt: str, rate: float | None, suffix: s
         return table_csv(next(iter(chosen.values())))
     if fmt == "json":
         if what == "summary":
-            return to_json(error_report(run))
+            return to_json(run_statistics(run).to_dict())
         doc: dict[str, Any] = {name: table_dict(t) for name, t in chosen.items()}
         if what == "all":
-            doc["summary"] = error_report(run)
+            doc["summary"] = run_statistics(run).to_dict()
         return to_json(doc)
     if fmt == "ros":
         if what != "commands":
@@ -84,7 +78,7 @@ def hdf5_payload(
         raise UsageError(f"--what must be one of {', '.join(WHAT)}, got {what!r}")
     chosen = tables(run, what, rate)
     groups = {name: (t.columns, t.units) for name, t in chosen.items()}
-    return groups, error_report(run)
+    return groups, run_statistics(run).to_dict()
 
 
 def compare(sources: list[str]) -> list[dict[str, Any]]:
@@ -94,7 +88,7 @@ def compare(sources: list[str]) -> list[dict[str, Any]]:
     reports = []
     for source in sources:
         try:
-            reports.append((Path(source).name, error_report(load_run(source))))
+            reports.append((Path(source).name, run_statistics(load_run(source))))
         except IOFailure:
             raise
         except (KeyError, ValueError) as exc:

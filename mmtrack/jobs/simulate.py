@@ -8,8 +8,6 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from mmtrack.config import load_layers, to_dict
 from mmtrack.control.classical import ClassicalConfig
 from mmtrack.control.config import MPCConfig
@@ -20,13 +18,13 @@ from mmtrack.errors import ConfigError, InputError
 from mmtrack.io.hdf5 import HDF5_SIGNATURE, read_reference
 from mmtrack.jobs.plan import PlanJobConfig, default_config_path, run_plan
 from mmtrack.model.robot import RobotModel, load_robot
-from mmtrack.model.state import StateLayout
 from mmtrack.model.trajectory import Plan, Reference
 from mmtrack.plan.retime import RetimeConfig
 from mmtrack.plan.validate import ImportConfig
+from mmtrack.report.run import Datasets, RunData, run_data, run_datasets
+from mmtrack.report.statistics import RunStatistics, run_statistics
 from mmtrack.sim.controller import Controller
 from mmtrack.sim.loop import InitialOffset, Run, simulate
-from mmtrack.sim.metrics import ERROR_NAMES, ERROR_UNITS
 from mmtrack.sim.plant import PlantConfig
 from mmtrack.sim.runtime import scenario_plant
 from mmtrack.sim.scenario import Scenario, load_scenarios
@@ -112,44 +110,28 @@ class SimulateJob:
     source: str = ""  # the plan behind the reference
 
     def file_metadata(self, command_line: str) -> dict[str, Any]:
-        return {
-            "seed": self.run.seed,
+        """Root metadata of the run file (the statistics go to ``summary/``)."""
+        meta = {
             "scenario": to_dict(self.scenario),
             "command_line": command_line,
             "input_sha256": self.input_sha256,
-            "robot": self.robot.name,
             "source": self.source,
             "config": to_dict(self.config),
-            "limits": to_dict(self.robot.config.limits),
-            "summary": self.run.summary,
         }
+        return self.data(meta).meta
 
-    def datasets(self) -> dict[str, tuple[np.ndarray, str, list[str]]]:
+    def data(self, meta: dict[str, Any] | None = None) -> RunData:
+        """The run as its file holds it."""
+        base = {"scenario": to_dict(self.scenario), "source": self.source} | (meta or {})
+        return run_data(self.robot, self.reference, self.run, base)
+
+    @property
+    def statistics(self) -> RunStatistics:
+        return run_statistics(self.data())
+
+    def datasets(self) -> Datasets:
         """The ``run/`` group: name → (array, units, column names)."""
-        run, robot = self.run, self.robot
-        L = StateLayout(robot.n_arm)
-        state_names, input_names = L.names(robot.joint_names)
-        joints = list(robot.joint_names)
-        twist = run.setpoint[:, L.twist]
-        right, left = robot.wheel_speeds(twist[:, 0], twist[:, 1])
-        return {
-            "t": (run.t, "s", ["t"]),
-            "state": (run.state, "m, m, rad, m/s, rad/s, rad, rad/s", state_names),
-            "command": (run.command, "m/s^2, rad/s^2, N m", input_names),
-            "base_twist_cmd": (twist, "m/s, rad/s", ["v", "omega"]),
-            "wheel_speed_cmd": (np.column_stack((right, left)), "rad/s", ["right", "left"]),
-            "joint_position_setpoint": (run.setpoint[:, L.q], "rad", joints),
-            "joint_velocity_setpoint": (run.setpoint[:, L.qd], "rad/s", joints),
-            "torque_cmd": (run.command[:, L.tau], "N m", joints),
-            "errors": (run.errors, ", ".join(ERROR_UNITS), list(ERROR_NAMES)),
-            "min_clearance": (run.min_clearance, "m", ["min_clearance"]),
-            "true_part_error": (run.true_part_error, "m", ["true_part_error"]),
-            "controller_time": (run.controller_seconds, "s", ["controller_time"]),
-            "solve_time": (run.solve_seconds, "s", ["solve_time"]),
-            "iterations": (run.iterations, "1", ["iterations"]),
-            "solver_ok": (run.ok.astype(np.int8), "1", ["solver_ok"]),
-            "solver_status": (np.array(run.status, dtype=object), "", ["solver_status"]),
-        }
+        return run_datasets(self.robot, self.run)
 
 
 def run_simulate(

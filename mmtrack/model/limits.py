@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mmtrack.model.robot import RobotModel
+from mmtrack.model.robot import Limits
 
 
 @dataclass(frozen=True)
@@ -37,40 +37,43 @@ class WindowLimits:
 
 @dataclass(frozen=True)
 class MotionSamples:
-    """A motion sampled in time; arrays of K rows (arm arrays K x n)."""
+    """A motion sampled in time: K rows (arm arrays K × n, wheel speeds K × 2 right/left).
+    A limit whose samples are None is not checked (a run records no tool speed)."""
 
     v: np.ndarray
     omega: np.ndarray
     v_dot: np.ndarray
     omega_dot: np.ndarray
     qd: np.ndarray
-    qdd: np.ndarray
     tau: np.ndarray
-    tool_speed: np.ndarray
-    in_window: np.ndarray
+    wheel_speed: np.ndarray
+    qdd: np.ndarray | None = None
+    tool_speed: np.ndarray | None = None
+    in_window: np.ndarray | None = None
 
 
 def usage_series(
-    robot: RobotModel, m: MotionSamples, window: WindowLimits
+    lim: Limits, joints: tuple[str, ...], m: MotionSamples, window: WindowLimits
 ) -> dict[str, np.ndarray]:
-    """Per-sample usage of every limit (fractions, K each)."""
-    lim = robot.limits
+    """Per-sample usage of every limit ``m`` has samples of (fractions, K each)."""
     out: dict[str, np.ndarray] = {}
-    for j, name in enumerate(robot.joint_names):
-        out[f"joint_velocity:{name}"] = np.abs(m.qd[:, j]) / robot.qd_max[j]
-        out[f"joint_acceleration:{name}"] = np.abs(m.qdd[:, j]) / robot.qdd_max[j]
-        out[f"joint_torque:{name}"] = np.abs(m.tau[:, j]) / robot.tau_max[j]
+    for j, name in enumerate(joints):
+        out[f"joint_velocity:{name}"] = np.abs(m.qd[:, j]) / lim.joint_velocity[j]
+        if m.qdd is not None:
+            out[f"joint_acceleration:{name}"] = np.abs(m.qdd[:, j]) / lim.joint_acceleration[j]
+        out[f"joint_torque:{name}"] = np.abs(m.tau[:, j]) / lim.joint_torque[j]
     out["base_v"] = np.abs(m.v) / lim.base_v
     out["base_omega"] = np.abs(m.omega) / lim.base_omega
     out["base_v_dot"] = np.abs(m.v_dot) / lim.base_v_dot
     out["base_omega_dot"] = np.abs(m.omega_dot) / lim.base_omega_dot
-    right, left = robot.wheel_speeds(m.v, m.omega)
-    out["wheel_speed"] = np.maximum(np.abs(right), np.abs(left)) / lim.wheel_speed
-    out["tool_speed"] = m.tool_speed / lim.tool_speed
-    inside = m.in_window.astype(bool)
-    out["window_base_v"] = np.where(inside, np.abs(m.v) / window.base_speed, 0.0)
-    scaled = np.abs(m.qd) / (robot.qd_max * window.joint_speed_scale)
-    out["window_joint_velocity"] = np.where(inside, scaled.max(axis=1), 0.0)
+    out["wheel_speed"] = np.abs(m.wheel_speed).max(axis=1) / lim.wheel_speed
+    if m.tool_speed is not None:
+        out["tool_speed"] = m.tool_speed / lim.tool_speed
+    if m.in_window is not None:
+        inside = m.in_window.astype(bool)
+        out["window_base_v"] = np.where(inside, np.abs(m.v) / window.base_speed, 0.0)
+        scaled = np.abs(m.qd) / (np.asarray(lim.joint_velocity) * window.joint_speed_scale)
+        out["window_joint_velocity"] = np.where(inside, scaled.max(axis=1), 0.0)
     return out
 
 

@@ -187,19 +187,16 @@ class RobotModel:
         if not self.model.existFrame(config.ee_frame):
             raise InputError(f"{urdf}: no frame named '{config.ee_frame}' (ee_frame)")
         self.ee_frame_id = self.model.getFrameId(config.ee_frame)
-        self.limits = config.limits
         self.wheel_radius = config.base.wheel_radius
         self.track_width = config.base.track_width
-        lower = np.array(self.model.lowerPositionLimit[4:])
-        upper = np.array(self.model.upperPositionLimit[4:])
-        if config.limits.joint_position_lower is not None:
-            lower = np.array(config.limits.joint_position_lower)
-        if config.limits.joint_position_upper is not None:
-            upper = np.array(config.limits.joint_position_upper)
-        self.q_lower, self.q_upper = lower, upper
-        self.qd_max = np.array(config.limits.joint_velocity)
-        self.qdd_max = np.array(config.limits.joint_acceleration)
-        self.tau_max = np.array(config.limits.joint_torque)
+        lim = config.limits  # joint position limits from the URDF unless the YAML sets them
+        lower = lim.joint_position_lower or tuple(self.model.lowerPositionLimit[4:])
+        upper = lim.joint_position_upper or tuple(self.model.upperPositionLimit[4:])
+        self.limits = dataclasses.replace(
+            lim,
+            joint_position_lower=tuple(float(v) for v in lower),
+            joint_position_upper=tuple(float(v) for v in upper),
+        )
         for name, arr in (
             ("joint_velocity", self.qd_max),
             ("joint_acceleration", self.qdd_max),
@@ -252,12 +249,39 @@ class RobotModel:
                 )
         other = copy.copy(self)
         other.limits = dataclasses.replace(lim, **scaled)
-        other.qd_max, other.qdd_max, other.tau_max = (
-            fraction * self.qd_max,
-            fraction * self.qdd_max,
-            fraction * self.tau_max,
-        )
         return other
+
+    # -- the limits as arrays (held once, in ``limits``) --------------------------
+    @property
+    def q_lower(self) -> np.ndarray:
+        """Joint position lower limits [rad]."""
+        assert self.limits.joint_position_lower is not None
+        return np.array(self.limits.joint_position_lower)
+
+    @property
+    def q_upper(self) -> np.ndarray:
+        """Joint position upper limits [rad]."""
+        assert self.limits.joint_position_upper is not None
+        return np.array(self.limits.joint_position_upper)
+
+    @property
+    def qd_max(self) -> np.ndarray:
+        """Joint speed limits [rad/s]."""
+        return np.array(self.limits.joint_velocity)
+
+    @property
+    def qdd_max(self) -> np.ndarray:
+        """Joint acceleration limits [rad/s²]."""
+        return np.array(self.limits.joint_acceleration)
+
+    @property
+    def tau_max(self) -> np.ndarray:
+        """Joint torque limits [N m]."""
+        return np.array(self.limits.joint_torque)
+
+    def limits_dict(self) -> dict[str, object]:
+        """The limits as recorded in files (SI units, joint position limits resolved)."""
+        return dataclasses.asdict(self.limits)
 
     # -- state conversions ------------------------------------------------
     def configuration(self, base: np.ndarray, q: np.ndarray) -> np.ndarray:

@@ -172,12 +172,14 @@ class _Coefficients:
             v_dot=np.zeros(s.size),
             omega_dot=np.zeros(s.size),
             qd=rates.u[:, 3:],
-            qdd=zeros,
             tau=zeros,
+            wheel_speed=np.column_stack(robot.wheel_speeds(rates.u[:, 0], rates.u[:, 2])),
+            qdd=zeros,
             tool_speed=robot.tool_speeds(rates.pose, rates.q, rates.u[:, 3:]),
             in_window=self.in_window,
         )
-        worst = np.max(np.vstack(list(usage_series(robot, unit, window).values())), axis=0)
+        series = usage_series(robot.limits, robot.joint_names, unit, window)
+        worst = np.max(np.vstack(list(series.values())), axis=0)
         lim = robot.limits
         self.x_max = 1.0 / np.maximum(worst, 1e-12) ** 2
         self.a, self.b, self.c = a, b, c
@@ -317,8 +319,18 @@ def sample(
         "gripper": plan.gripper[rows],
         "phase": np.array([PHASES.index(plan.phase[r]) for r in rows], dtype=np.int8),
     }
+    wheels = np.column_stack(robot.wheel_speeds(vel[:, 0], vel[:, 2]))
     samples = MotionSamples(
-        vel[:, 0], vel[:, 2], acc[:, 0], acc[:, 2], vel[:, 3:], acc[:, 3:], tau, tool, in_window
+        vel[:, 0],
+        vel[:, 2],
+        acc[:, 0],
+        acc[:, 2],
+        vel[:, 3:],
+        tau,
+        wheels,
+        acc[:, 3:],
+        tool,
+        in_window,
     )
     return arrays, samples
 
@@ -358,7 +370,7 @@ def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> Re
         n_check = int(np.ceil(timing.duration * cfg.check_rate)) + 1
         t_check = np.linspace(0.0, timing.duration, n_check)
         _, checked = sample(robot, path, plan, timing, t_check, cfg.window, with_ee=False)
-        series = usage_series(limited, checked, cfg.window)
+        series = usage_series(limited.limits, robot.joint_names, checked, cfg.window)
         usage = peak_usage(series)
         worst = max(usage.values())
         if worst <= 1.0:
@@ -403,9 +415,9 @@ def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> Re
         joint_names=robot.joint_names,
         grasp_window=window_times(plan.grasp_window),
         place_window=window_times(plan.place_window),
-        usage=peak_usage(usage_series(robot, samples, cfg.window)),
+        usage=peak_usage(usage_series(robot.limits, robot.joint_names, samples, cfg.window)),
         **arrays,
     )
     if limited is not robot:  # report against the full limits
-        usage = peak_usage(usage_series(robot, checked, cfg.window))
+        usage = peak_usage(usage_series(robot.limits, robot.joint_names, checked, cfg.window))
     return RetimeResult(reference, duration_plain, iteration, usage, active_limits(t_check, series))

@@ -9,7 +9,8 @@ import numpy as np
 from mmtrack.errors import IOFailure, UsageError
 from mmtrack.io.atomic import atomic_path, check_target
 from mmtrack.model.state import StateLayout
-from mmtrack.report.tables import RunData, limit_usage
+from mmtrack.report.run import RunData
+from mmtrack.report.statistics import limit_usage
 
 PLOTS = ("top_view", "ee_error", "actuators", "controller_time", "joints")
 

@@ -1,4 +1,4 @@
-"""What users take away from a run: command sequences and error reports.
+"""What users take away from a run: command sequences and error series as tables.
 
 A :class:`Table` is named columns with units. Command tables hold, per time
 stamp, the base twist ``(v, ω)`` and wheel speeds, the arm torques and the
@@ -8,8 +8,8 @@ simulated robot received) and interpolates linearly the set-points, the base
 twist and the wheel speeds; both are convex combinations of controller samples,
 so a resampled command never exceeds a limit the samples respect.
 
-The error report (:func:`error_report`) is the stable, documented JSON summary
-(schema ``mmtrack-report/1``); see the README for its keys.
+The run's statistics (errors, limits, scenario outcome, solver) are
+:mod:`mmtrack.report.statistics`.
 """
 
 from __future__ import annotations
@@ -20,10 +20,9 @@ from typing import Any
 import numpy as np
 
 from mmtrack.errors import InputError
-from mmtrack.model.state import StateLayout
-from mmtrack.model.trajectory import PHASES, Reference
+from mmtrack.report.run import RunData
+from mmtrack.sim.metrics import ERROR_NAMES, ERROR_UNITS
 
-REPORT_SCHEMA = "mmtrack-report/1"
 HOLD_PREFIXES = ("tau_",)
 
 
@@ -37,19 +36,6 @@ class Table:
     @property
     def length(self) -> int:
         return len(next(iter(self.columns.values())))
-
-
-@dataclass(frozen=True)
-class RunData:
-    """A run file's content: the reference, the ``run/`` datasets and the root metadata."""
-
-    reference: Reference
-    data: dict[str, np.ndarray]
-    meta: dict[str, Any]
-
-    @property
-    def joints(self) -> tuple[str, ...]:
-        return self.reference.joint_names
 
 
 def command_table(run: RunData) -> Table:
@@ -76,18 +62,9 @@ def command_table(run: RunData) -> Table:
 
 def error_table(run: RunData) -> Table:
     """Per-step tracking errors at the controller rate (SI units) with the phase of each step."""
-    names = ("ee_position", "ee_orientation", "base_position", "base_heading", "joint_max")
-    units = {
-        "t": "s",
-        "ee_position": "m",
-        "ee_orientation": "rad",
-        "base_position": "m",
-        "base_heading": "rad",
-        "joint_max": "rad",
-        "phase": "index into phases",
-    }
+    units = {"t": "s", **dict(zip(ERROR_NAMES, ERROR_UNITS)), "phase": "index into phases"}
     cols = {"t": run.data["t"]}
-    for k, name in enumerate(names):
+    for k, name in enumerate(ERROR_NAMES):
         cols[name] = run.data["errors"][:, k]
     cols["phase"] = run.reference.phase.astype(np.int64)
     return Table(cols, units)
@@ -148,113 +125,3 @@ def ros_trajectory(table: Table, joints: tuple[str, ...]) -> dict[str, Any]:
         },
         "base_twist": twists,
     }
-
-
-def _error_stats(errors: np.ndarray) -> dict[str, float]:
-    if errors.size == 0:
-        return {}
-    mm, deg = 1e3, float(np.degrees(1.0))
-
-    def rms(x: np.ndarray) -> float:
-        return float(np.sqrt(np.mean(x**2)))
-
-    e = errors
-    return {
-        "ee_pos_rms_mm": mm * rms(e[:, 0]),
-        "ee_pos_max_mm": mm * float(e[:, 0].max()),
-        "ee_rot_rms_deg": deg * rms(e[:, 1]),
-        "ee_rot_max_deg": deg * float(e[:, 1].max()),
-        "base_pos_rms_mm": mm * rms(e[:, 2]),
-        "base_pos_max_mm": mm * float(e[:, 2].max()),
-        "base_heading_max_deg": deg * float(e[:, 3].max()),
-        "joint_err_max_deg": deg * float(e[:, 4].max()),
-    }
-
-
-def limit_usage(run: RunData) -> dict[str, np.ndarray]:
-    """Usage (fraction of the limit) per actuator and per sample."""
-    lim, d = run.meta["limits"], run.data
-    L = StateLayout(len(run.joints))
-    twist, base_input = d["state"][:, L.twist], d["command"][:, L.base_input]
-    tau, qd = d["command"][:, L.tau], d["state"][:, L.qd]
-    out = {
-        "base_v": np.abs(twist[:, 0]) / lim["base_v"],
-        "base_omega": np.abs(twist[:, 1]) / lim["base_omega"],
-        "base_v_dot": np.abs(base_input[:, 0]) / lim["base_v_dot"],
-        "base_omega_dot": np.abs(base_input[:, 1]) / lim["base_omega_dot"],
-        "wheel_speed": np.abs(d["wheel_speed_cmd"]).max(axis=1) / lim["wheel_speed"],
-    }
-    for j, joint in enumerate(run.joints):
-        out[f"joint_torque:{joint}"] = np.abs(tau[:, j]) / lim["joint_torque"][j]
-        out[f"joint_velocity:{joint}"] = np.abs(qd[:, j]) / lim["joint_velocity"][j]
-    return out
-
-
-def error_report(run: RunData) -> dict[str, Any]:
-    """The stable JSON error report of a run (schema ``mmtrack-report/1``)."""
-    ref, d = run.reference, run.data
-    errors = d["errors"]
-    dt = float(ref.dt)
-    window = np.zeros(len(errors), dtype=bool)
-    if ref.grasp_window is not None:
-        window = (d["t"] >= ref.grasp_window[0]) & (d["t"] <= ref.grasp_window[1])
-    usage = limit_usage(run)
-    ms = 1e3 * d["controller_time"]
-    ok = d["solver_ok"].astype(bool)
-    return {
-        "schema": REPORT_SCHEMA,
-        "run": {
-            "controller": run.meta.get("summary", {}).get("controller", ""),
-            "robot": run.meta.get("robot", ""),
-            "source": run.meta.get("source", ""),
-            "input_sha256": run.meta.get("input_sha256", ""),
-            "duration_s": float(d["t"][-1] - d["t"][0]),
-            "steps": int(d["t"].size),
-            "dt_s": dt,
-            "grasp_window_s": ref.grasp_window,
-        },
-        "all": _error_stats(errors),
-        "grasp": _error_stats(errors[window]),
-        "phases": {
-            phase: _error_stats(errors[ref.phase == k])
-            for k, phase in enumerate(PHASES)
-            if (ref.phase == k).any()
-        },
-        "limits": {
-            name: {
-                "peak_pct": 100 * float(u.max()),
-                "time_above_90pct_s": dt * int((u > 0.9).sum()),
-            }
-            for name, u in usage.items()
-        },
-        "violations": {
-            "count": int(sum(u.max() > 1 + 1e-9 for u in usage.values())),
-            "limits": sorted(n for n, u in usage.items() if u.max() > 1 + 1e-9),
-        },
-        "solver": {
-            "median_ms": float(np.median(ms)),
-            "p95_ms": float(np.percentile(ms, 95)),
-            "max_ms": float(ms.max()),
-            "failures": int((~ok).sum()),
-            "iterations_median": float(np.median(d["iterations"])),
-        },
-    }
-
-
-COMPARE_COLUMNS = (
-    ("run", "", lambda r, name: name),
-    ("controller", "", lambda r, name: r["run"]["controller"]),
-    ("ee_pos_rms_mm", "mm", lambda r, name: r["all"]["ee_pos_rms_mm"]),
-    ("ee_pos_max_mm", "mm", lambda r, name: r["all"]["ee_pos_max_mm"]),
-    ("grasp_ee_pos_max_mm", "mm", lambda r, name: r["grasp"].get("ee_pos_max_mm", float("nan"))),
-    ("base_pos_max_mm", "mm", lambda r, name: r["all"]["base_pos_max_mm"]),
-    ("ctrl_median_ms", "ms", lambda r, name: r["solver"]["median_ms"]),
-    ("ctrl_p95_ms", "ms", lambda r, name: r["solver"]["p95_ms"]),
-    ("qp_failures", "", lambda r, name: r["solver"]["failures"]),
-    ("violations", "", lambda r, name: r["violations"]["count"]),
-)
-
-
-def compare_rows(reports: list[tuple[str, dict[str, Any]]]) -> list[dict[str, Any]]:
-    """One row per run with the headline figures (for ``mmtrack compare``)."""
-    return [{col: fn(report, name) for col, _, fn in COMPARE_COLUMNS} for name, report in reports]

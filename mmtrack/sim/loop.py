@@ -11,12 +11,11 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from mmtrack.errors import SolverError
-from mmtrack.model.limits import MotionSamples, WindowLimits, peak_usage, usage_series
 from mmtrack.model.robot import RobotModel
-from mmtrack.model.state import StateLayout, reference_trajectory
+from mmtrack.model.state import reference_trajectory
 from mmtrack.model.trajectory import Reference
 from mmtrack.sim.controller import Controller
-from mmtrack.sim.metrics import error_summary, tracking_errors
+from mmtrack.sim.metrics import tracking_errors
 from mmtrack.sim.plant import Plant
 from mmtrack.sim.runtime import ScenarioRuntime
 from mmtrack.sim.scenario import Scenario
@@ -63,7 +62,6 @@ class Run:
     collisions: list[dict[str, Any]] = field(default_factory=list)
     scenario: str = "nominal"
     seed: int = 0
-    summary: dict[str, Any] = field(default_factory=dict)
 
 
 RUNAWAY = 50.0  # joint speeds beyond this many times their limits: the loop has diverged
@@ -166,71 +164,4 @@ def _closed_loop(
         scenario=runtime.scenario.name,
         seed=seed,
     )
-    return Run(**{**run.__dict__, "summary": run_summary(robot, reference, run)})
-
-
-def run_summary(robot: RobotModel, reference: Reference, run: Run) -> dict[str, Any]:
-    """Stable JSON summary of a run (SI units; times in ms where the key says so)."""
-    L = StateLayout(robot.n_arm)
-    twist, base_input = run.state[:, L.twist], run.command[:, L.base_input]
-    samples = MotionSamples(
-        v=twist[:, 0],
-        omega=twist[:, 1],
-        v_dot=base_input[:, 0],
-        omega_dot=base_input[:, 1],
-        qd=run.state[:, L.qd],
-        qdd=np.zeros_like(run.state[:, L.qd]),
-        tau=run.command[:, L.tau],
-        tool_speed=np.zeros(len(run.t)),
-        in_window=np.zeros(len(run.t)),
-    )
-    usage = peak_usage(usage_series(robot, samples, WindowLimits()))
-    usage = {
-        k: v for k, v in usage.items() if not k.startswith(("joint_acceleration", "tool", "window"))
-    }
-    q = run.state[:, L.q]
-    position_violation = float(
-        np.maximum(np.maximum(q - robot.q_upper, robot.q_lower - q), 0).max()
-    )
-    ms = 1e3 * run.controller_seconds
-    window = np.zeros(len(run.t), dtype=bool)
-    if reference.grasp_window is not None:
-        window = (run.t >= reference.grasp_window[0]) & (run.t <= reference.grasp_window[1])
-    part_error = run.true_part_error[window] if run.true_part_error is not None else np.zeros(0)
-    finite = (
-        run.min_clearance[np.isfinite(run.min_clearance)] if run.min_clearance is not None else []
-    )
-    return {
-        "scenario": run.scenario,
-        "seed": run.seed,
-        "grasp_to_true_part": {
-            "max_m": float(part_error.max()) if part_error.size else None,
-            "success": bool(part_error.size and part_error.max() <= 5e-3),
-        },
-        "min_clearance_m": float(np.min(finite)) if len(finite) else None,
-        "collisions": run.collisions[:50],
-        "collision_count": len(run.collisions),
-        "controlled_stop_s": next(
-            (e["t"] for e in run.events if e["event"] == "controlled_stop"), None
-        ),
-        "events": run.events,
-        "controller": run.controller,
-        "duration_s": float(run.t[-1] - run.t[0]),
-        "steps": len(run.t),
-        "errors": error_summary(reference, run.errors),
-        "limit_usage_pct": {k: 100.0 * v for k, v in usage.items()},
-        "violations": {
-            "count_over_100pct": int(sum(v > 1.0 + 1e-9 for v in usage.values())),
-            "joint_position_rad": position_violation,
-        },
-        "controller_ms": {
-            "median": float(np.median(ms)),
-            "p95": float(np.percentile(ms, 95)),
-            "max": float(np.max(ms)),
-        },
-        "qp_failures": int((~run.ok).sum()),
-        "wall_s": run.wall_seconds,
-        "real_time_factor": float((run.t[-1] - run.t[0]) / run.wall_seconds)
-        if run.wall_seconds
-        else 0.0,
-    }
+    return run

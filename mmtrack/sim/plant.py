@@ -109,9 +109,7 @@ class Plant:
         """Input clipped at the actuator limits (if enabled)."""
         return np.clip(u, -self.u_max, self.u_max) if self.config.saturate else u
 
-    def whole_body(
-        self, x: np.ndarray, u: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def whole_body(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Pinocchio configuration, velocity and (arm-free) acceleration of ``(x, u)``: the
         plant's own work arrays, valid until the next call (slip included)."""
         L = self.layout

@@ -1,0 +1,130 @@
+"""``mmtrack export``, ``compare`` and ``report``: what users take away from runs."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+from mmtrack.cli.common import (
+    ForceOption,
+    JsonOption,
+    check_output,
+    command_line,
+    guarded,
+    hdf5_target,
+    read_binary_input,
+    write_text,
+)
+from mmtrack.cli.console import stderr
+from mmtrack.errors import UsageError
+
+
+def export(
+    run_file: Annotated[str, typer.Argument(help="Run HDF5 from `mmtrack simulate`, - for stdin")],
+    what: Annotated[
+        str, typer.Option("--what", help="commands | errors | summary | all")
+    ] = "summary",
+    fmt: Annotated[
+        str | None,
+        typer.Option("--format", help="hdf5 | csv | json | ros (default: json, or from -o suffix)"),
+    ] = None,
+    rate: Annotated[
+        float | None,
+        typer.Option("--rate", help="Resample to this rate [Hz] (torques held, rest linear)"),
+    ] = None,
+    output: Annotated[str, typer.Option("-o", "--output", help="Output file, - for stdout")] = "-",
+    force: ForceOption = False,
+) -> None:
+    """Export command sequences, error series or the error report of a run."""
+
+    def job() -> None:
+        from mmtrack.io.hdf5 import write_export
+        from mmtrack.jobs.export import FORMATS, hdf5_payload, load_run, render_text
+
+        suffix = Path(output).suffix.lower() if output != "-" else ""
+        chosen = fmt or {".h5": "hdf5", ".hdf5": "hdf5", ".csv": "csv"}.get(suffix, "json")
+        if chosen not in FORMATS:
+            raise UsageError(f"--format must be one of {', '.join(FORMATS)}, got {chosen!r}")
+        if output not in (None, "-"):
+            check_output(output, False, force)
+        source, data = read_binary_input(run_file)
+        run = load_run(source, data)
+        if chosen == "hdf5":
+            groups, report = hdf5_payload(run, what, rate)
+            meta = {**run.meta, "command_line": command_line()}
+            with hdf5_target(output, force) as tmp:
+                write_export(tmp, groups, report, meta)
+            return
+        write_text(output, render_text(run, what, chosen, rate, suffix), force)
+
+    guarded(job)
+
+
+def compare(
+    runs: Annotated[list[str], typer.Argument(help="Run HDF5 files")],
+    fmt: Annotated[
+        str | None,
+        typer.Option(
+            "--format", help="table | csv | json (default: table on a terminal, else CSV)"
+        ),
+    ] = None,
+    json_output: JsonOption = False,
+) -> None:
+    """Headline figures of several runs side by side."""
+
+    def job() -> None:
+        from mmtrack.jobs.export import compare as compare_runs
+        from mmtrack.report.compare import COMPARE_COLUMNS
+        from mmtrack.report.writers import rows_csv, to_json
+
+        rows = compare_runs(runs)
+        chosen = "json" if json_output else fmt or ("table" if sys.stdout.isatty() else "csv")
+        if chosen == "json":
+            sys.stdout.write(to_json({"runs": rows}))
+        elif chosen == "csv":
+            sys.stdout.write(rows_csv(rows))
+        elif chosen == "table":
+            table = Table(title="runs", title_justify="left")
+            for name, unit, _ in COMPARE_COLUMNS:
+                table.add_column(escape(f"{name} [{unit}]" if unit else name))
+            for row in rows:
+                table.add_row(
+                    *(f"{v:.3f}" if isinstance(v, float) else str(v) for v in row.values())
+                )
+            Console().print(table)
+        else:
+            raise UsageError(f"--format must be table, csv or json, got {chosen!r}")
+
+    guarded(job)
+
+
+def report(
+    run_file: Annotated[str, typer.Argument(help="Run HDF5 from `mmtrack simulate`, - for stdin")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Folder for the PNG plots")] = Path(
+        "report"
+    ),
+    force: ForceOption = False,
+    json_output: JsonOption = False,
+) -> None:
+    """Plots of a run (PNG): path, errors, actuators vs limits, controller time, joints."""
+
+    def job() -> None:
+        from mmtrack.jobs.export import load_run
+        from mmtrack.report.plots import write_report
+
+        source, data = read_binary_input(run_file)
+        run = load_run(source, data)
+        files = write_report(run, output, force)
+        for path in files:
+            stderr.print(f"wrote {path}")
+        if json_output:
+            typer.echo(json.dumps({"files": [str(p) for p in files]}))
+
+    guarded(job)

@@ -1,0 +1,101 @@
+"""``mmtrack simulate``: a reference tracked in closed loop, a run file out."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import typer
+
+from mmtrack.cli.common import (
+    ForceOption,
+    JsonOption,
+    RobotOption,
+    SetOption,
+    check_output,
+    command_line,
+    guarded,
+    hdf5_target,
+)
+from mmtrack.cli.console import print_run_summary
+from mmtrack.cli.console import progress as progress_bar
+from mmtrack.errors import UsageError
+
+if TYPE_CHECKING:
+    from mmtrack.sim.loop import InitialOffset
+
+
+def _parse_offset(text: str | None) -> InitialOffset | None:
+    from mmtrack.sim.loop import InitialOffset
+
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 3:
+        raise UsageError(f"--initial-offset expects DX,DY,DTHETA (m, m, rad), got {text!r}")
+    return InitialOffset(*values)
+
+
+def simulate(
+    input_file: Annotated[
+        str, typer.Argument(help="Reference HDF5 from `mmtrack plan`, or a plan file; - for stdin")
+    ],
+    output: Annotated[
+        str | None, typer.Option("-o", "--output", help="Run HDF5 file, - for stdout")
+    ] = None,
+    controller: Annotated[
+        str | None,
+        typer.Option(
+            "--controller",
+            help="Shipped controller (ltv_mpc, ltv_mpc_precise, ltv_mpc_full, nmpc, nmpc_gn, nmpc_sqp, classical) or YAML",
+        ),
+    ] = None,
+    robot: RobotOption = None,
+    config: Annotated[
+        Path | None, typer.Option("--config", help="YAML with plan/retime options")
+    ] = None,
+    set_: SetOption = None,
+    initial_offset: Annotated[
+        str | None,
+        typer.Option("--initial-offset", help="Initial base error DX,DY,DTHETA [m, m, rad]"),
+    ] = None,
+    scenario: Annotated[
+        list[str] | None,
+        typer.Option("--scenario", help="Shipped scenario name or YAML (repeat to merge)"),
+    ] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of every random draw")] = 0,
+    json_output: JsonOption = False,
+    force: ForceOption = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress or summary")] = False,
+) -> None:
+    """Track a retimed reference in closed loop (LTV-MPC on the kinodynamic plant)."""
+
+    def job() -> None:
+        from mmtrack.io.hdf5 import write_run
+        from mmtrack.jobs.simulate import load_simulate_config, run_simulate
+
+        check_output(output, json_output, force)
+        offset = _parse_offset(initial_offset)
+        cfg = load_simulate_config(config, controller, set_ or [], robot)
+        data = sys.stdin.buffer.read() if input_file == "-" else None
+        source = "<stdin>" if input_file == "-" else input_file
+        with progress_bar(quiet) as progress:
+            result = run_simulate(source, cfg, data, offset, progress, scenario, seed)
+        statistics = result.statistics
+        summary = statistics.to_dict()
+        if output is not None:
+            meta = {**result.file_metadata(command_line()), "summary": summary}
+            with hdf5_target(output, force) as tmp:
+                write_run(tmp, result.reference, result.datasets(), meta, result.plan)
+            summary = {**summary, "output": output}
+        if not quiet:
+            print_run_summary(statistics)
+        if json_output:
+            typer.echo(json.dumps(summary))
+
+    guarded(job)

@@ -1,0 +1,93 @@
+"""A run as a file holds it: the reference, the ``run/`` datasets and the root metadata.
+
+:func:`run_datasets` lays a simulated :class:`~mmtrack.sim.loop.Run` out as those datasets,
+so statistics computed before writing and after reading a file are the same by construction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mmtrack.model.robot import Limits, RobotModel
+from mmtrack.model.state import StateLayout
+from mmtrack.model.trajectory import Reference
+from mmtrack.sim.loop import Run
+from mmtrack.sim.metrics import ERROR_NAMES, ERROR_UNITS
+
+Datasets = dict[str, tuple[np.ndarray, str, list[str]]]
+
+
+@dataclass(frozen=True)
+class RunData:
+    """A run file's content: the reference, the ``run/`` datasets and the root metadata
+    (``limits``, ``controller``, ``scenario``, ``seed``, ``events``, ``collisions``, …)."""
+
+    reference: Reference
+    data: dict[str, np.ndarray]
+    meta: dict[str, Any]
+
+    @property
+    def joints(self) -> tuple[str, ...]:
+        return self.reference.joint_names
+
+    @property
+    def limits(self) -> Limits:
+        values = {k: tuple(v) if isinstance(v, list) else v for k, v in self.meta["limits"].items()}
+        return Limits(**values)
+
+    @property
+    def events(self) -> list[dict[str, Any]]:
+        return list(self.meta.get("events", []))
+
+    @property
+    def collisions(self) -> list[dict[str, Any]]:
+        return list(self.meta.get("collisions", []))
+
+
+def run_datasets(robot: RobotModel, run: Run) -> Datasets:
+    """The ``run/`` group of ``run``: name → (array, units, column names)."""
+    L = StateLayout(robot.n_arm)
+    state_names, input_names = L.names(robot.joint_names)
+    joints = list(robot.joint_names)
+    twist = run.setpoint[:, L.twist]
+    right, left = robot.wheel_speeds(twist[:, 0], twist[:, 1])
+    return {
+        "t": (run.t, "s", ["t"]),
+        "state": (run.state, "m, m, rad, m/s, rad/s, rad, rad/s", state_names),
+        "command": (run.command, "m/s^2, rad/s^2, N m", input_names),
+        "base_twist_cmd": (twist, "m/s, rad/s", ["v", "omega"]),
+        "wheel_speed_cmd": (np.column_stack((right, left)), "rad/s", ["right", "left"]),
+        "joint_position_setpoint": (run.setpoint[:, L.q], "rad", joints),
+        "joint_velocity_setpoint": (run.setpoint[:, L.qd], "rad/s", joints),
+        "torque_cmd": (run.command[:, L.tau], "N m", joints),
+        "errors": (run.errors, ", ".join(ERROR_UNITS), list(ERROR_NAMES)),
+        "min_clearance": (run.min_clearance, "m", ["min_clearance"]),
+        "true_part_error": (run.true_part_error, "m", ["true_part_error"]),
+        "controller_time": (run.controller_seconds, "s", ["controller_time"]),
+        "solve_time": (run.solve_seconds, "s", ["solve_time"]),
+        "iterations": (run.iterations, "1", ["iterations"]),
+        "solver_ok": (run.ok.astype(np.int8), "1", ["solver_ok"]),
+        "solver_status": (np.array(run.status, dtype=object), "", ["solver_status"]),
+    }
+
+
+def run_metadata(robot: RobotModel, run: Run) -> dict[str, Any]:
+    """What the root of a run file records about the run itself (beside the job's config)."""
+    return {
+        "controller": run.controller,
+        "robot": robot.name,
+        "seed": run.seed,
+        "limits": robot.limits_dict(),
+        "wall_s": run.wall_seconds,
+        "events": run.events,
+        "collisions": run.collisions,
+    }
+
+
+def run_data(robot: RobotModel, reference: Reference, run: Run, meta: dict[str, Any]) -> RunData:
+    """``run`` as its file will hold it (``meta``: the job's root metadata)."""
+    data = {name: array for name, (array, _, _) in run_datasets(robot, run).items()}
+    return RunData(reference, data, {**meta, **run_metadata(robot, run)})

@@ -1,0 +1,233 @@
+"""The statistics of a run, computed once from what a run file holds; everything renders them.
+
+The stderr table of ``mmtrack simulate``, its ``--json``, the HDF5 ``summary/`` group,
+``mmtrack export --what summary``, ``mmtrack compare`` and the plots all show this one
+object (schema :data:`STATISTICS_SCHEMA`). Units are in the key names: lengths in mm,
+angles in degrees, times in s (controller time per step in ms), limit usage in % of the
+limit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mmtrack.model.limits import MotionSamples, WindowLimits, usage_series
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import StateLayout
+from mmtrack.model.trajectory import PHASES, Reference
+from mmtrack.report.run import RunData, run_data
+from mmtrack.sim.loop import Run
+
+STATISTICS_SCHEMA = "mmtrack-run-statistics/1"
+GRASP_TOLERANCE_MM = 5.0  # grasp success: the EE within this of the true part all through
+BUSY_FRACTION = 0.9  # a limit counts as busy above this usage
+VIOLATION = 1.0 + 1e-9  # usage above this is a violation (not a rounding of "at the limit")
+MM, DEG = 1e3, float(np.degrees(1.0))
+EVENTS_KEPT = 50  # collisions listed in full (the count is always complete)
+
+
+@dataclass(frozen=True)
+class ErrorStats:
+    """RMS and max of the tracking errors over a set of samples."""
+
+    ee_pos_rms_mm: float
+    ee_pos_max_mm: float
+    ee_rot_rms_deg: float
+    ee_rot_max_deg: float
+    base_pos_rms_mm: float
+    base_pos_max_mm: float
+    base_heading_max_deg: float
+    joint_err_max_deg: float
+
+    @classmethod
+    def of(cls, errors: np.ndarray) -> ErrorStats | None:
+        """From error rows ``(ee_position [m], ee_orientation [rad], base_position [m],
+        base_heading [rad], joint_max [rad])``; None for no rows."""
+        if errors.size == 0:
+            return None
+
+        def rms(x: np.ndarray) -> float:
+            return float(np.sqrt(np.mean(x**2)))
+
+        e = errors
+        return cls(
+            MM * rms(e[:, 0]),
+            MM * float(e[:, 0].max()),
+            DEG * rms(e[:, 1]),
+            DEG * float(e[:, 1].max()),
+            MM * rms(e[:, 2]),
+            MM * float(e[:, 2].max()),
+            DEG * float(e[:, 3].max()),
+            DEG * float(e[:, 4].max()),
+        )
+
+
+@dataclass(frozen=True)
+class LimitUsage:
+    peak_pct: float
+    busy_s: float  # time above BUSY_FRACTION of the limit
+
+
+@dataclass(frozen=True)
+class ScenarioOutcome:
+    """What the scenario did and how the run came out of it."""
+
+    name: str
+    seed: int
+    grasp_success: bool | None  # None: the plan has no grasp window
+    grasp_error_max_mm: float | None  # to the true part, over the grasp window
+    min_clearance_mm: float | None  # None: no obstacle was present
+    collision_count: int
+    collisions: list[dict[str, Any]]
+    controlled_stop_s: float | None
+    events: list[dict[str, Any]]
+
+
+@dataclass(frozen=True)
+class SolverStats:
+    median_ms: float
+    p95_ms: float
+    max_ms: float
+    failures: int
+    iterations_median: float
+
+
+@dataclass(frozen=True)
+class RunStatistics:
+    """Everything mmtrack reports about one run."""
+
+    controller: str
+    robot: str
+    source: str
+    duration_s: float
+    steps: int
+    dt_s: float
+    grasp_window_s: tuple[float, float] | None
+    errors: ErrorStats
+    grasp: ErrorStats | None
+    phases: dict[str, ErrorStats]
+    limits: dict[str, LimitUsage]
+    violations: list[str]
+    joint_position_violation_deg: float | None
+    scenario: ScenarioOutcome
+    solver: SolverStats
+    wall_s: float
+    real_time_factor: float
+    schema: str = field(default=STATISTICS_SCHEMA)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form (stable keys, documented in docs/file-formats.md)."""
+        out = dataclasses.asdict(self)
+        out["violation_count"] = len(self.violations)
+        return out
+
+
+def grasp_mask(reference: Reference, t: np.ndarray) -> np.ndarray:
+    """Samples at times ``t`` [s] inside the reference's grasp window."""
+    if reference.grasp_window is None:
+        return np.zeros(len(t), dtype=bool)
+    return (t >= reference.grasp_window[0]) & (t <= reference.grasp_window[1])
+
+
+def limit_usage(run: RunData) -> dict[str, np.ndarray]:
+    """Per-sample usage (fraction of the limit) of every limit the run's samples show:
+    measured twist and joint speeds, applied base accelerations and torques, commanded
+    wheel speeds (:func:`mmtrack.model.limits.usage_series`, the retiming's check too)."""
+    d, L = run.data, StateLayout(len(run.joints))
+    twist, base_input = d["state"][:, L.twist], d["command"][:, L.base_input]
+    samples = MotionSamples(
+        v=twist[:, 0],
+        omega=twist[:, 1],
+        v_dot=base_input[:, 0],
+        omega_dot=base_input[:, 1],
+        qd=d["state"][:, L.qd],
+        tau=d["command"][:, L.tau],
+        wheel_speed=d["wheel_speed_cmd"],
+    )
+    return usage_series(run.limits, run.joints, samples, WindowLimits())
+
+
+def _position_violation(run: RunData) -> float | None:
+    """Largest joint position beyond its limit [rad] (0: inside), None if not recorded."""
+    lim = run.limits
+    if lim.joint_position_lower is None or lim.joint_position_upper is None:
+        return None
+    q = run.data["state"][:, StateLayout(len(run.joints)).q]
+    lower, upper = np.asarray(lim.joint_position_lower), np.asarray(lim.joint_position_upper)
+    return float(np.maximum(np.maximum(q - upper, lower - q), 0.0).max())
+
+
+def _scenario(run: RunData, grasp: np.ndarray) -> ScenarioOutcome:
+    d = run.data
+    part = d["true_part_error"][grasp] if "true_part_error" in d else np.zeros(0)
+    clearance = d["min_clearance"][np.isfinite(d["min_clearance"])]
+    events = run.events
+    stop = next((e["t"] for e in events if e["event"] == "controlled_stop"), None)
+    return ScenarioOutcome(
+        name=str(run.meta.get("scenario", {}).get("name", "nominal")),
+        seed=int(run.meta.get("seed", 0)),
+        grasp_success=bool(MM * part.max() <= GRASP_TOLERANCE_MM) if part.size else None,
+        grasp_error_max_mm=MM * float(part.max()) if part.size else None,
+        min_clearance_mm=MM * float(clearance.min()) if clearance.size else None,
+        collision_count=len(run.collisions),
+        collisions=run.collisions[:EVENTS_KEPT],
+        controlled_stop_s=stop,
+        events=events,
+    )
+
+
+def run_statistics(run: RunData) -> RunStatistics:
+    """The statistics of ``run`` (a run file's content, read or about to be written)."""
+    ref, d = run.reference, run.data
+    errors, t = d["errors"], d["t"]
+    grasp = grasp_mask(ref, t)
+    usage = limit_usage(run)
+    ms = 1e3 * d["controller_time"]
+    duration = float(t[-1] - t[0])
+    wall = float(run.meta.get("wall_s", 0.0))
+    overall = ErrorStats.of(errors)
+    assert overall is not None  # a run has at least one sample
+    phases = {}
+    for index, phase in enumerate(PHASES):
+        stats = ErrorStats.of(errors[ref.phase == index])
+        if stats is not None:
+            phases[phase] = stats
+    return RunStatistics(
+        controller=str(run.meta.get("controller", "")),
+        robot=str(run.meta.get("robot", "")),
+        source=str(run.meta.get("source", "")),
+        duration_s=duration,
+        steps=int(t.size),
+        dt_s=float(ref.dt),
+        grasp_window_s=ref.grasp_window,
+        errors=overall,
+        grasp=ErrorStats.of(errors[grasp]),
+        phases=phases,
+        limits={
+            name: LimitUsage(100.0 * float(u.max()), ref.dt * int((u > BUSY_FRACTION).sum()))
+            for name, u in usage.items()
+        },
+        violations=sorted(name for name, u in usage.items() if u.max() > VIOLATION),
+        joint_position_violation_deg=None
+        if (position := _position_violation(run)) is None
+        else DEG * position,
+        scenario=_scenario(run, grasp),
+        solver=SolverStats(
+            float(np.median(ms)),
+            float(np.percentile(ms, 95)),
+            float(ms.max()),
+            int((~d["solver_ok"].astype(bool)).sum()),
+            float(np.median(d["iterations"])),
+        ),
+        wall_s=wall,
+        real_time_factor=duration / wall if wall > 0 else 0.0,
+    )
+
+
+def summarize(robot: RobotModel, reference: Reference, run: Run) -> RunStatistics:
+    """The statistics of a run simulated in this process (as its file would report them)."""
+    return run_statistics(run_data(robot, reference, run, {"scenario": {"name": run.scenario}}))

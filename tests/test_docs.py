@@ -1,0 +1,37 @@
+"""The docs a user reads first stay true: the CLI reference is the CLI's, the README is short,
+the public API is what ``__all__`` says."""
+
+from pathlib import Path
+
+import mmtrack
+from mmtrack.cli.reference import markdown
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_cli_reference_is_generated_from_the_cli():
+    committed = (ROOT / "docs" / "cli.md").read_text()
+    assert committed == markdown(), (
+        "docs/cli.md is stale: python -m mmtrack.cli.reference > docs/cli.md"
+    )
+
+
+def test_readme_is_task_first_and_short():
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 200
+    assert text.index("bash .ci/run") < text.index("## The pipeline")
+    for link in ("docs/plan-format.md", "docs/controllers.md", "benchmarks/RESULTS.md"):
+        assert link in text and (ROOT / link).is_file()
+
+
+def test_public_api():
+    assert set(mmtrack.__all__) == {
+        "__version__",
+        "load_run",
+        "retime_plan",
+        "run_statistics",
+        "simulate",
+    }
+    for name in mmtrack.__all__:
+        assert getattr(mmtrack, name) is not None
+    assert (ROOT / "mmtrack" / "py.typed").is_file()
