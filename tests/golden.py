@@ -37,7 +37,7 @@ SEED = 7
 # obstacle positions of obstacle_path are laid out for the plans driving along y = 0
 SCENARIO_PLANS = {"obstacle_path": ("straight_pass.yaml", "pick_and_place.yaml")}
 TIMING_DATASETS = ("run/controller_time", "run/solve_time")
-TIMING_SUMMARY_KEYS = ("controller_ms", "wall_s", "real_time_factor")
+TIMING_SUMMARY_KEYS = ("controller_ms", "wall_s", "real_time_factor")  # and every "*_ms"
 RELATIVE_TOLERANCE = 1e-6  # off the recording platform
 
 
@@ -100,11 +100,20 @@ def run_fingerprints(path: Path) -> dict[str, dict[str, Any]]:
 
         f.visititems(visit)
         summary = json.loads(f["summary"].attrs["json"])
-    for key in TIMING_SUMMARY_KEYS:
-        summary.pop(key, None)
-    text = json.dumps(summary, sort_keys=True)
+    text = json.dumps(_without_timing(summary), sort_keys=True)
     out["summary"] = {"sha256": hashlib.sha256(text.encode()).hexdigest()}
     return out
+
+
+def _without_timing(value: Any) -> Any:
+    """``value`` without the wall-clock entries (``*_ms``, ``wall_s``, ``real_time_factor``)."""
+    if isinstance(value, dict):
+        return {
+            k: _without_timing(v)
+            for k, v in value.items()
+            if not (k.endswith("_ms") or k in TIMING_SUMMARY_KEYS)
+        }
+    return value
 
 
 def run_case(plan: str, scenario: str, controller: str, reference: Path, folder: Path) -> dict:

@@ -5,7 +5,6 @@ import pytest
 
 from mmtrack.control.classical import ClassicalConfig, ClassicalController, unicycle_tracking
 from mmtrack.control.factory import ltv_mpc
-from mmtrack.plan.retime import retime
 from mmtrack.report.statistics import summarize
 from mmtrack.sim.loop import InitialOffset, simulate
 from mmtrack.sim.plant import Plant
@@ -31,8 +30,8 @@ def test_kinematic_closed_loop_converges():
     assert abs(np.angle(np.exp(1j * (x[2] - ref[2])))) < 1e-3
 
 
-def test_classical_tracks_but_mpc_is_better_in_the_grasp_window(robot, straight_plan):
-    ref = retime(robot, straight_plan).reference
+def test_classical_tracks_but_mpc_is_better_in_the_grasp_window(robot, straight_reference):
+    ref = straight_reference
     classical = summarize(
         robot, ref, simulate(robot, Plant(robot), ref, ClassicalController(robot))
     )
@@ -42,8 +41,8 @@ def test_classical_tracks_but_mpc_is_better_in_the_grasp_window(robot, straight_
     assert mpc.grasp.ee_pos_max_mm < 0.2 * classical.grasp.ee_pos_max_mm
 
 
-def test_classical_recovers_from_offset(robot, straight_plan):
-    ref = retime(robot, straight_plan).reference
+def test_classical_recovers_from_offset(robot, straight_reference):
+    ref = straight_reference
     run = simulate(
         robot,
         Plant(robot),

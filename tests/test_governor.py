@@ -24,7 +24,9 @@ def test_an_overspeeding_joint_lands_on_its_limit(robot):
     model = Plant(robot, PlantConfig(saturate=False))
     rng = np.random.default_rng(0)
     checked = 0
-    while checked < 5:
+    for _ in range(500):  # draws until 5 are not already held by the torque limits
+        if checked == 5:
+            break
         x = np.zeros(17)
         x[3:5] = rng.uniform(-0.5, 0.5, 2)
         x[5:11] = rng.uniform(0.5 * robot.q_lower, 0.5 * robot.q_upper)
@@ -47,6 +49,7 @@ def test_an_overspeeding_joint_lands_on_its_limit(robot):
         others = np.arange(6) != j
         np.testing.assert_allclose(after[others], before[others], atol=0.05 * robot.qd_max[0])
         checked += 1
+    assert checked == 5
 
 
 def test_the_check_is_skipped_only_near_the_reference_and_far_from_the_limits(robot):

@@ -13,7 +13,6 @@ from mmtrack.control.factory import ltv_mpc, nmpc
 from mmtrack.control.solvers.nmpc import NMPCConfig
 from mmtrack.model.collision import Obstacle
 from mmtrack.model.state import reference_trajectory
-from mmtrack.plan.retime import retime
 from mmtrack.sim.plant import Plant
 
 from .conftest import ROOT
@@ -28,8 +27,8 @@ SOLVERS = {
 
 
 @pytest.fixture(scope="module")
-def reference(robot, straight_plan):
-    return retime(robot, straight_plan).reference
+def reference(straight_reference):
+    return straight_reference
 
 
 @pytest.fixture(scope="module")

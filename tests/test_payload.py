@@ -126,23 +126,17 @@ def test_the_model_carries_the_estimate_only_while_holding(robot):
 @pytest.mark.parametrize(
     ("names", "mass"), [(["noise_delay"], 0.0), (["payload", "noise_delay"], 3.0)]
 )
-def test_estimate_learns_from_measurements_behind_a_delay(robot, names, mass):
+def test_estimate_learns_from_measurements_behind_a_delay(robot, shipped_reference, names, mass):
     """Behind the delay compensation the MPC sees predicted states; the estimate must be fed
     the measured ones (fed its own model's predictions, it chased itself: on this reference
     noise + delay alone made the loop diverge at 6.3 s). Sensor noise, one-period delay,
     no part or an unknown 3 kg one."""
     from mmtrack.jobs.simulate import load_simulate_config, make_controller, scenario_path
-    from mmtrack.plan.files import read_plan_file
-    from mmtrack.plan.retime import RetimeConfig, retime
-    from mmtrack.plan.validate import build_plan
     from mmtrack.sim.loop import simulate
     from mmtrack.sim.runtime import scenario_plant
     from mmtrack.sim.scenario import load_scenarios
 
-    from .conftest import TRAJECTORIES
-
-    plan = build_plan(read_plan_file(TRAJECTORIES / "straight_pass.yaml"), robot)
-    reference = retime(robot, plan, RetimeConfig(headroom=0.05)).reference
+    reference = shipped_reference("straight_pass.yaml", headroom=0.05)
     scenario = load_scenarios([scenario_path(n) for n in names])
     plant = scenario_plant(robot, scenario, PlantConfig())
     controller = make_controller(robot, load_simulate_config(None, None, []), scenario)

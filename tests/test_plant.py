@@ -8,7 +8,6 @@ import pytest
 from mmtrack.control.linearize import continuous_jacobians, rk4_step_jacobians
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import reference_trajectory
-from mmtrack.plan.retime import retime
 from mmtrack.sim.plant import Plant, PlantConfig
 
 
@@ -74,8 +73,8 @@ def test_rk4_converges_at_fourth_order(plant):
     assert np.all(orders > 3.7), orders
 
 
-def test_feed_forward_reproduces_reference(robot, plant, straight_plan):
-    ref = retime(robot, straight_plan).reference
+def test_feed_forward_reproduces_reference(robot, plant, straight_reference):
+    ref = straight_reference
     X, U = reference_trajectory(ref)
     x = X[0].copy()
     k_end = int(1.0 / ref.dt)  # 1 s open loop

@@ -8,9 +8,6 @@ from mmtrack.cli.app import app
 from mmtrack.control.factory import ltv_mpc
 from mmtrack.jobs.simulate import load_simulate_config, make_controller, scenario_path
 from mmtrack.model.collision import Obstacle
-from mmtrack.plan.files import read_plan_file
-from mmtrack.plan.retime import RetimeConfig, retime
-from mmtrack.plan.validate import build_plan
 from mmtrack.report.statistics import summarize
 from mmtrack.sim.loop import simulate
 from mmtrack.sim.plant import PlantConfig
@@ -21,11 +18,8 @@ from .conftest import TRAJECTORIES
 
 
 @pytest.fixture(scope="module")
-def references(robot):
-    return {
-        name: retime(robot, build_plan(read_plan_file(TRAJECTORIES / name), robot)).reference
-        for name in ("straight_pass.yaml", "curved_pass.yaml")
-    }
+def references(shipped_reference):
+    return {name: shipped_reference(name) for name in ("straight_pass.yaml", "curved_pass.yaml")}
 
 
 def run_scenario(robot, reference, scenario, seed=0):
@@ -72,11 +66,10 @@ def test_disturbances_keep_tracking(robot, references, name):
         assert summary.solver.failures == 0
 
 
-def test_slip_at_full_speed_needs_headroom_in_the_reference(robot):
+def test_slip_at_full_speed_needs_headroom_in_the_reference(robot, shipped_reference):
     """The curved plan drives at the 1 m/s limit: 10 % slip cannot be made up there (the
     known miss above), but a reference retimed with 5 % headroom is tracked within 10 mm."""
-    plan = build_plan(read_plan_file(TRAJECTORIES / "curved_pass.yaml"), robot)
-    reference = retime(robot, plan, RetimeConfig(headroom=0.05)).reference
+    reference = shipped_reference("curved_pass.yaml", headroom=0.05)
     summary = summarize(robot, reference, run_scenario(robot, reference, shipped("slip"), seed=1))
     assert summary.errors.ee_pos_rms_mm <= 10
     assert summary.scenario.grasp_success
@@ -211,9 +204,8 @@ def test_everything_on_pick_and_place_keeps_the_joints_near_their_speed_limits(
 
 
 @pytest.fixture(scope="module")
-def pick_and_place(robot):
-    plan = build_plan(read_plan_file(TRAJECTORIES / "pick_and_place.yaml"), robot)
-    return retime(robot, plan).reference
+def pick_and_place(shipped_reference):
+    return shipped_reference("pick_and_place.yaml")
 
 
 @pytest.mark.parametrize(

@@ -12,9 +12,6 @@ from mmtrack.control.config import MPCConfig
 from mmtrack.control.factory import ltv_mpc
 from mmtrack.io.hdf5 import read_run
 from mmtrack.model.trajectory import Reference
-from mmtrack.plan.files import read_plan_file
-from mmtrack.plan.retime import retime
-from mmtrack.plan.validate import build_plan
 from mmtrack.report.statistics import summarize
 from mmtrack.sim.loop import InitialOffset, simulate
 from mmtrack.sim.plant import Plant
@@ -22,10 +19,6 @@ from mmtrack.sim.plant import Plant
 from .conftest import TRAJECTORIES
 
 runner = CliRunner()
-
-
-def reference_of(robot, name):
-    return retime(robot, build_plan(read_plan_file(TRAJECTORIES / name), robot)).reference
 
 
 def truncated(ref: Reference, seconds: float) -> Reference:
@@ -38,8 +31,8 @@ def truncated(ref: Reference, seconds: float) -> Reference:
 
 
 @pytest.mark.parametrize("name", ["straight_pass.yaml", "curved_pass.yaml", "pick_and_place.yaml"])
-def test_nominal_tracking_targets(robot, name):
-    ref = reference_of(robot, name)
+def test_nominal_tracking_targets(robot, shipped_reference, name):
+    ref = shipped_reference(name)
     run = simulate(robot, Plant(robot), ref, ltv_mpc(robot))
     stats = summarize(robot, ref, run)
     assert stats.errors.ee_pos_rms_mm <= 2.0
@@ -50,8 +43,8 @@ def test_nominal_tracking_targets(robot, name):
     assert max(u.peak_pct for u in stats.limits.values()) <= 100.0 + 1e-9
 
 
-def test_recovers_from_initial_offset_within_limits(robot):
-    ref = reference_of(robot, "straight_pass.yaml")
+def test_recovers_from_initial_offset_within_limits(robot, shipped_reference):
+    ref = shipped_reference("straight_pass.yaml")
     run = simulate(
         robot, Plant(robot), ref, ltv_mpc(robot), InitialOffset(0.05, 0.0, np.radians(5))
     )
@@ -62,8 +55,8 @@ def test_recovers_from_initial_offset_within_limits(robot):
     assert summarize(robot, ref, run).violations == []
 
 
-def test_prediction_linearization_and_smooth_basis_track(robot):
-    ref = truncated(reference_of(robot, "straight_pass.yaml"), 2.0)
+def test_prediction_linearization_and_smooth_basis_track(robot, shipped_reference):
+    ref = truncated(shipped_reference("straight_pass.yaml"), 2.0)
     for cfg in (
         MPCConfig(linearize_about="prediction"),
         MPCConfig(basis="bspline", basis_size=5),
@@ -75,8 +68,8 @@ def test_prediction_linearization_and_smooth_basis_track(robot):
         assert run.errors[settled, 0].max() < 2e-3, cfg
 
 
-def test_solver_failure_falls_back_and_is_counted(robot):
-    ref = truncated(reference_of(robot, "straight_pass.yaml"), 2.0)
+def test_solver_failure_falls_back_and_is_counted(robot, shipped_reference):
+    ref = truncated(shipped_reference("straight_pass.yaml"), 2.0)
     ctrl = ltv_mpc(robot)
     calls = {"n": 0}
     solve = ctrl.solver.qp.solve

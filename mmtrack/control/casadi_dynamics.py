@@ -18,7 +18,7 @@ import pinocchio as pin
 from mmtrack.model.robot import RobotModel
 
 
-def _skew(p: ca.SX) -> ca.SX:
+def _skew(p: ca.SX | ca.DM) -> ca.SX:
     return ca.vertcat(
         ca.horzcat(0, -p[2], p[1]), ca.horzcat(p[2], 0, -p[0]), ca.horzcat(-p[1], p[0], 0)
     )
@@ -40,7 +40,7 @@ def _axis_rotation(axis: np.ndarray, angle: ca.SX) -> ca.SX:
     return ca.DM.eye(3) + ca.sin(angle) * K + (1 - ca.cos(angle)) * (K @ K)
 
 
-def _joint_axis(joint) -> np.ndarray:  # type: ignore[no-untyped-def]
+def _joint_axis(joint: pin.JointModel) -> np.ndarray:
     name = joint.shortname()
     axes = {"JointModelRX": [1.0, 0, 0], "JointModelRY": [0, 1.0, 0], "JointModelRZ": [0, 0, 1.0]}
     if name in axes:
@@ -64,7 +64,10 @@ class CasadiArmDynamics:
             )
             for j in range(model.njoints)
         ]
-        self.axes = [None, None] + [_joint_axis(model.joints[j]) for j in range(2, model.njoints)]
+        # joint axes in their own frames (universe and the planar base: unused zeros)
+        self.axes = [np.zeros(3)] * 2 + [
+            _joint_axis(model.joints[j]) for j in range(2, model.njoints)
+        ]
         self.inertias = [np.array(model.inertias[j].matrix()) for j in range(model.njoints)]
         self.gravity = float(-model.gravity.linear[2])
         self.njoints = model.njoints

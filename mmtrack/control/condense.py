@@ -149,5 +149,4 @@ def condense(prob: LTVProblem, prediction: Prediction | None = None) -> QP:
         ub.append(np.full(k_lin, np.inf))
     z_lb = np.concatenate((np.full(ntheta, -np.inf), np.zeros(SLACKS)))
     z_ub = np.full(nz, np.inf)
-    lb, ub = np.concatenate(lb), np.concatenate(ub)
-    return QP(H, f, A, lb, ub, z_lb, z_ub)
+    return QP(H, f, A, np.concatenate(lb), np.concatenate(ub), z_lb, z_ub)

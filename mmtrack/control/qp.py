@@ -19,6 +19,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -103,7 +104,7 @@ def _casadi(plugin: str) -> Callable[[QP], tuple[np.ndarray, bool, str, int]]:
     def solve(qp: QP) -> tuple[np.ndarray, bool, str, int]:
         key = (qp.n, qp.A.shape[0])
         if key not in cache:
-            options: dict[str, object] = {"error_on_fail": False, "printLevel": "none"}
+            options: dict[str, Any] = {"error_on_fail": False, "printLevel": "none"}
             sparsity = {
                 "h": ca.DM.ones(qp.n, qp.n).sparsity(),
                 "a": ca.DM.ones(*qp.A.shape).sparsity(),

@@ -7,7 +7,8 @@ Schema ``mmtrack/2`` (``mmtrack/1`` files are read too); ``kind`` is ``reference
   (JSON: python, numpy, scipy, pin, toppra, casadi, h5py), ``command_line``,
   ``input_sha256`` (of the input file), ``seed``, ``robot``, ``source``, ``controller``,
   ``wall_s`` (run wall time [s]), and JSON: ``config`` (resolved config), ``limits``
-  (robot limits used, SI units), ``scenario``, ``events`` and ``collisions`` (of the run);
+  (robot limits used, SI units), ``scenario``, ``events`` and ``collisions`` (of the run),
+  ``footprint_m`` (base length and width [m]);
 * group ``reference/``: one dataset per quantity, time along axis 0, each
   with ``units`` and ``names`` (column names) attributes, gzip, chunked along
   time; group attributes ``dt``, ``grasp_window``, ``place_window`` [s]
@@ -45,7 +46,7 @@ from mmtrack.model.trajectory import PHASES, Plan, Reference
 
 SCHEMA = "mmtrack/2"
 READABLE = ("mmtrack/1", SCHEMA)  # mmtrack/1: run facts only in the summary (see _upgrade)
-JSON_ATTRIBUTES = ("config", "limits", "scenario", "events", "collisions")
+JSON_ATTRIBUTES = ("config", "limits", "scenario", "events", "collisions", "footprint_m")
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
 _AXES3 = ["x", "y", "theta"]
@@ -102,7 +103,9 @@ def _write_root(f: h5py.File, kind: str, meta: dict[str, Any]) -> None:
     f.attrs["seed"] = int(meta.get("seed", 0))
     f.attrs["wall_s"] = float(meta.get("wall_s", 0.0))
     for key in JSON_ATTRIBUTES:
-        f.attrs[key] = json.dumps(meta.get(key, [] if key in ("events", "collisions") else {}))
+        f.attrs[key] = json.dumps(
+            meta.get(key, {} if key in ("config", "limits", "scenario") else [])
+        )
     f.create_group("summary").attrs["json"] = json.dumps(meta.get("summary", {}))
 
 
@@ -203,6 +206,11 @@ def _open(path: Path | bytes, name: str | None = None) -> h5py.File:
     return f
 
 
+def _window(w: np.ndarray) -> tuple[float, float] | None:
+    """A ``(t_start, t_end)`` attribute, NaN for none."""
+    return None if np.isnan(w).any() else (float(w[0]), float(w[1]))
+
+
 def read_reference(path: Path | bytes, name: str | None = None) -> tuple[Reference, dict[str, Any]]:
     """Read the reference of an mmtrack file (path, or bytes named ``name``); also its root metadata."""
     label = _label(path, name)
@@ -213,15 +221,12 @@ def read_reference(path: Path | bytes, name: str | None = None) -> tuple[Referen
         try:
             joints = tuple(json.loads(g["q"].attrs["names"]))
             arrays = {name: g[name][()] for name in _columns(joints)}
-            windows = {}
-            for key in ("grasp_window", "place_window"):
-                w = g.attrs[key]
-                windows[key] = None if np.isnan(w).any() else (float(w[0]), float(w[1]))
             reference = Reference(
                 dt=float(g.attrs["dt"]),
                 joint_names=joints,
                 usage=json.loads(g.attrs["usage"]),
-                **windows,
+                grasp_window=_window(g.attrs["grasp_window"]),
+                place_window=_window(g.attrs["place_window"]),
                 **arrays,
             )
             meta = {k: f.attrs[k] for k in f.attrs}

@@ -97,11 +97,6 @@ def sphere_centres(
     return centres, J
 
 
-def obstacle_position(obstacle: Obstacle, t: float) -> np.ndarray:
-    """Obstacle reference point at time ``t`` [s] (moving at constant velocity)."""
-    return np.asarray(obstacle.position) + np.asarray(obstacle.velocity) * (t - obstacle.appears_at)
-
-
 def distance(
     obstacle: Obstacle, t: float, centre: np.ndarray, radius: float
 ) -> tuple[float, np.ndarray]:

@@ -18,6 +18,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -238,7 +239,7 @@ class RobotModel:
         and its rates, wheel and tool speed) at ``fraction`` of its value; joint position
         limits unchanged. Shares the pinocchio model."""
         lim = self.limits
-        scaled: dict[str, object] = {}
+        scaled: dict[str, Any] = {}
         for f in dataclasses.fields(lim):
             value = getattr(lim, f.name)
             if not f.name.startswith("joint_position"):
@@ -332,7 +333,7 @@ class RobotModel:
         """Whole-body RNEA: generalized forces ``[τ_base (3); τ_arm (n)]`` [N, N, N m; N m].
 
         With the base motion imposed, the arm rows are the joint torques that
-        realise ``qdd`` while the base moves (DESIGN.md, thesis eq. 2.82-2.86).
+        realise ``qdd`` while the base moves (docs/controllers.md, the plant).
         """
         return pin.rnea(
             self.model,

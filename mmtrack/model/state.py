@@ -1,7 +1,7 @@
 """The state and input layout every stage shares, and the reference in that layout.
 
 State ``x = (x, y, θ, v, ω, q, q̇)`` (5 + 2n) [m, m, rad, m/s, rad/s, rad, rad/s];
-input ``u = (v̇, ω̇, τ)`` (2 + n) [m/s², rad/s², N m] (DESIGN.md). Slice states with a
+input ``u = (v̇, ω̇, τ)`` (2 + n) [m/s², rad/s², N m]. Slice states with a
 :class:`StateLayout`, never with raw indices.
 """
 

@@ -277,11 +277,11 @@ def _arm_motion(
     for i in cartesian:
         s = sigma[i]
         if s <= task.sigma_start:
-            height = 1.0 - _smoothstep((s - s_pre) / (task.sigma_start - s_pre))
+            height = 1.0 - float(_smoothstep((s - s_pre) / (task.sigma_start - s_pre)))
         elif s <= task.sigma_end:
             height = 0.0
         else:
-            height = _smoothstep((s - task.sigma_end) / (s_lift - task.sigma_end))
+            height = float(_smoothstep((s - task.sigma_end) / (s_lift - task.sigma_end)))
         q[i] = solve_ik(robot, base[i], above(height), q_prev)
         if i != cartesian[0] and np.abs(q[i] - q_prev).max() > 0.5:
             raise InputError(

@@ -93,7 +93,7 @@ class RetimeResult:
     active: list[tuple[float, float, str]]  # (t_start, t_end, limit) where a limit is ≥ 98 %
 
 
-class _PathAdapter(toppra.interpolator.AbstractGeometricPath):  # type: ignore[misc]
+class _PathAdapter(toppra.interpolator.AbstractGeometricPath):
     def __init__(self, path: PlanPath) -> None:
         self._path = path
 
@@ -111,7 +111,7 @@ class _PathAdapter(toppra.interpolator.AbstractGeometricPath):  # type: ignore[m
         return np.array([0.0, self._path.length])
 
 
-class _Precomputed(toppra.constraint.LinearConstraint):  # type: ignore[misc]
+class _Precomputed(toppra.constraint.LinearConstraint):
     """Canonical linear constraint with coefficients computed by :class:`_Coefficients`."""
 
     def __init__(self, a, b, c, g, xbound) -> None:  # type: ignore[no-untyped-def]
@@ -386,9 +386,9 @@ def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> Re
             over = values > 1.0
             if not over.any():
                 continue
-            k = np.unique(np.clip(np.searchsorted(grid, s_check[over]) - 1, 0, grid.size - 1))
+            near = np.unique(np.clip(np.searchsorted(grid, s_check[over]) - 1, 0, grid.size - 1))
             coeffs.shrink(
-                k,
+                near,
                 name.split(":")[0] if name.startswith("window") else name,
                 0.995 / float(values[over].max()),
             )

@@ -304,7 +304,9 @@ def build_plan(raw: RawPlan, robot: RobotModel, cfg: ImportConfig | None = None)
     elif grasp is not None:
         close = int(np.flatnonzero(np.diff(gripper) == 1)[0]) + 1
         m = ee_poses[close]
-        part = Part(Pose(tuple(m.translation), tuple(pin.rpy.matrixToRpy(m.rotation))))  # type: ignore[arg-type]
+        position = tuple(float(v) for v in m.translation)
+        roll, pitch, yaw = (float(v) for v in pin.rpy.matrixToRpy(m.rotation))
+        part = Part(Pose((position[0], position[1], position[2]), (roll, pitch, yaw)))
     stations_raw = meta.get("stations", [])
     if not isinstance(stations_raw, list):
         raise InputError(f"{raw.source}: stations must be a list")
@@ -312,14 +314,14 @@ def build_plan(raw: RawPlan, robot: RobotModel, cfg: ImportConfig | None = None)
     for k, st in enumerate(stations_raw):
         where = f"{raw.source}: stations[{k}]"
         pose = _pose(st, where)
-        size = st.get("size")
+        size = None if st.get("size") is None else _vector(st["size"], 3, f"{where}.size")
         stations.append(
             Station(
                 str(st.get("name", f"station{k}")),
                 pose,
-                None if size is None else _vector(size, 3, f"{where}.size"),
+                None if size is None else (size[0], size[1], size[2]),
             )
-        )  # type: ignore[arg-type]
+        )
     notes = meta.get("notes", "")
     return Plan(
         base=base,

@@ -15,6 +15,9 @@ from mmtrack.report.statistics import limit_usage
 PLOTS = ("top_view", "ee_error", "actuators", "controller_time", "joints")
 
 
+FOOTPRINT_EVERY = 2.0  # s between footprints drawn on the top view
+
+
 def _pyplot():  # type: ignore[no-untyped-def]
     try:
         import matplotlib
@@ -41,9 +44,9 @@ def _top_view(plt, run: RunData):  # type: ignore[no-untyped-def]
     ax.plot(ref.base[:, 0], ref.base[:, 1], "--", color="gray", label="base reference")
     ax.plot(state[:, 0], state[:, 1], color="tab:blue", label="base (simulated)")
     ax.plot(ref.ee[:, 0], ref.ee[:, 1], ":", color="tab:orange", label="end-effector reference")
-    length, width = 0.84, 0.84  # SMB footprint [m]
-    corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1]]) * [length / 2, width / 2]
-    step = max(1, round(2.0 / ref.dt))
+    footprint = run.meta.get("footprint_m") or []  # base length, width [m]; older files: none
+    corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1]]) * 0.5 * np.array(footprint)
+    step = max(1, round(FOOTPRINT_EVERY / ref.dt)) if len(footprint) == 2 else len(state)
     for k in range(0, len(state), step):
         c, s = np.cos(state[k, 2]), np.sin(state[k, 2])
         pts = corners @ np.array([[c, s], [-s, c]]) + state[k, :2]

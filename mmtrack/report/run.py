@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from mmtrack.config import from_dict
 from mmtrack.model.robot import Limits, RobotModel
 from mmtrack.model.state import StateLayout
 from mmtrack.model.trajectory import Reference
@@ -35,8 +36,7 @@ class RunData:
 
     @property
     def limits(self) -> Limits:
-        values = {k: tuple(v) if isinstance(v, list) else v for k, v in self.meta["limits"].items()}
-        return Limits(**values)
+        return from_dict(Limits, self.meta["limits"], "limits")
 
     @property
     def events(self) -> list[dict[str, Any]]:
@@ -81,6 +81,7 @@ def run_metadata(robot: RobotModel, run: Run) -> dict[str, Any]:
         "robot": robot.name,
         "seed": run.seed,
         "limits": robot.limits_dict(),
+        "footprint_m": list(robot.config.base.size[:2]),  # base length, width
         "wall_s": run.wall_seconds,
         "events": run.events,
         "collisions": run.collisions,

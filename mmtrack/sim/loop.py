@@ -56,8 +56,8 @@ class Run:
     status: list[str]
     controller: str
     wall_seconds: float
-    min_clearance: np.ndarray | None = None
-    true_part_error: np.ndarray | None = None
+    min_clearance: np.ndarray  # (K,) [m], inf while no obstacle is present
+    true_part_error: np.ndarray  # (K,) EE distance to the true part pose [m]
     events: list[dict[str, Any]] = field(default_factory=list)
     collisions: list[dict[str, Any]] = field(default_factory=list)
     scenario: str = "nominal"

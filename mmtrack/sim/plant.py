@@ -9,7 +9,7 @@ arm rows of the whole-body equations with the base acceleration imposed:
 
     M_qq q̈ = τ − M_qb a_b − h_q(ξ, ξ̇),     a_b = (v̇, 0, ω̇)
 
-(DESIGN.md, thesis eq. 2.82–2.86). Pinocchio computes ``M`` (CRBA) and the
+(docs/controllers.md). Pinocchio computes ``M`` (CRBA) and the
 bias ``M_qb a_b + h_q`` (RNEA with ``q̈ = 0``). Integration is classical RK4
 at ``dt`` under a zero-order hold of the input; inputs are saturated at the
 actuator limits before they act.
@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import Protocol, TypeVar
 
 import numpy as np
 import pinocchio as pin
@@ -47,17 +47,25 @@ class PlantConfig:
             raise ValueError("plant dt must be positive")
 
 
-Vector = TypeVar("Vector")
+class _Vector(Protocol):
+    """What RK4 does with a state: add two, scale by a number."""
+
+    def __add__(self: V, other: V, /) -> V: ...
+
+    def __rmul__(self: V, scale: float, /) -> V: ...
 
 
-def rk4(f: Callable[[Vector], Vector], x: Vector, h: float) -> Vector:
+V = TypeVar("V", bound=_Vector)
+
+
+def rk4(f: Callable[[V], V], x: V, h: float) -> V:
     """One classical Runge–Kutta step of length ``h`` of ``ẋ = f(x)``: the one integrator of
     mmtrack, for numpy arrays (the plant) and CasADi expressions (the NMPC) alike."""
     k1 = f(x)
-    k2 = f(x + 0.5 * h * k1)  # type: ignore[operator]
-    k3 = f(x + 0.5 * h * k2)  # type: ignore[operator]
-    k4 = f(x + h * k3)  # type: ignore[operator]
-    return x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)  # type: ignore[operator]
+    k2 = f(x + 0.5 * h * k1)
+    k3 = f(x + 0.5 * h * k2)
+    k4 = f(x + h * k3)
+    return x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 class Plant:

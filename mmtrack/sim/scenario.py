@@ -90,10 +90,6 @@ class Scenario:
         if self.link_mass_scale <= 0 or self.link_inertia_scale <= 0:
             raise ValueError("link mass and inertia scales must be positive")
 
-    @property
-    def mismatch(self) -> bool:
-        return self.link_mass_scale != 1.0 or self.link_inertia_scale != 1.0
-
 
 def load_scenarios(paths: list[Path]) -> Scenario:
     """Merge scenario files in order (obstacles concatenate, other sections replace)."""

@@ -73,7 +73,7 @@ class PayloadEstimator:
 
     def reset(self) -> None:
         """Forget the payload (the gripper is open)."""
-        self.theta = np.zeros(2)  # the filter's unconstrained estimate
+        self.theta: np.ndarray = np.zeros(2)  # the filter's unconstrained estimate
         self.information = self.prior.copy()  # Λ
         self.evidence = np.zeros(2)  # b
 

@@ -161,7 +161,7 @@ class NMPCSolver:
         cfg, nx, N, rows = self.config, self.model.layout.nx, problem.horizon, p.rows
         F = self._discrete_model(problem.dt)
         R, R_rate, b = ca.DM(problem.R), ca.DM(problem.R_rate), problem.bounded
-        J = 0
+        J = ca.SX(0)
         X = ca.horzcat(p.x0, X1)
         g: list[ca.SX] = []
         lbg: list[np.ndarray] = []
