@@ -7,7 +7,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import h5py
 import numpy as np
@@ -205,6 +204,8 @@ def test_sigint_during_simulate_leaves_no_file(tmp_path):
             "-o",
             str(out),
             "-q",
+            "--progress",
+            "plain",
             "--set",
             "plant.dt=0.0001",  # a slow run (~20 s), so the signal lands inside the loop
         ],
@@ -212,7 +213,9 @@ def test_sigint_during_simulate_leaves_no_file(tmp_path):
         stderr=subprocess.PIPE,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
-    time.sleep(6.0)  # imports and retiming (slow on a loaded CI machine), then in the loop
+    assert proc.stderr is not None
+    started = proc.stderr.readline()  # the first progress line: the loop is running
+    assert started.startswith(b"simulating 1/"), started
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, (proc.returncode, err.decode()[-2000:])

@@ -4,7 +4,7 @@ controller's model carries it only while the gripper holds the part."""
 import numpy as np
 import pytest
 
-from mmtrack.control.layers.payload import GraspedPayload, PayloadEstimator
+from mmtrack.control.layers.payload import GraspedPayload, PayloadEstimator, payload_regressor
 from mmtrack.report.statistics import summarize
 from mmtrack.sim.plant import Plant, PlantConfig
 
@@ -31,7 +31,7 @@ def test_regressor_is_the_exact_torque_of_a_payload(robot):
         u = np.concatenate((rng.normal(size=2), np.zeros(6)))
         qdd = rng.normal(size=6)
         added = loaded.arm_torque(x, u[:2], qdd) - free.arm_torque(x, u[:2], qdd)
-        tau, Y = free.payload_regressor(x, u, qdd)
+        tau, Y = payload_regressor(free, x, u, qdd)
         np.testing.assert_allclose(tau, free.arm_torque(x, u[:2], qdd), atol=1e-9)
         np.testing.assert_allclose(Y @ [m, J], added, atol=1e-9 * max(1.0, np.abs(added).max()))
     # the sphere of set_payload is the same payload with J = 0.4 m r²

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import sys
 from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Any
 
@@ -41,10 +42,19 @@ def print_plan_summary(summary: dict[str, Any]) -> None:
             stderr.print(f"  … {len(active) - 20} more intervals (see --json)")
 
 
+PROGRESS = ("auto", "plain", "off")
+PLAIN_EVERY = 0.1  # plain progress: a line per tenth of the run (and at its first step)
+
+
 @contextlib.contextmanager
-def progress(quiet: bool) -> Iterator[Callable[[int, int], None] | None]:
-    """A rich progress bar on stderr (only on a terminal and without --quiet)."""
-    if quiet or not stderr.is_terminal:
+def progress(mode: str) -> Iterator[Callable[[int, int], None] | None]:
+    """Progress on stderr: ``auto`` a rich bar on a terminal (nothing elsewhere), ``plain``
+    one line (``simulating DONE/TOTAL``) at the first step and every tenth of the run, for
+    logs and scripts waiting for the loop to start; ``off`` nothing."""
+    if mode == "plain":
+        yield _plain_progress
+        return
+    if mode == "off" or not stderr.is_terminal:
         yield None
         return
     from rich.progress import BarColumn, Progress, TimeRemainingColumn
@@ -64,6 +74,12 @@ def progress(quiet: bool) -> Iterator[Callable[[int, int], None] | None]:
                 bar.update(task, completed=done, total=total)
 
         yield update
+
+
+def _plain_progress(done: int, total: int) -> None:
+    step = max(1, round(PLAIN_EVERY * total))
+    if done == 1 or done % step == 0 or done == total:
+        print(f"simulating {done}/{total}", file=sys.stderr, flush=True)
 
 
 def print_run_summary(stats: RunStatistics) -> None:

@@ -19,7 +19,7 @@ from mmtrack.cli.common import (
     guarded,
     hdf5_target,
 )
-from mmtrack.cli.console import print_run_summary
+from mmtrack.cli.console import PROGRESS, print_run_summary
 from mmtrack.cli.console import progress as progress_bar
 from mmtrack.errors import UsageError
 
@@ -72,6 +72,12 @@ def simulate(
     json_output: JsonOption = False,
     force: ForceOption = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress or summary")] = False,
+    progress: Annotated[
+        str,
+        typer.Option(
+            "--progress", help="auto (a bar on a terminal) | plain (lines, for logs) | off"
+        ),
+    ] = "auto",
 ) -> None:
     """Track a retimed reference in closed loop (LTV-MPC on the kinodynamic plant)."""
 
@@ -84,8 +90,10 @@ def simulate(
         cfg = load_simulate_config(config, controller, set_ or [], robot)
         data = sys.stdin.buffer.read() if input_file == "-" else None
         source = "<stdin>" if input_file == "-" else input_file
-        with progress_bar(quiet) as progress:
-            result = run_simulate(source, cfg, data, offset, progress, scenario, seed)
+        if progress not in PROGRESS:
+            raise UsageError(f"--progress must be one of {', '.join(PROGRESS)}, got {progress!r}")
+        with progress_bar("off" if quiet and progress == "auto" else progress) as update:
+            result = run_simulate(source, cfg, data, offset, update, scenario, seed)
         statistics = result.statistics
         summary = statistics.to_dict()
         if output is not None:

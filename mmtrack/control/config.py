@@ -85,3 +85,36 @@ class MPCConfig:
             raise ValueError("avoid_speed_fraction must be in (0, 1]")
         if self.payload_tolerance <= 0:
             raise ValueError("payload_tolerance must be positive")
+
+
+NLP_SOLVERS = ("ipopt", "sqpmethod")
+
+
+@dataclass(frozen=True)
+class NMPCConfig:
+    """NMPC solver options (the problem itself is configured under ``mpc:``).
+
+    Attributes
+    ----------
+    solver : ``ipopt`` (interior point) or ``sqpmethod`` (SQP with a QP solver)
+    hessian : ``exact`` (Lagrangian Hessian, second derivatives of the dynamics) or
+        ``gauss_newton`` (the cost's Hessian only: exact for the quadratic cost, drops the
+        dynamics' curvature; cheap and positive semi-definite)
+    qp_solver : QP solver of ``sqpmethod`` (a CasADi conic plugin: daqp, qrqp, osqp, …)
+    max_iterations : NLP iterations per control step
+    tolerance : NLP convergence tolerance
+    """
+
+    solver: str = "ipopt"
+    hessian: str = "exact"
+    qp_solver: str = "daqp"
+    max_iterations: int = 50
+    tolerance: float = 1e-6
+
+    def __post_init__(self) -> None:
+        if self.solver not in NLP_SOLVERS:
+            raise ValueError(f"nmpc.solver must be one of {', '.join(NLP_SOLVERS)}")
+        if self.hessian not in ("exact", "gauss_newton"):
+            raise ValueError("nmpc.hessian must be 'exact' or 'gauss_newton'")
+        if self.max_iterations < 1 or self.tolerance <= 0:
+            raise ValueError("nmpc.max_iterations must be >= 1 and nmpc.tolerance > 0")

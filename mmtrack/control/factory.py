@@ -5,13 +5,13 @@ from __future__ import annotations
 import dataclasses
 
 from mmtrack.control.classical import ClassicalConfig, ClassicalController
-from mmtrack.control.config import MPCConfig
+from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.layers.delay import DelayCompensated
 from mmtrack.control.layers.governor import SpeedGovernor
 from mmtrack.control.layers.payload import PayloadLayer
 from mmtrack.control.mpc import MPCController
 from mmtrack.control.solvers.ltv_qp import LTVQPSolver
-from mmtrack.control.solvers.nmpc import NMPCConfig, NMPCSolver
+from mmtrack.control.solvers.nmpc import NMPCSolver
 from mmtrack.model.robot import RobotModel
 from mmtrack.sim.controller import Controller
 from mmtrack.sim.plant import Plant, PlantConfig

@@ -10,10 +10,9 @@ from typing import Any
 
 from mmtrack.config import load_layers, to_dict
 from mmtrack.control.classical import ClassicalConfig
-from mmtrack.control.config import MPCConfig
+from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.factory import CONTROLLERS
 from mmtrack.control.factory import make_controller as build_controller
-from mmtrack.control.solvers.nmpc import NMPCConfig
 from mmtrack.errors import ConfigError, InputError
 from mmtrack.io.hdf5 import HDF5_SIGNATURE, read_reference
 from mmtrack.jobs.plan import PlanJobConfig, default_config_path, run_plan

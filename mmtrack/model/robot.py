@@ -18,7 +18,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 import pinocchio as pin
@@ -167,6 +167,49 @@ def _build_model(config: RobotConfig, urdf: Path) -> pin.Model:
     return pin.appendModel(model, arm, mount_frame, pin.SE3.Identity())
 
 
+class _LimitArray:
+    """A per-joint limit of :attr:`RobotModel.limits` as an array (read-only view)."""
+
+    def __init__(self, field_name: str, doc: str) -> None:
+        self.field_name, self.__doc__ = field_name, doc
+
+    @overload
+    def __get__(self, robot: None, owner: type) -> _LimitArray: ...
+
+    @overload
+    def __get__(self, robot: RobotModel, owner: type | None = None) -> np.ndarray: ...
+
+    def __get__(
+        self, robot: RobotModel | None, owner: type | None = None
+    ) -> np.ndarray | _LimitArray:
+        if robot is None:  # looked up on the class
+            return self
+        return np.array(getattr(robot.limits, self.field_name))
+
+
+def _check(robot: RobotModel) -> None:
+    """The robot file's limits, poses and collision frames against the model."""
+    n = robot.n_arm
+    for name in ("qd_max", "qdd_max", "tau_max", "q_lower", "q_upper"):
+        field_name = getattr(RobotModel, name).field_name
+        arr = getattr(robot, name)
+        if arr.shape != (n,):
+            raise ConfigError(
+                f"limits.{field_name}: expected {n} values (arm joints "
+                f"{', '.join(robot.joint_names)}), got {arr.size}"
+            )
+        if not field_name.startswith("joint_position") and (arr <= 0).any():
+            raise ConfigError(f"limits.{field_name}: values must be positive")
+    if (robot.q_lower >= robot.q_upper).any():
+        raise ConfigError("limits: joint_position_lower must be below joint_position_upper")
+    transport = robot.config.poses.transport
+    if transport is not None and len(transport) != n:
+        raise ConfigError(f"poses.transport: expected {n} values")
+    for k, sphere in enumerate(robot.config.collision):
+        if not robot.model.existFrame(sphere.frame):
+            raise ConfigError(f"collision[{k}]: no frame named '{sphere.frame}'")
+
+
 class RobotModel:
     """Whole-body model of the mobile manipulator, with its limits.
 
@@ -198,32 +241,7 @@ class RobotModel:
             joint_position_lower=tuple(float(v) for v in lower),
             joint_position_upper=tuple(float(v) for v in upper),
         )
-        for name, arr in (
-            ("joint_velocity", self.qd_max),
-            ("joint_acceleration", self.qdd_max),
-            ("joint_torque", self.tau_max),
-            ("joint_position_lower", self.q_lower),
-            ("joint_position_upper", self.q_upper),
-        ):
-            if arr.shape != (self.n_arm,):
-                raise ConfigError(
-                    f"limits.{name}: expected {self.n_arm} values (arm joints "
-                    f"{', '.join(self.joint_names)}), got {arr.size}"
-                )
-            if (
-                name != "joint_position_lower"
-                and name != "joint_position_upper"
-                and (arr <= 0).any()
-            ):
-                raise ConfigError(f"limits.{name}: values must be positive")
-        if (self.q_lower >= self.q_upper).any():
-            raise ConfigError("limits: joint_position_lower must be below joint_position_upper")
-        transport = config.poses.transport
-        if transport is not None and len(transport) != self.n_arm:
-            raise ConfigError(f"poses.transport: expected {self.n_arm} values")
-        for k, sphere in enumerate(config.collision):
-            if not self.model.existFrame(sphere.frame):
-                raise ConfigError(f"collision[{k}]: no frame named '{sphere.frame}'")
+        _check(self)
 
     @property
     def name(self) -> str:
@@ -252,33 +270,12 @@ class RobotModel:
         other.limits = dataclasses.replace(lim, **scaled)
         return other
 
-    # -- the limits as arrays (held once, in ``limits``) --------------------------
-    @property
-    def q_lower(self) -> np.ndarray:
-        """Joint position lower limits [rad]."""
-        assert self.limits.joint_position_lower is not None
-        return np.array(self.limits.joint_position_lower)
-
-    @property
-    def q_upper(self) -> np.ndarray:
-        """Joint position upper limits [rad]."""
-        assert self.limits.joint_position_upper is not None
-        return np.array(self.limits.joint_position_upper)
-
-    @property
-    def qd_max(self) -> np.ndarray:
-        """Joint speed limits [rad/s]."""
-        return np.array(self.limits.joint_velocity)
-
-    @property
-    def qdd_max(self) -> np.ndarray:
-        """Joint acceleration limits [rad/s²]."""
-        return np.array(self.limits.joint_acceleration)
-
-    @property
-    def tau_max(self) -> np.ndarray:
-        """Joint torque limits [N m]."""
-        return np.array(self.limits.joint_torque)
+    # -- the limits as arrays (views of ``limits``, held once) ---------------------
+    q_lower = _LimitArray("joint_position_lower", "Joint position lower limits [rad].")
+    q_upper = _LimitArray("joint_position_upper", "Joint position upper limits [rad].")
+    qd_max = _LimitArray("joint_velocity", "Joint speed limits [rad/s].")
+    qdd_max = _LimitArray("joint_acceleration", "Joint acceleration limits [rad/s²].")
+    tau_max = _LimitArray("joint_torque", "Joint torque limits [N m].")
 
     def limits_dict(self) -> dict[str, object]:
         """The limits as recorded in files (SI units, joint position limits resolved)."""

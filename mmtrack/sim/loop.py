@@ -12,9 +12,9 @@ from threadpoolctl import threadpool_limits
 
 from mmtrack.errors import SolverError
 from mmtrack.model.robot import RobotModel
-from mmtrack.model.state import reference_trajectory
+from mmtrack.model.state import StateLayout, reference_trajectory
 from mmtrack.model.trajectory import Reference
-from mmtrack.sim.controller import Controller
+from mmtrack.sim.controller import Controller, ControlOutput
 from mmtrack.sim.metrics import tracking_errors
 from mmtrack.sim.plant import Plant
 from mmtrack.sim.runtime import ScenarioRuntime
@@ -92,6 +92,35 @@ def simulate(
         )
 
 
+class _Log:
+    """The per-step records of one run, preallocated for ``K`` control steps."""
+
+    def __init__(self, K: int, nx: int, nu: int) -> None:
+        self.state, self.setpoint = np.empty((K, nx)), np.empty((K, nx))
+        self.command = np.empty((K, nu))
+        self.controller_seconds, self.solve_seconds = np.empty(K), np.empty(K)
+        self.iterations, self.ok = np.empty(K, dtype=int), np.empty(K, dtype=bool)
+        self.clearance = np.empty(K)
+        self.status: list[str] = []
+
+    def record(self, k: int, u: np.ndarray, out: ControlOutput, seconds: float) -> None:
+        """Step ``k``: the input applied, the controller's output and its time [s]."""
+        self.command[k], self.setpoint[k] = u, out.x_next
+        self.controller_seconds[k], self.solve_seconds[k] = seconds, out.solve_seconds
+        self.iterations[k], self.ok[k] = out.iterations, out.ok
+        self.status.append(out.status)
+
+
+def _check_finite(robot: RobotModel, x: np.ndarray, t: float, controller: str) -> None:
+    """Raise if the loop diverged: a state not finite or joint speeds beyond RUNAWAY× limits."""
+    qd = x[StateLayout(robot.n_arm).qd]
+    if not np.isfinite(x).all() or np.any(np.abs(qd) > RUNAWAY * robot.qd_max):
+        raise SolverError(
+            f"the closed loop diverged at t = {t:.2f} s (controller {controller}): joint speeds "
+            f"beyond {RUNAWAY:.0f}× their limits or a state no longer finite"
+        )
+
+
 def _closed_loop(
     robot: RobotModel,
     plant: Plant,
@@ -107,61 +136,45 @@ def _closed_loop(
     K = len(reference.t)
     x = X_ref[0].copy()
     if offset is not None:
-        x[0] += offset.x
-        x[1] += offset.y
-        x[2] += offset.theta
+        x[plant.layout.pose] += (offset.x, offset.y, offset.theta)
     controller.reset(reference)
     runtime = ScenarioRuntime(
         scenario, robot, plant, controller, reference, np.random.default_rng(seed)
     )
-    L = plant.layout
-    state = np.empty((K, L.nx))
-    command = np.empty((K, L.nu))
-    setpoint = np.empty((K, L.nx))
-    ctrl_time, solve_time = np.empty(K), np.empty(K)
-    iterations, ok, status = np.empty(K, dtype=int), np.empty(K, dtype=bool), []
-    clearance = np.empty(K)
+    log = _Log(K, plant.layout.nx, plant.layout.nu)
     u_prev = U_ref[0].copy()
     for k in range(K):
-        state[k] = x
-        measured, clearance[k] = runtime.before_step(float(reference.t[k]), x)
+        log.state[k] = x
+        measured, log.clearance[k] = runtime.before_step(float(reference.t[k]), x)
         tic = time.perf_counter()
         out = controller.step(k, measured, u_prev)
-        ctrl_time[k] = time.perf_counter() - tic
+        seconds = time.perf_counter() - tic
         u = plant.saturate(runtime.delayed(out.u, U_ref[0]))
-        command[k], setpoint[k] = u, out.x_next
-        solve_time[k], iterations[k], ok[k] = out.solve_seconds, out.iterations, out.ok
-        status.append(out.status)
+        log.record(k, u, out, seconds)
         if k < K - 1:
             x = plant.advance(x, u, reference.dt)
-            if not np.isfinite(x).all() or np.any(np.abs(x[L.qd]) > RUNAWAY * robot.qd_max):
-                raise SolverError(
-                    f"the closed loop diverged at t = {reference.t[k + 1]:.2f} s "
-                    f"(controller {controller.name}): joint speeds beyond {RUNAWAY:.0f}× their "
-                    "limits or a state no longer finite"
-                )
+            _check_finite(robot, x, float(reference.t[k + 1]), controller.name)
         u_prev = u
         if progress is not None:
             progress(k + 1, K)
-    errors, ee = tracking_errors(robot, reference, state)
-    run = Run(
+    errors, ee = tracking_errors(robot, reference, log.state)
+    return Run(
         reference.t.copy(),
-        state,
-        command,
-        setpoint,
+        log.state,
+        log.command,
+        log.setpoint,
         errors,
-        ctrl_time,
-        solve_time,
-        iterations,
-        ok,
-        status,
+        log.controller_seconds,
+        log.solve_seconds,
+        log.iterations,
+        log.ok,
+        log.status,
         controller.name,
         time.perf_counter() - start,
-        min_clearance=clearance,
+        min_clearance=log.clearance,
         true_part_error=runtime.true_part_error(ee),
         events=runtime.events,
         collisions=runtime.collisions,
         scenario=runtime.scenario.name,
         seed=seed,
     )
-    return run

@@ -160,27 +160,6 @@ class Plant:
             payload = pin.Inertia(mass, frame.placement.translation, np.eye(3) * rotational)
             self._model.inertias[joint] = self._model.inertias[joint] + payload
 
-    def payload_regressor(
-        self, x: np.ndarray, u: np.ndarray, qdd: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Arm torques [N m] of the motion ``(x, u, q̈)`` (as :meth:`arm_torque`) and their
-        regressor ``∂τ/∂(m, J)`` (n, 2): the torques a payload adds per kg of mass at the
-        end-effector frame and per kg m² of isotropic rotational inertia about it (inverse
-        dynamics is linear in the inertial parameters).
-
-        Pinocchio's body regressor of the end-effector frame (the wrench per inertial
-        parameter, after the RNEA pass) mapped to the joints through the frame Jacobian.
-        """
-        q_full, v_full, a_full = self.whole_body(x, u)
-        a_full[3:] = qdd
-        model, data, frame = self._model, self._data, self.robot.ee_frame_id
-        tau = pin.rnea(model, data, q_full, v_full, a_full)[3:].copy()
-        body = pin.frameBodyRegressor(model, data, frame)  # (6, 10): m, m c, I (xx xy yy xz yz zz)
-        pin.computeJointJacobians(model, data, q_full)
-        J = pin.getFrameJacobian(model, data, frame, pin.LOCAL)
-        wrench = np.column_stack((body[:, 0], body[:, 4] + body[:, 6] + body[:, 9]))
-        return tau, (J.T @ wrench)[3:]
-
     def arm_factor(self, q_full: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Whole-body ``M`` (CRBA, upper triangle) and the Cholesky factor of ``M_qq``."""
         M = pin.crba(self._model, self._data, q_full)

@@ -9,7 +9,7 @@ measured at both ends)
     τ − τ_nominal(x̄, q̈̄) = Y(x̄, q̈̄) θ,   θ = (m, J),   x̄ = mid-period state,
     q̈̄ = Δq̇ / Δt,
 
-with ``Y = ∂τ/∂θ`` from :meth:`mmtrack.sim.plant.Plant.payload_regressor`. (In joint
+with ``Y = ∂τ/∂θ`` from :func:`payload_regressor`. (In joint
 accelerations the effect is far from linear: on the wrist joints a 3 kg part
 outweighs the links' own inertia, and a one-step linearization there finds 0.5 of
 3 kg.) A recursive least-squares filter with exponential forgetting turns the
@@ -25,12 +25,36 @@ excites ``m``.
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import Reference
 from mmtrack.sim.plant import Plant, PlantConfig
 
 GYRATION_MAX = 0.2  # m, largest radius of gyration of a graspable part
+
+
+def payload_regressor(
+    plant: Plant, x: np.ndarray, u: np.ndarray, qdd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Arm torques [N m] of the motion ``(x, u, q̈)`` on ``plant``'s model (as
+    :meth:`Plant.arm_torque`) and their regressor ``∂τ/∂(m, J)`` (n, 2): the torques a payload adds per kg of mass at the
+    end-effector frame and per kg m² of isotropic rotational inertia about it (inverse
+    dynamics is linear in the inertial parameters).
+
+    Pinocchio's body regressor of the end-effector frame (the wrench per inertial
+    parameter, after the RNEA pass) mapped to the joints through the frame Jacobian.
+    """
+    q_full, v_full, a_full = plant.whole_body(x, u)
+    a_full[3:] = qdd
+    model, data = plant.pinocchio_model, plant.pinocchio_data
+    frame = plant.robot.ee_frame_id
+    tau = pin.rnea(model, data, q_full, v_full, a_full)[3:].copy()
+    body = pin.frameBodyRegressor(model, data, frame)  # (6, 10): m, m c, I (xx xy yy xz yz zz)
+    pin.computeJointJacobians(model, data, q_full)
+    J = pin.getFrameJacobian(model, data, frame, pin.LOCAL)
+    wrench = np.column_stack((body[:, 0], body[:, 4] + body[:, 6] + body[:, 9]))
+    return tau, (J.T @ wrench)[3:]
 
 
 class PayloadEstimator:
@@ -102,7 +126,7 @@ class PayloadEstimator:
     def update(self, x_prev: np.ndarray, u_prev: np.ndarray, x: np.ndarray) -> None:
         """One RLS step from the transition ``x_prev → x`` under the applied ``u_prev``."""
         x_mid, qdd = self._motion(x_prev, x)
-        tau, H = self.model.payload_regressor(x_mid, u_prev, qdd)  # (n,), (n, 2)
+        tau, H = payload_regressor(self.model, x_mid, u_prev, qdd)  # (n,), (n, 2)
         residual = u_prev[self.layout.tau] - tau
         lam, weight = self.forgetting, 1.0 / self.noise_variance
         self.information = lam * self.information + (1.0 - lam) * self.prior + weight * H.T @ H
