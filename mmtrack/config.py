@@ -1,24 +1,24 @@
 """Strict configuration loading: YAML files and ``--set key.path=value`` overrides.
 
-Configs are frozen dataclasses. :func:`from_dict` builds one from a mapping and
-rejects unknown keys and wrongly typed values with a message that names the
-dotted key path, so a typo never passes silently.
+Configs are frozen pydantic models (:class:`ConfigModel`). :func:`from_dict` builds one
+from a mapping and rejects unknown keys, wrongly typed values, NaN and infinities with a
+message that names the dotted key path, so a typo never passes silently; every config file
+has a JSON Schema (``mmtrack/configs/schemas/``, :mod:`mmtrack.configs.schemas`).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import types
 import typing
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
 import yaml
+from pydantic import BaseModel, ConfigDict, ValidationError
 
 from mmtrack.errors import ConfigError
 
-T = TypeVar("T")
+M = TypeVar("M", bound=BaseModel)
 
 
 def load_yaml(path: Path) -> Any:
@@ -33,91 +33,75 @@ def load_yaml(path: Path) -> Any:
         raise ConfigError(f"{path}: not valid YAML ({exc})") from exc
 
 
-def _convert(value: Any, hint: Any, where: str) -> Any:
-    origin = typing.get_origin(hint)
-    args = typing.get_args(hint)
-    if hint is Any:
-        return value
-    if origin in (typing.Union, types.UnionType):
-        if value is None and type(None) in args:
-            return None
-        errors = []
-        for arg in args:
-            if arg is type(None):
-                continue
-            try:
-                return _convert(value, arg, where)
-            except ConfigError as exc:
-                errors.append(str(exc))
-        raise ConfigError(errors[0] if errors else f"{where}: invalid value {value!r}")
-    if dataclasses.is_dataclass(hint):
-        if not isinstance(value, Mapping):
-            raise ConfigError(f"{where}: expected a mapping, got {value!r}")
-        return from_dict(hint, value, where)  # type: ignore[arg-type]
-    if origin is tuple:
-        if not isinstance(value, Sequence) or isinstance(value, str):
-            raise ConfigError(f"{where}: expected a list, got {value!r}")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise ConfigError(f"{where}: expected {len(args)} values, got {len(value)}")
-        return tuple(_convert(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
-    if hint is bool:
-        if isinstance(value, bool):
-            return value
-        raise ConfigError(f"{where}: expected true/false, got {value!r}")
-    if hint is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(f"{where}: expected a number, got {value!r}")
-        return float(value)
-    if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{where}: expected an integer, got {value!r}")
-        return value
-    if hint is str:
-        if not isinstance(value, str):
-            raise ConfigError(f"{where}: expected a string, got {value!r}")
-        return value
-    raise ConfigError(f"{where}: unsupported config type {hint!r}")  # pragma: no cover
+class ConfigModel(BaseModel):
+    """Base of every config: frozen, strict types (no ``"3"`` for 3, no ``true`` for 1), NaN
+    and infinities refused, unknown keys errors. Each config documents its units."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
 
 
-def from_dict(cls: type[T], data: Mapping[str, Any] | None, where: str = "") -> T:
-    """Build the frozen dataclass ``cls`` from ``data``, strictly.
+def _tuples(value: Any) -> Any:
+    """YAML lists as tuples (configs hold immutable sequences)."""
+    if isinstance(value, Mapping):
+        return {k: _tuples(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return tuple(_tuples(v) for v in value)
+    return value
 
-    Missing keys take the dataclass default; unknown keys raise
-    :class:`ConfigError` naming the dotted path and the allowed keys.
-    """
-    data = dict(data or {})
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    unknown = sorted(set(data) - set(fields))
-    if unknown:
-        prefix = f"{where}." if where else ""
-        raise ConfigError(
-            f"unknown config key '{prefix}{unknown[0]}' (allowed: {', '.join(sorted(fields))})"
-        )
-    kwargs = {}
-    for name, value in data.items():
-        key = f"{where}.{name}" if where else name
-        kwargs[name] = _convert(value, hints[name], key)
+
+def _message(cls: type[BaseModel], error: Any, where: str) -> str:
+    """One pydantic error as a line naming the dotted key path."""
+    path = ".".join(str(part) for part in (*([where] if where else []), *error["loc"]))
+    if error["type"] == "extra_forbidden":
+        return f"unknown config key '{path}' (allowed: {', '.join(_allowed(cls, error['loc']))})"
+    text = str(error["msg"]).removeprefix("Value error, ")
+    value = error.get("input")
+    shown = "" if isinstance(value, Mapping) or value is None else f", got {value!r}"
+    return f"{path or cls.__name__}: {text}{shown}"
+
+
+def _allowed(cls: type[BaseModel], loc: tuple[Any, ...]) -> list[str]:
+    """The keys of the config section the unknown key ``loc`` was found in."""
+    model: Any = cls
+    for part in loc[:-1]:
+        field = model.model_fields.get(part) if isinstance(part, str) else None
+        hint = field.annotation if field is not None else None
+        for candidate in (hint, *typing.get_args(hint)):
+            if isinstance(candidate, type) and issubclass(candidate, BaseModel):
+                model = candidate
+                break
+            inner = typing.get_args(candidate)
+            if inner and isinstance(inner[0], type) and issubclass(inner[0], BaseModel):
+                model = inner[0]  # a tuple of sections (obstacles)
+                break
+    return sorted(model.model_fields)
+
+
+def from_dict(cls: type[M], data: Mapping[str, Any] | None, where: str = "") -> M:
+    """Build the config ``cls`` from ``data``, strictly: unknown keys, wrong types and values
+    the config refuses raise :class:`ConfigError` naming the dotted key path."""
     try:
-        obj = cls(**kwargs)
-    except TypeError as exc:
-        raise ConfigError(f"{where or cls.__name__}: {exc}") from exc
-    except ValueError as exc:
-        raise ConfigError(f"{where or cls.__name__}: {exc}") from exc
-    return obj
+        return cls.model_validate(_tuples(dict(data or {})))
+    except ValidationError as exc:
+        raise ConfigError(_message(cls, exc.errors()[0], where)) from None
 
 
 def to_dict(obj: Any) -> Any:
-    """Plain (JSON/YAML-serializable) form of a config dataclass."""
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    """Plain (JSON/YAML-serializable) form of a config."""
+    if isinstance(obj, BaseModel):
+        return obj.model_dump(mode="json")
     if isinstance(obj, tuple | list):
         return [to_dict(v) for v in obj]
     if isinstance(obj, Path):
         return str(obj)
     return obj
+
+
+def json_schema(cls: type[BaseModel], title: str) -> dict[str, Any]:
+    """The JSON Schema of config ``cls`` as a YAML file of it is written (every key optional
+    where the config has a default)."""
+    schema = cls.model_json_schema(mode="validation")
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": title, **schema}
 
 
 def apply_overrides(data: Mapping[str, Any] | None, overrides: Sequence[str]) -> dict[str, Any]:
@@ -156,8 +140,8 @@ def merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
 
 
 def load_layers(
-    cls: type[T], files: Sequence[Path | None], overrides: Sequence[str], robot: str | None = None
-) -> T:
+    cls: type[M], files: Sequence[Path | None], overrides: Sequence[str], robot: str | None = None
+) -> M:
     """Config ``cls`` from YAML files merged in order, then ``--set`` overrides, then ``--robot``."""
     data: dict[str, Any] = {}
     for path in files:

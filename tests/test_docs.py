@@ -35,3 +35,11 @@ def test_public_api():
     for name in mmtrack.__all__:
         assert getattr(mmtrack, name) is not None
     assert (ROOT / "mmtrack" / "py.typed").is_file()
+
+
+def test_config_schemas_are_generated_from_the_configs():
+    from mmtrack.jobs.schemas import SCHEMAS, schema_folder, schema_text
+
+    for name in SCHEMAS:
+        committed = (schema_folder() / f"{name}.schema.json").read_text()
+        assert committed == schema_text(name), f"stale: python -m mmtrack.jobs.schemas ({name})"

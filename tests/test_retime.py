@@ -1,7 +1,5 @@
 """Retiming: every limit re-checked independently on a dense resampling; consistency; failures."""
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
@@ -14,8 +12,8 @@ TOL = 1e-9
 
 
 def with_limits(robot, **changes):
-    config = replace(robot.config, limits=replace(robot.config.limits, **changes))
-    return RobotModel(config, robot.urdf)
+    limits = robot.config.limits.model_copy(update=changes)
+    return RobotModel(robot.config.model_copy(update={"limits": limits}), robot.urdf)
 
 
 @pytest.fixture(scope="module", params=["straight", "curved", "pick_place"])

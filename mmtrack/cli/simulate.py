@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -24,6 +24,7 @@ from mmtrack.cli.console import progress as progress_bar
 from mmtrack.errors import UsageError
 
 if TYPE_CHECKING:
+    from mmtrack.jobs.simulate import SimulateJob
     from mmtrack.sim.loop import InitialOffset
 
 
@@ -82,7 +83,6 @@ def simulate(
     """Track a retimed reference in closed loop (LTV-MPC on the kinodynamic plant)."""
 
     def job() -> None:
-        from mmtrack.io.hdf5 import write_run
         from mmtrack.jobs.simulate import load_simulate_config, run_simulate
 
         check_output(output, json_output, force)
@@ -97,9 +97,7 @@ def simulate(
         statistics = result.statistics
         summary = statistics.to_dict()
         if output is not None:
-            meta = {**result.file_metadata(command_line()), "summary": summary}
-            with hdf5_target(output, force) as tmp:
-                write_run(tmp, result.reference, result.datasets(), meta, result.plan)
+            _write(result, output, force, summary)
             summary = {**summary, "output": output}
         if not quiet:
             print_run_summary(statistics)
@@ -107,3 +105,12 @@ def simulate(
             typer.echo(json.dumps(summary))
 
     guarded(job)
+
+
+def _write(result: SimulateJob, output: str, force: bool, summary: dict[str, Any]) -> None:
+    """The run file (atomically, or to stdout for ``-``) with the statistics in ``summary/``."""
+    from mmtrack.io.hdf5 import write_run
+
+    meta = {**result.file_metadata(command_line()), "summary": summary}
+    with hdf5_target(output, force) as tmp:
+        write_run(tmp, result.reference, result.datasets(), meta, result.plan)

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=schemas/plan.schema.json
 # Default options of `mmtrack plan` (and of the retiming inside `mmtrack simulate`).
 # Override any key from the command line: --set retime.gridpoints=2000
 robot: smb_ur5                # shipped robot name or path to a robot YAML

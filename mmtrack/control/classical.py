@@ -22,18 +22,19 @@ below the control rate (default 10 rad/s at 50 Hz).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Self
 
 import numpy as np
+from pydantic import model_validator
 
+from mmtrack.config import ConfigModel
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout, reference_trajectory
 from mmtrack.model.trajectory import Reference
 from mmtrack.sim.controller import ControlOutput
 
 
-@dataclass(frozen=True)
-class ClassicalConfig:
+class ClassicalConfig(ConfigModel):
     """Gains of the classical pair (see the module docstring for the tuning rule)."""
 
     base_zeta: float = 0.7
@@ -41,9 +42,11 @@ class ClassicalConfig:
     arm_omega_n: float = 10.0  # rad/s
     arm_zeta: float = 1.0
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _check(self) -> Self:
         if min(self.base_zeta, self.base_b, self.arm_omega_n, self.arm_zeta) <= 0:
             raise ValueError("classical gains must be positive")
+        return self
 
 
 def unicycle_tracking(

@@ -3,13 +3,15 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from typing import Self
 
+from pydantic import Field, model_validator
+
+from mmtrack.config import ConfigModel
 from mmtrack.control.basis import BASES
 
 
-@dataclass(frozen=True)
-class MPCWeights:
+class MPCWeights(ConfigModel):
     """Stage-cost weights (SI units: per m², per rad², per (m/s)², per (N m)², …).
 
     ``grasp_factor`` multiplies the end-effector weights inside the grasp and
@@ -30,8 +32,7 @@ class MPCWeights:
     torque_rate: float = 1e-3
 
 
-@dataclass(frozen=True)
-class MPCConfig:
+class MPCConfig(ConfigModel):
     """LTV-MPC options (see ``configs/controllers/ltv_mpc.yaml``)."""
 
     horizon: int = 40
@@ -56,9 +57,10 @@ class MPCConfig:
     avoid_speed_fraction: float = 0.8
     estimate_payload: bool = True
     payload_tolerance: float = 0.1
-    weights: MPCWeights = field(default_factory=MPCWeights)
+    weights: MPCWeights = Field(default_factory=MPCWeights)
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _check(self) -> Self:
         if self.horizon < 1:
             raise ValueError("horizon must be at least 1")
         if self.basis not in BASES:
@@ -85,13 +87,13 @@ class MPCConfig:
             raise ValueError("avoid_speed_fraction must be in (0, 1]")
         if self.payload_tolerance <= 0:
             raise ValueError("payload_tolerance must be positive")
+        return self
 
 
 NLP_SOLVERS = ("ipopt", "sqpmethod")
 
 
-@dataclass(frozen=True)
-class NMPCConfig:
+class NMPCConfig(ConfigModel):
     """NMPC solver options (the problem itself is configured under ``mpc:``).
 
     Attributes
@@ -111,10 +113,12 @@ class NMPCConfig:
     max_iterations: int = 50
     tolerance: float = 1e-6
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _check(self) -> Self:
         if self.solver not in NLP_SOLVERS:
             raise ValueError(f"nmpc.solver must be one of {', '.join(NLP_SOLVERS)}")
         if self.hessian not in ("exact", "gauss_newton"):
             raise ValueError("nmpc.hessian must be 'exact' or 'gauss_newton'")
         if self.max_iterations < 1 or self.tolerance <= 0:
             raise ValueError("nmpc.max_iterations must be >= 1 and nmpc.tolerance > 0")
+        return self

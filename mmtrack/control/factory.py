@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 from mmtrack.control.classical import ClassicalConfig, ClassicalController
 from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.layers.delay import DelayCompensated
@@ -41,7 +39,7 @@ def nmpc(
     """The multiple-shooting NMPC on the same problem (one free input per stage). Its NLP is
     built for one payload (a known one, told through ``set_payload``): no online estimate,
     which would change only the model around the NLP, and no governor."""
-    config = dataclasses.replace(config or MPCConfig(), basis="identity")
+    config = (config or MPCConfig()).model_copy(update={"basis": "identity"})
     model = Plant(robot, PlantConfig(saturate=False))
     payload = PayloadLayer(
         model, robot, estimate=False, release_on_open=False, tolerance=config.payload_tolerance

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from mmtrack.config import load_layers, to_dict
+from pydantic import Field
+
+from mmtrack.config import ConfigModel, load_layers, to_dict
 from mmtrack.model.robot import RobotModel, load_robot
 from mmtrack.model.trajectory import Plan
 from mmtrack.plan.files import read_plan_file
@@ -16,13 +18,12 @@ from mmtrack.plan.retime import RetimeConfig, RetimeResult, retime
 from mmtrack.plan.validate import ImportConfig, build_plan
 
 
-@dataclass(frozen=True)
-class PlanJobConfig:
+class PlanJobConfig(ConfigModel):
     """Options of ``mmtrack plan`` (see ``configs/plan.yaml``)."""
 
     robot: str = "smb_ur5"
-    validation: ImportConfig = field(default_factory=ImportConfig)
-    retime: RetimeConfig = field(default_factory=RetimeConfig)
+    validation: ImportConfig = Field(default_factory=ImportConfig)
+    retime: RetimeConfig = Field(default_factory=RetimeConfig)
 
 
 def default_config_path() -> Path:

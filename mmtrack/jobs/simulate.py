@@ -6,9 +6,11 @@ import hashlib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
-from mmtrack.config import load_layers, to_dict
+from pydantic import Field, model_validator
+
+from mmtrack.config import ConfigModel, load_layers, to_dict
 from mmtrack.control.classical import ClassicalConfig
 from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.factory import CONTROLLERS
@@ -29,26 +31,27 @@ from mmtrack.sim.runtime import scenario_plant
 from mmtrack.sim.scenario import Scenario, load_scenarios
 
 
-@dataclass(frozen=True)
-class SimulateConfig:
+class SimulateConfig(ConfigModel):
     """Options of ``mmtrack simulate``: the plan job's, plus controller and plant."""
 
     robot: str = "smb_ur5"
-    validation: ImportConfig = field(default_factory=ImportConfig)
-    retime: RetimeConfig = field(default_factory=RetimeConfig)
+    validation: ImportConfig = Field(default_factory=ImportConfig)
+    retime: RetimeConfig = Field(default_factory=RetimeConfig)
     controller: str = "ltv_mpc"
-    mpc: MPCConfig = field(default_factory=MPCConfig)
-    nmpc: NMPCConfig = field(default_factory=NMPCConfig)
-    classical: ClassicalConfig = field(default_factory=ClassicalConfig)
-    plant: PlantConfig = field(default_factory=PlantConfig)
+    mpc: MPCConfig = Field(default_factory=MPCConfig)
+    nmpc: NMPCConfig = Field(default_factory=NMPCConfig)
+    classical: ClassicalConfig = Field(default_factory=ClassicalConfig)
+    plant: PlantConfig = Field(default_factory=PlantConfig)
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _check(self) -> Self:
         if self.controller not in CONTROLLERS:
             raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)}")
+        return self
 
     @property
     def plan_job(self) -> PlanJobConfig:
-        return PlanJobConfig(self.robot, self.validation, self.retime)
+        return PlanJobConfig(robot=self.robot, validation=self.validation, retime=self.retime)
 
 
 def _shipped_or_file(kind: str, name: str | Path) -> Path:

@@ -10,17 +10,19 @@ gradient of the distance with respect to the centre.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Self
 
 import numpy as np
 import pinocchio as pin
+from pydantic import model_validator
 
+from mmtrack.config import ConfigModel
 from mmtrack.model.robot import RobotModel
 
 SHAPES = ("sphere", "cylinder", "box")
 
 
-@dataclass(frozen=True)
-class Obstacle:
+class Obstacle(ConfigModel):
     """A sphere, a vertical cylinder or a box (yawed), possibly moving at constant velocity.
 
     ``position`` is the centre of the sphere/box, or the centre of the cylinder's
@@ -38,11 +40,13 @@ class Obstacle:
     velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     appears_at: float = 0.0
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _check(self) -> Self:
         if self.shape not in SHAPES:
             raise ValueError(f"obstacle shape must be one of {', '.join(SHAPES)}")
         if self.radius <= 0 or self.height <= 0 or min(self.size) <= 0:
             raise ValueError("obstacle radius, height and size must be positive")
+        return self
 
 
 @dataclass(frozen=True)

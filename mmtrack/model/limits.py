@@ -11,14 +11,16 @@ names are stable (reports, JSON and tests use them): ``joint_velocity:<joint>``,
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Self
 
 import numpy as np
+from pydantic import model_validator
 
+from mmtrack.config import ConfigModel
 from mmtrack.model.robot import Limits
 
 
-@dataclass(frozen=True)
-class WindowLimits:
+class WindowLimits(ConfigModel):
     """Slower bounds inside the grasp and place windows.
 
     Attributes
@@ -30,9 +32,11 @@ class WindowLimits:
     base_speed: float = 0.3
     joint_speed_scale: float = 1.0
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _check(self) -> Self:
         if self.base_speed <= 0 or not 0 < self.joint_speed_scale <= 1:
             raise ValueError("window base_speed must be > 0 and joint_speed_scale in (0, 1]")
+        return self
 
 
 @dataclass(frozen=True)

@@ -14,32 +14,29 @@ joint positions [rad], ``base_velocity`` the body twist ``(v_x, v_y, ω)``
 from __future__ import annotations
 
 import copy
-import dataclasses
-from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, overload
+from typing import Any, Self, overload
 
 import numpy as np
 import pinocchio as pin
+from pydantic import Field, model_validator
 
-from mmtrack.config import from_dict, load_yaml
+from mmtrack.config import ConfigModel, from_dict, load_yaml
 from mmtrack.errors import ConfigError, InputError
 
 SHIPPED_ROBOTS = ("smb_ur5",)
 DEFAULT_ROBOT = "smb_ur5"
 
 
-@dataclass(frozen=True)
-class MountPose:
+class MountPose(ConfigModel):
     """Arm base pose in the base frame: translation [m] and roll-pitch-yaw [rad]."""
 
     xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
     rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
-@dataclass(frozen=True)
-class BaseParams:
+class BaseParams(ConfigModel):
     """Mobile base: rigid box on a unicycle (skid-steer) drive."""
 
     mass: float = 109.0
@@ -47,17 +44,18 @@ class BaseParams:
     com: tuple[float, float, float] = (0.0, 0.0, 0.205)
     wheel_radius: float = 0.2032
     track_width: float = 0.72
-    mount: MountPose = field(default_factory=MountPose)
+    mount: MountPose = Field(default_factory=MountPose)
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _check(self) -> Self:
         if self.mass <= 0 or min(self.size) <= 0:
             raise ValueError("base mass and size must be positive")
         if self.wheel_radius <= 0 or self.track_width <= 0:
             raise ValueError("wheel_radius and track_width must be positive")
+        return self
 
 
-@dataclass(frozen=True)
-class Limits:
+class Limits(ConfigModel):
     """Actuator and safety limits. Arm arrays are in chain order."""
 
     joint_velocity: tuple[float, ...]
@@ -73,15 +71,13 @@ class Limits:
     wheel_speed: float = 21.87
 
 
-@dataclass(frozen=True)
-class Poses:
+class Poses(ConfigModel):
     """Named arm configurations [rad]."""
 
     transport: tuple[float, ...] | None = None
 
 
-@dataclass(frozen=True)
-class CollisionSphere:
+class CollisionSphere(ConfigModel):
     """A collision sphere fixed to a frame: offset in the frame [m] and radius [m]."""
 
     frame: str
@@ -89,21 +85,22 @@ class CollisionSphere:
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     name: str = ""
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _check(self) -> Self:
         if self.radius <= 0:
             raise ValueError("collision sphere radius must be positive")
+        return self
 
 
-@dataclass(frozen=True)
-class RobotConfig:
+class RobotConfig(ConfigModel):
     """Contents of a robot YAML file."""
 
     name: str
     urdf: str
     ee_frame: str
     limits: Limits
-    base: BaseParams = field(default_factory=BaseParams)
-    poses: Poses = field(default_factory=Poses)
+    base: BaseParams = Field(default_factory=BaseParams)
+    poses: Poses = Field(default_factory=Poses)
     collision: tuple[CollisionSphere, ...] = ()
 
 
@@ -236,10 +233,11 @@ class RobotModel:
         lim = config.limits  # joint position limits from the URDF unless the YAML sets them
         lower = lim.joint_position_lower or tuple(self.model.lowerPositionLimit[4:])
         upper = lim.joint_position_upper or tuple(self.model.upperPositionLimit[4:])
-        self.limits = dataclasses.replace(
-            lim,
-            joint_position_lower=tuple(float(v) for v in lower),
-            joint_position_upper=tuple(float(v) for v in upper),
+        self.limits = lim.model_copy(
+            update={
+                "joint_position_lower": tuple(float(v) for v in lower),
+                "joint_position_upper": tuple(float(v) for v in upper),
+            }
         )
         _check(self)
 
@@ -258,16 +256,16 @@ class RobotModel:
         limits unchanged. Shares the pinocchio model."""
         lim = self.limits
         scaled: dict[str, Any] = {}
-        for f in dataclasses.fields(lim):
-            value = getattr(lim, f.name)
-            if not f.name.startswith("joint_position"):
-                scaled[f.name] = (
+        for name in type(lim).model_fields:
+            value = getattr(lim, name)
+            if not name.startswith("joint_position"):
+                scaled[name] = (
                     tuple(fraction * v for v in value)
                     if isinstance(value, tuple)
                     else fraction * value
                 )
         other = copy.copy(self)
-        other.limits = dataclasses.replace(lim, **scaled)
+        other.limits = lim.model_copy(update=scaled)
         return other
 
     # -- the limits as arrays (views of ``limits``, held once) ---------------------
@@ -279,7 +277,7 @@ class RobotModel:
 
     def limits_dict(self) -> dict[str, object]:
         """The limits as recorded in files (SI units, joint position limits resolved)."""
-        return dataclasses.asdict(self.limits)
+        return self.limits.model_dump(mode="json")
 
     # -- state conversions ------------------------------------------------
     def configuration(self, base: np.ndarray, q: np.ndarray) -> np.ndarray:

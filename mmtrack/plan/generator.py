@@ -14,10 +14,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Self
 
 import numpy as np
 import pinocchio as pin
+from pydantic import model_validator
 
+from mmtrack.config import ConfigModel
 from mmtrack.errors import InputError
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import Part, Plan, Pose, Station
@@ -26,8 +29,7 @@ from mmtrack.plan.ik import solve_ik
 SHAPES = ("straight", "curved", "pick_place")
 
 
-@dataclass(frozen=True)
-class GeneratorConfig:
+class GeneratorConfig(ConfigModel):
     """Parameters of a generated plan (SI units).
 
     Attributes
@@ -66,7 +68,8 @@ class GeneratorConfig:
     row_spacing: float = 0.02
     transport_pose: tuple[float, ...] | None = field(default=None)
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _check(self) -> Self:
         if self.shape not in SHAPES:
             raise ValueError(f"shape must be one of {', '.join(SHAPES)}, got {self.shape!r}")
         for name in (
@@ -81,6 +84,7 @@ class GeneratorConfig:
         ):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be positive")
+        return self
 
 
 class BasePath:
@@ -210,20 +214,7 @@ def generate_plan(robot: RobotModel, cfg: GeneratorConfig) -> Plan:
             phase[after] = "retreat"
     _check_limits(robot, q, sigma)
     t = sigma / cfg.base_speed
-    first = tasks[0]
-    part = Part(_pose_of(first.target), cfg.part_mass)
-    table = cfg.part_height - 0.05  # the part stands 5 cm above a 0.4 m square table
-    stations = tuple(
-        Station(
-            f"station_{k}",
-            Pose(
-                (float(task.target.translation[0]), float(task.target.translation[1]), table),
-                (0.0, 0.0, _pose_of(task.target).rpy[2]),
-            ),
-            (0.4, 0.4, table),
-        )
-        for k, task in enumerate(tasks)
-    )
+    part = Part(_pose_of(tasks[0].target), cfg.part_mass)
     notes = f"mmtrack generate --shape {cfg.shape} (base_speed {cfg.base_speed} m/s, grasp {cfg.grasp_duration} s)"
 
     def rows(name: str) -> tuple[int, int] | None:
@@ -240,9 +231,29 @@ def generate_plan(robot: RobotModel, cfg: GeneratorConfig) -> Plan:
         grasp_window=rows("grasp"),
         place_window=rows("place"),
         part=part,
-        stations=stations,
+        stations=_stations(cfg, tasks),
         notes=notes,
         source="<generated>",
+    )
+
+
+STATION_SIDE = 0.4  # m, the square table each part stands on
+PART_ABOVE_TABLE = 0.05  # m, from the table top to the grasp point
+
+
+def _stations(cfg: GeneratorConfig, tasks: list[_Task]) -> tuple[Station, ...]:
+    """A table under each pick or place target, for reports and plots."""
+    table = cfg.part_height - PART_ABOVE_TABLE
+    return tuple(
+        Station(
+            f"station_{k}",
+            Pose(
+                (float(task.target.translation[0]), float(task.target.translation[1]), table),
+                (0.0, 0.0, _pose_of(task.target).rpy[2]),
+            ),
+            (STATION_SIDE, STATION_SIDE, table),
+        )
+        for k, task in enumerate(tasks)
     )
 
 

@@ -7,20 +7,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
+from mmtrack.config import ConfigModel
 from mmtrack.errors import InputError
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import PHASES, Part, Plan, Pose, Station
 from mmtrack.plan.files import RawPlan
 
 
-@dataclass(frozen=True)
-class ImportConfig:
+class ImportConfig(ConfigModel):
     """Tolerances of plan validation.
 
     Attributes
@@ -147,9 +146,8 @@ def _check_unicycle(raw: RawPlan, base: np.ndarray, reverse: bool, cfg: ImportCo
             )
 
 
-def _windows(
-    raw: RawPlan, gripper: np.ndarray, ee: np.ndarray, phase: list[str] | None, cfg: ImportConfig
-) -> tuple[tuple[int, int] | None, tuple[int, int] | None]:
+def _gripper_events(raw: RawPlan, gripper: np.ndarray) -> tuple[int | None, int | None]:
+    """The rows where the gripper closes and opens (one pick per plan, opened after closed)."""
     if gripper[0] == 1:
         raise InputError(
             f"{_where(raw, 0, 'gripper')}: gripper already closed at the first row: "
@@ -164,55 +162,73 @@ def _windows(
         )
     if opens.size and (not closes.size or opens[0] < closes[0]):
         raise InputError(f"{_where(raw, int(opens[0]), 'gripper')}: opens before it closed")
+    return (int(closes[0]) if closes.size else None), (int(opens[0]) if opens.size else None)
 
-    def around(row: int, forward: bool, backward: bool) -> tuple[int, int]:
-        lo = hi = row
-        while (
-            forward
-            and hi + 1 < len(ee)
-            and np.linalg.norm(ee[hi + 1] - ee[row]) <= cfg.grasp_tolerance
-        ):
-            hi += 1
-        while backward and lo > 0 and np.linalg.norm(ee[lo - 1] - ee[row]) <= cfg.grasp_tolerance:
-            lo -= 1
-        return lo, hi
 
-    def rows_of(name: str) -> tuple[int, int] | None:
-        assert phase is not None
-        rows = [i for i, p in enumerate(phase) if p == name]
-        if not rows:
-            return None
-        if rows[-1] - rows[0] + 1 != len(rows):
-            raise InputError(
-                f"{_where(raw, rows[0], 'phase')}: the '{name}' rows are not contiguous"
-            )
-        return rows[0], rows[-1]
+def _still_rows(ee: np.ndarray, row: int, tolerance: float, forward: bool) -> tuple[int, int]:
+    """The rows around ``row`` (after it too if ``forward``) where the end effector stays
+    within ``tolerance`` [m] of where it is at ``row``."""
+    lo = hi = row
+    while forward and hi + 1 < len(ee) and np.linalg.norm(ee[hi + 1] - ee[row]) <= tolerance:
+        hi += 1
+    while lo > 0 and np.linalg.norm(ee[lo - 1] - ee[row]) <= tolerance:
+        lo -= 1
+    return lo, hi
 
+
+def _phase_rows(raw: RawPlan, phase: list[str], name: str) -> tuple[int, int] | None:
+    """First and last row of phase ``name`` (contiguous), None if absent."""
+    rows = [i for i, p in enumerate(phase) if p == name]
+    if not rows:
+        return None
+    if rows[-1] - rows[0] + 1 != len(rows):
+        raise InputError(f"{_where(raw, rows[0], 'phase')}: the '{name}' rows are not contiguous")
+    return rows[0], rows[-1]
+
+
+def _declared_grasp_window(raw: RawPlan, close: int, n_rows: int) -> tuple[int, int] | None:
+    """The plan's own ``grasp_window`` metadata, checked against the closing row."""
+    window = raw.metadata.get("grasp_window")
+    if window is None:
+        return None
+    if (
+        not isinstance(window, list)
+        or len(window) != 2
+        or not all(isinstance(w, int) and not isinstance(w, bool) for w in window)
+    ):
+        raise InputError(f"{raw.source}: grasp_window must be [first_row, last_row]")
+    if not 0 <= window[0] <= close <= window[1] < n_rows:
+        raise InputError(
+            f"{raw.source}: grasp_window {window} is outside the plan (rows 0..{n_rows - 1}) "
+            f"or does not contain the closing row {close}"
+        )
+    return window[0], window[1]
+
+
+def _windows(
+    raw: RawPlan, gripper: np.ndarray, ee: np.ndarray, phase: list[str] | None, cfg: ImportConfig
+) -> tuple[tuple[int, int] | None, tuple[int, int] | None]:
+    """The grasp and place windows (rows): the phases if given, else where the end effector
+    stays on the part around the closing and opening rows; a declared window wins."""
+    close, open_ = _gripper_events(raw, gripper)
     grasp = place = None
-    if closes.size:
-        c = int(closes[0])
-        grasp = rows_of("grasp") if phase else around(c, True, True)
-        if grasp is None or not grasp[0] <= c <= grasp[1]:
+    if close is not None:
+        grasp = (
+            _phase_rows(raw, phase, "grasp")
+            if phase
+            else _still_rows(ee, close, cfg.grasp_tolerance, forward=True)
+        )
+        if grasp is None or not grasp[0] <= close <= grasp[1]:
             raise InputError(
-                f"{_where(raw, c, 'phase')}: the gripper closes outside the 'grasp' rows"
+                f"{_where(raw, close, 'phase')}: the gripper closes outside the 'grasp' rows"
             )
-        window = raw.metadata.get("grasp_window")
-        if window is not None:
-            if (
-                not isinstance(window, list)
-                or len(window) != 2
-                or not all(isinstance(w, int) and not isinstance(w, bool) for w in window)
-            ):
-                raise InputError(f"{raw.source}: grasp_window must be [first_row, last_row]")
-            if not 0 <= window[0] <= c <= window[1] < len(gripper):
-                raise InputError(
-                    f"{raw.source}: grasp_window {window} is outside the plan (rows 0..{len(gripper) - 1}) "
-                    f"or does not contain the closing row {c}"
-                )
-            grasp = (window[0], window[1])
-    if opens.size:
-        o = int(opens[0])
-        place = rows_of("place") if phase else around(o - 1, False, True)
+        grasp = _declared_grasp_window(raw, close, len(gripper)) or grasp
+    if open_ is not None:
+        place = (
+            _phase_rows(raw, phase, "place")
+            if phase
+            else _still_rows(ee, open_ - 1, cfg.grasp_tolerance, forward=False)
+        )
     return grasp, place
 
 
@@ -225,6 +241,93 @@ def _phases(n: int, grasp: tuple[int, int] | None, place: tuple[int, int] | None
         out[place[0] : place[1] + 1] = ["place"] * (place[1] - place[0] + 1)
         out[place[1] + 1 :] = ["retreat"] * (n - place[1] - 1)
     return out
+
+
+def _times(raw: RawPlan) -> np.ndarray | None:
+    """The optional planner times, strictly increasing."""
+    if "t" not in raw.columns:
+        return None
+    t = _numeric(raw, "t")
+    bad = np.flatnonzero(np.diff(t) <= 0)
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise InputError(f"{_where(raw, i, 't')}: time {t[i]} not after previous {t[i - 1]}")
+    return t
+
+
+def _gripper(raw: RawPlan) -> np.ndarray:
+    values = _numeric(raw, "gripper")
+    bad = np.flatnonzero((values != 0) & (values != 1))
+    if bad.size:
+        i = int(bad[0])
+        raise InputError(
+            f"{_where(raw, i, 'gripper')}: {raw.columns['gripper'][i]!r} is not 0 or 1"
+        )
+    return values.astype(np.int8)
+
+
+def _check_joints(raw: RawPlan, robot: RobotModel, q: np.ndarray, joint_cols: list[str]) -> None:
+    for j, name in enumerate(joint_cols):
+        outside = np.flatnonzero((q[:, j] < robot.q_lower[j]) | (q[:, j] > robot.q_upper[j]))
+        if outside.size:
+            i = int(outside[0])
+            raise InputError(
+                f"{_where(raw, i, name)}: {q[i, j]:.4f} rad outside the joint limits "
+                f"[{robot.q_lower[j]:.4f}, {robot.q_upper[j]:.4f}]"
+            )
+
+
+def _check_motion(raw: RawPlan, base: np.ndarray, q: np.ndarray) -> None:
+    motion = np.abs(np.diff(np.column_stack((base, q)), axis=0)).max(axis=1)
+    dup = np.flatnonzero(motion < 1e-9)
+    if dup.size:
+        i = int(dup[0]) + 1
+        raise InputError(
+            f"{_where(raw, i)}: duplicate of the previous point (no motion): merge them"
+        )
+
+
+def _phase_column(raw: RawPlan) -> list[str] | None:
+    if "phase" not in raw.columns:
+        return None
+    phase = [str(p) for p in raw.columns["phase"]]
+    for i, p in enumerate(phase):
+        if p not in PHASES:
+            raise InputError(
+                f"{_where(raw, i, 'phase')}: unknown phase {p!r} (one of {', '.join(PHASES)})"
+            )
+    return phase
+
+
+def _part(raw: RawPlan, closing_pose: pin.SE3 | None) -> Part | None:
+    """The part of the metadata, else the end-effector pose where the gripper closes."""
+    if "part" in raw.metadata:
+        data = raw.metadata["part"]
+        mass = data.get("mass") if isinstance(data, Mapping) else None
+        if mass is not None and (
+            isinstance(mass, bool) or not isinstance(mass, int | float) or mass < 0
+        ):
+            raise InputError(f"{raw.source}: part.mass must be a non-negative number, got {mass!r}")
+        return Part(_pose(data, f"{raw.source}: part"), None if mass is None else float(mass))
+    if closing_pose is None:
+        return None
+    x, y, z = (float(v) for v in closing_pose.translation)
+    roll, pitch, yaw = (float(v) for v in pin.rpy.matrixToRpy(closing_pose.rotation))
+    return Part(Pose((x, y, z), (roll, pitch, yaw)))
+
+
+def _stations(raw: RawPlan) -> tuple[Station, ...]:
+    stations_raw = raw.metadata.get("stations", [])
+    if not isinstance(stations_raw, list):
+        raise InputError(f"{raw.source}: stations must be a list")
+    stations = []
+    for k, st in enumerate(stations_raw):
+        where = f"{raw.source}: stations[{k}]"
+        pose = _pose(st, where)
+        size = None if st.get("size") is None else _vector(st["size"], 3, f"{where}.size")
+        name = str(st.get("name", f"station{k}"))
+        stations.append(Station(name, pose, None if size is None else (size[0], size[1], size[2])))
+    return tuple(stations)
 
 
 def build_plan(raw: RawPlan, robot: RobotModel, cfg: ImportConfig | None = None) -> Plan:
@@ -242,99 +345,32 @@ def build_plan(raw: RawPlan, robot: RobotModel, cfg: ImportConfig | None = None)
         raise InputError(f"{raw.source}: a plan needs at least 2 points, got {n}")
     x, y, theta = (_numeric(raw, c) for c in BASE_COLUMNS)
     q = np.column_stack([_numeric(raw, c) for c in joint_cols])
-    t = _numeric(raw, "t") if "t" in raw.columns else None
-    if t is not None:
-        bad = np.flatnonzero(np.diff(t) <= 0)
-        if bad.size:
-            i = int(bad[0]) + 1
-            raise InputError(f"{_where(raw, i, 't')}: time {t[i]} not after previous {t[i - 1]}")
-    gripper_raw = _numeric(raw, "gripper")
-    bad = np.flatnonzero((gripper_raw != 0) & (gripper_raw != 1))
-    if bad.size:
-        i = int(bad[0])
-        raise InputError(
-            f"{_where(raw, i, 'gripper')}: {raw.columns['gripper'][i]!r} is not 0 or 1"
-        )
-    gripper = gripper_raw.astype(np.int8)
-    for j, name in enumerate(joint_cols):
-        outside = np.flatnonzero((q[:, j] < robot.q_lower[j]) | (q[:, j] > robot.q_upper[j]))
-        if outside.size:
-            i = int(outside[0])
-            raise InputError(
-                f"{_where(raw, i, name)}: {q[i, j]:.4f} rad outside the joint limits "
-                f"[{robot.q_lower[j]:.4f}, {robot.q_upper[j]:.4f}]"
-            )
+    t = _times(raw)
+    gripper = _gripper(raw)
+    _check_joints(raw, robot, q, joint_cols)
     base = np.column_stack((x, y, _unwrap_heading(raw, theta, cfg)))
-    motion = np.abs(np.diff(np.column_stack((base, q)), axis=0)).max(axis=1)
-    dup = np.flatnonzero(motion < 1e-9)
-    if dup.size:
-        i = int(dup[0]) + 1
-        raise InputError(
-            f"{_where(raw, i)}: duplicate of the previous point (no motion): merge them"
-        )
+    _check_motion(raw, base, q)
     allow_reverse = raw.metadata.get("allow_reverse", False)
     if not isinstance(allow_reverse, bool):
         raise InputError(f"{raw.source}: allow_reverse must be true or false")
     _check_unicycle(raw, base, allow_reverse, cfg)
-
-    phase: list[str] | None = None
-    if "phase" in raw.columns:
-        phase = [str(p) for p in raw.columns["phase"]]
-        for i, p in enumerate(phase):
-            if p not in PHASES:
-                raise InputError(
-                    f"{_where(raw, i, 'phase')}: unknown phase {p!r} (one of {', '.join(PHASES)})"
-                )
+    phase = _phase_column(raw)
     ee_poses = [robot.ee_pose(base[i], q[i]) for i in range(n)]
-    ee = np.array([m.translation for m in ee_poses])
-    grasp, place = _windows(raw, gripper, ee, phase, cfg)
-    if phase is None:
-        phase = _phases(n, grasp, place)
-
-    meta = raw.metadata
-    part = None
-    if "part" in meta:
-        data = meta["part"]
-        mass = data.get("mass") if isinstance(data, Mapping) else None
-        if mass is not None and (
-            isinstance(mass, bool) or not isinstance(mass, int | float) or mass < 0
-        ):
-            raise InputError(f"{raw.source}: part.mass must be a non-negative number, got {mass!r}")
-        part = Part(_pose(data, f"{raw.source}: part"), None if mass is None else float(mass))
-    elif grasp is not None:
-        close = int(np.flatnonzero(np.diff(gripper) == 1)[0]) + 1
-        m = ee_poses[close]
-        position = tuple(float(v) for v in m.translation)
-        roll, pitch, yaw = (float(v) for v in pin.rpy.matrixToRpy(m.rotation))
-        part = Part(Pose((position[0], position[1], position[2]), (roll, pitch, yaw)))
-    stations_raw = meta.get("stations", [])
-    if not isinstance(stations_raw, list):
-        raise InputError(f"{raw.source}: stations must be a list")
-    stations = []
-    for k, st in enumerate(stations_raw):
-        where = f"{raw.source}: stations[{k}]"
-        pose = _pose(st, where)
-        size = None if st.get("size") is None else _vector(st["size"], 3, f"{where}.size")
-        stations.append(
-            Station(
-                str(st.get("name", f"station{k}")),
-                pose,
-                None if size is None else (size[0], size[1], size[2]),
-            )
-        )
-    notes = meta.get("notes", "")
+    grasp, place = _windows(raw, gripper, np.array([m.translation for m in ee_poses]), phase, cfg)
+    closes = np.flatnonzero(np.diff(gripper) == 1) + 1
+    closing_pose = ee_poses[int(closes[0])] if grasp is not None else None
     return Plan(
         base=base,
         q=q,
         gripper=gripper,
         joint_names=robot.joint_names,
-        phase=tuple(phase),
+        phase=tuple(phase if phase is not None else _phases(n, grasp, place)),
         t=t,
         grasp_window=grasp,
         place_window=place,
-        part=part,
-        stations=tuple(stations),
+        part=_part(raw, closing_pose),
+        stations=_stations(raw),
         allow_reverse=allow_reverse,
-        notes=str(notes or ""),
+        notes=str(raw.metadata.get("notes", "") or ""),
         source=raw.source,
     )

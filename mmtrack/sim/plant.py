@@ -18,19 +18,19 @@ actuator limits before they act.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Protocol, TypeVar
+from typing import Protocol, Self, TypeVar
 
 import numpy as np
 import pinocchio as pin
+from pydantic import model_validator
 from scipy.linalg.lapack import dpotrf, dpotrs
 
+from mmtrack.config import ConfigModel
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout
 
 
-@dataclass(frozen=True)
-class PlantConfig:
+class PlantConfig(ConfigModel):
     """Integrator options.
 
     Attributes
@@ -42,9 +42,11 @@ class PlantConfig:
     dt: float = 0.001
     saturate: bool = True
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _check(self) -> Self:
         if self.dt <= 0:
             raise ValueError("plant dt must be positive")
+        return self
 
 
 class _Vector(Protocol):

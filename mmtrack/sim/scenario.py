@@ -9,17 +9,17 @@ Units: SI (m, s, rad, kg).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
-from mmtrack.config import from_dict, load_yaml
+from pydantic import Field, model_validator
+
+from mmtrack.config import ConfigModel, from_dict, load_yaml
 from mmtrack.errors import ConfigError
 from mmtrack.model.collision import Obstacle
 
 
-@dataclass(frozen=True)
-class PartOffset:
+class PartOffset(ConfigModel):
     """The true part pose differs from the planned one.
 
     ``offset`` [m] and ``yaw`` [rad] are fixed; ``position_std`` and ``yaw_std`` add a
@@ -35,8 +35,7 @@ class PartOffset:
     perception_noise_std: float = 0.0
 
 
-@dataclass(frozen=True)
-class Payload:
+class Payload(ConfigModel):
     """The part's mass [kg] (a solid sphere of ``radius`` [m] at the flange), attached when
     the grasp window ends (until then the station carries the part the flange holds in
     place) and released when the place window ends; ``known_to_controller`` decides
@@ -47,8 +46,7 @@ class Payload:
     known_to_controller: bool = False
 
 
-@dataclass(frozen=True)
-class Slip:
+class Slip(ConfigModel):
     """Skid-steer slip: the ground speed is ``(1 − longitudinal) v`` and a sideways
     velocity ``lateral_gain · v · ω`` [m/s] appears in turns. The controller's model
     stays the ideal unicycle."""
@@ -57,8 +55,7 @@ class Slip:
     lateral_gain: float = 0.0
 
 
-@dataclass(frozen=True)
-class Noise:
+class Noise(ConfigModel):
     """Gaussian noise (standard deviations) on the measured state."""
 
     position: float = 0.0  # m, base x and y
@@ -68,27 +65,28 @@ class Noise:
     joint_velocity: float = 0.0  # rad/s
 
 
-@dataclass(frozen=True)
-class Scenario:
+class Scenario(ConfigModel):
     """Everything a scenario can add to a nominal run."""
 
     name: str = "nominal"
     obstacles: tuple[Obstacle, ...] = ()
     part: PartOffset | None = None
     payload: Payload | None = None
-    slip: Slip = field(default_factory=Slip)
-    noise: Noise = field(default_factory=Noise)
+    slip: Slip = Field(default_factory=Slip)
+    noise: Noise = Field(default_factory=Noise)
     delay_periods: int = 0
     delay_known_to_controller: bool = True  # compensated (control/delay.py) when known
     link_mass_scale: float = 1.0
     link_inertia_scale: float = 1.0
     plans: tuple[str, ...] = ()  # plans the scenario's world positions are laid out for
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _check(self) -> Self:
         if self.delay_periods < 0:
             raise ValueError("delay_periods must be >= 0")
         if self.link_mass_scale <= 0 or self.link_inertia_scale <= 0:
             raise ValueError("link mass and inertia scales must be positive")
+        return self
 
 
 def load_scenarios(paths: list[Path]) -> Scenario:

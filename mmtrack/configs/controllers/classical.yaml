@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/simulate.schema.json
 # The classical pair of the thesis, for comparison: nonlinear unicycle tracking for the base
 # (eq. 4.12) and computed-torque PD for the arm (eq. 3.5). Tuning rule in
 # mmtrack/control/classical.py: k1 = k3 = 2 zeta sqrt(omega_ref^2 + b v_ref^2), k2 = b;

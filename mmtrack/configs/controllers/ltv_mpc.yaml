@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/simulate.schema.json
 # Parametrized LTV-MPC with increasing stage weights (the default controller).
 # Tuned on the shipped plans (see README, benchmarks/bench_mpc.py). SI units.
 controller: ltv_mpc

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/simulate.schema.json
 # The ordinary (unparametrized) LTV-MPC: one free input per stage (p = N), for comparison.
 controller: ltv_mpc
 mpc:

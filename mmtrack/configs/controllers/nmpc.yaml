@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/simulate.schema.json
 # Full nonlinear MPC (multiple shooting, IPOPT, exact Hessian) on the same problem as the
 # LTV-MPC (horizon, weights, constraints under mpc: in ltv_mpc.yaml), for comparison.
 # Slow: ~5 s per step at N = 40 on a 2-core VM (see README, benchmarks/compare_controllers.py).

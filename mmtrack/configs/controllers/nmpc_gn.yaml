@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/simulate.schema.json
 # NMPC with IPOPT and a Gauss-Newton Hessian (the cost's Hessian, no dynamics curvature):
 # the same optimum as nmpc.yaml (same NLP, same tolerance), ~3.5x cheaper per step.
 controller: nmpc

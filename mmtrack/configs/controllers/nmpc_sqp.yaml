@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/simulate.schema.json
 # NMPC with CasADi's sqpmethod (Gauss-Newton Hessian, DAQP for the QPs), warm-started.
 # Converges in 1-3 SQP iterations per step, but no QP solver CasADi offers exploits the
 # problem's stage structure here (HPIPM needs an OCP layout the input-rate cost and the

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/robot.schema.json
 # Super Mega Bot (SMB) skid-steer base carrying a UR5 (CB3) arm.
 # Units: SI (m, kg, s, rad). Paths are relative to this file.
 name: smb_ur5

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/scenario.schema.json
 # Everything at once on one run: the post on the path, the lamp near the station, a part 2 cm /
 # 5° off, a 3 kg payload the controller is not told about (it estimates it), 10 % slip, noise
 # and a one-period delay.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/scenario.schema.json
 # Sensor noise on the measured state and a one-period actuator delay.
 # Expected: EE RMS <= 10 mm, grasp success.
 name: noise_delay

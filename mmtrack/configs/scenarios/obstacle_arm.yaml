@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/scenario.schema.json
 # Something enters the arm's workspace near the pick station (a hanging lamp, a person's arm)
 # while the arm swings out to the part (straight_pass and pick_and_place plans).
 # Expected: no collision, clearance >= the safety margin, the grasp still succeeds.

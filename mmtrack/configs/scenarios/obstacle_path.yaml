@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/scenario.schema.json
 # A post appears next to the base path 1.5 s before the base reaches it (for the straight_pass
 # and pick_and_place plans: the base drives along y = 0). The base swerves and comes back.
 # Expected: no collision, clearance >= the 0.10 m safety margin.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/scenario.schema.json
 # A wall appears across the base path 1.2 m ahead of the base: no way around within the limits.
 # Expected: a controlled stop within the limits, no collision, reported in the run.
 name: obstacle_wall

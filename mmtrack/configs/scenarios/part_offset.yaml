@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/scenario.schema.json
 # The part is 2 cm and 5° off its planned pose; the robot sees it 1 s before the grasp.
 # Expected: end-effector within 5 mm of the true part for the whole grasp window.
 name: part_offset

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/scenario.schema.json
 # A 3 kg part, attached at the grasp, unknown to the controller's model.
 # Expected: EE RMS <= 10 mm, grasp success (<= 5 mm to the part over the window).
 name: payload

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/scenario.schema.json
 # Skid-steer slip: 10 % longitudinal, and sideways slip growing with turning.
 # Expected: EE RMS <= 10 mm, grasp success.
 name: slip
