@@ -70,6 +70,20 @@ class Limits(ConfigModel):
     base_omega_dot: float = 3.0
     wheel_speed: float = 21.87
 
+    def scaled(self, fraction: float) -> Limits:
+        """Every rate limit (joint speeds, accelerations, torques, base twist and its rates,
+        wheel and tool speed) at ``fraction`` of its value; joint position limits unchanged."""
+        scaled: dict[str, Any] = {}
+        for name in type(self).model_fields:
+            value = getattr(self, name)
+            if not name.startswith("joint_position"):
+                scaled[name] = (
+                    tuple(fraction * v for v in value)
+                    if isinstance(value, tuple)
+                    else fraction * value
+                )
+        return self.model_copy(update=scaled)
+
 
 class Poses(ConfigModel):
     """Named arm configurations [rad]."""
@@ -251,21 +265,10 @@ class RobotModel:
         return np.concatenate(([self.limits.base_v_dot, self.limits.base_omega_dot], self.tau_max))
 
     def derated(self, fraction: float) -> RobotModel:
-        """This robot with every rate limit (joint speeds, accelerations, torques, base twist
-        and its rates, wheel and tool speed) at ``fraction`` of its value; joint position
-        limits unchanged. Shares the pinocchio model."""
-        lim = self.limits
-        scaled: dict[str, Any] = {}
-        for name in type(lim).model_fields:
-            value = getattr(lim, name)
-            if not name.startswith("joint_position"):
-                scaled[name] = (
-                    tuple(fraction * v for v in value)
-                    if isinstance(value, tuple)
-                    else fraction * value
-                )
+        """This robot with every rate limit at ``fraction`` of its value (:meth:`Limits.scaled`);
+        shares the pinocchio model."""
         other = copy.copy(self)
-        other.limits = lim.model_copy(update=scaled)
+        other.limits = self.limits.scaled(fraction)
         return other
 
     # -- the limits as arrays (views of ``limits``, held once) ---------------------

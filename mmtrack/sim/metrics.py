@@ -1,15 +1,14 @@
-"""Tracking errors and their statistics (the numbers reports and benchmarks use)."""
+"""Tracking errors of a run against its reference, per sample (their statistics:
+:mod:`mmtrack.report.statistics`)."""
 
 from __future__ import annotations
-
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout
-from mmtrack.model.trajectory import PHASES, Reference
+from mmtrack.model.trajectory import Reference
 
 ERROR_NAMES = ("ee_position", "ee_orientation", "base_position", "base_heading", "joint_max")
 ERROR_UNITS = ("m", "rad", "m", "rad", "rad")
@@ -39,28 +38,3 @@ def tracking_errors(
     out[:, 3] = np.abs(np.angle(np.exp(1j * (X[:, 2] - reference.base[:, 2]))))
     out[:, 4] = np.abs(X[:, L.q] - reference.q).max(axis=1)
     return out, ee
-
-
-def _stats(values: np.ndarray) -> dict[str, float]:
-    if values.size == 0:
-        return {"rms": float("nan"), "max": float("nan")}
-    return {"rms": float(np.sqrt(np.mean(values**2))), "max": float(np.max(values))}
-
-
-def error_summary(reference: Reference, errors: np.ndarray) -> dict[str, Any]:
-    """RMS and max of every error, overall, in the grasp window, and per phase (SI units)."""
-    summary: dict[str, Any] = {"all": {}, "grasp": {}, "phases": {}}
-    window = np.zeros(len(errors), dtype=bool)
-    if reference.grasp_window is not None:
-        lo, hi = reference.grasp_window
-        window = (reference.t >= lo) & (reference.t <= hi)
-    for j, name in enumerate(ERROR_NAMES):
-        summary["all"][name] = _stats(errors[:, j])
-        summary["grasp"][name] = _stats(errors[window, j])
-    for index, phase in enumerate(PHASES):
-        rows = reference.phase == index
-        if rows.any():
-            summary["phases"][phase] = {
-                n: _stats(errors[rows, j]) for j, n in enumerate(ERROR_NAMES)
-            }
-    return summary
