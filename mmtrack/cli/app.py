@@ -21,6 +21,7 @@ app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help texts say "[m]" for units: never markup
     help="Offline trajectory tracking for non-holonomic mobile manipulators.\n\n"
     + "Exit codes: "
     + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items()),

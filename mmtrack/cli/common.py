@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.text import Text
 
 from mmtrack.cli.console import stderr
 from mmtrack.errors import IOFailure, MmtrackError, UsageError
@@ -29,7 +30,7 @@ def guarded(job: Callable[[], None]) -> None:
     try:
         job()
     except MmtrackError as exc:
-        stderr.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        stderr.print(Text("error: ", style="bold red"), str(exc), sep="", soft_wrap=True)
         raise typer.Exit(exc.exit_code) from None
     except KeyboardInterrupt:
         stderr.print("interrupted")
@@ -38,8 +39,10 @@ def guarded(job: Callable[[], None]) -> None:
         if os.environ.get("MMTRACK_DEBUG"):
             raise
         stderr.print(
-            f"[bold red]internal error:[/] {type(exc).__name__}: {exc} "
+            Text("internal error: ", style="bold red"),
+            f"{type(exc).__name__}: {exc} "
             "(a bug: rerun with MMTRACK_DEBUG=1 for the traceback and report it)",
+            sep="",
             soft_wrap=True,
         )
         raise typer.Exit(1) from None

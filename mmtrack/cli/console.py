@@ -8,23 +8,31 @@ from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Any
 
 from rich.console import Console
-from rich.markup import escape
 from rich.table import Table
+from rich.text import Text
 
 if TYPE_CHECKING:  # the CLI starts without the numerical stack
     from mmtrack.report.statistics import RunStatistics
 
-stderr = Console(stderr=True)
+
+def plain_console(**options: Any) -> Console:
+    """A console that never reads user text as markup, emoji codes or highlighting (a path
+    ``exp[a]/p.csv`` prints as written); styles are set with :class:`rich.text.Text`."""
+    return Console(markup=False, emoji=False, highlight=False, **options)
+
+
+stderr = plain_console(stderr=True)
 
 
 def print_plan_summary(summary: dict[str, Any]) -> None:
     before = summary["duration_input_s"]
     stderr.print(
-        f"[bold]{summary['plan']}[/]: {summary['rows']} rows on {summary['robot']}; "
+        Text(str(summary["plan"]), style="bold"),
+        f": {summary['rows']} rows on {summary['robot']}; "
         f"duration {'untimed' if before is None else f'{before:.2f} s'} → "
         f"{summary['duration_s']:.3f} s (plain TOPP-RA {summary['duration_plain_s']:.3f} s, "
         f"+{summary['margin_overhead_pct']:.2f}% for the dense limit check, "
-        f"{summary['solves']} solves)"
+        f"{summary['solves']} solves)",
     )
     table = Table(title="peak limit usage (1 kHz check)", title_justify="left")
     table.add_column("limit")
@@ -85,7 +93,7 @@ def _plain_progress(done: int, total: int) -> None:
 def print_run_summary(stats: RunStatistics) -> None:
     """The run statistics as a table and a few lines (user text escaped)."""
     table = Table(
-        title=escape(f"{stats.controller}: tracking over {stats.duration_s:.2f} s"),
+        title=f"{stats.controller}: tracking over {stats.duration_s:.2f} s",
         title_justify="left",
     )
     for column in ("error", "RMS (all)", "max (all)", "RMS (grasp)", "max (grasp)"):
@@ -101,7 +109,7 @@ def print_run_summary(stats: RunStatistics) -> None:
             for part in (stats.errors, stats.grasp)
             for key in (rms, peak)
         ]
-        table.add_row(escape(label), *cells)
+        table.add_row(label, *cells)
     stderr.print(table)
     s = stats.scenario
     if s.name != "nominal":
@@ -109,11 +117,9 @@ def print_run_summary(stats: RunStatistics) -> None:
         clearance = "n/a" if s.min_clearance_mm is None else f"{s.min_clearance_mm:.1f} mm"
         stop = "none" if s.controlled_stop_s is None else f"at {s.controlled_stop_s:.2f} s"
         stderr.print(
-            escape(
-                f"scenario {s.name} (seed {s.seed}): grasp to the true part {grasp}, success "
-                f"{s.grasp_success}; min clearance {clearance}; collisions {s.collision_count}; "
-                f"controlled stop {stop}"
-            ),
+            f"scenario {s.name} (seed {s.seed}): grasp to the true part {grasp}, success "
+            f"{s.grasp_success}; min clearance {clearance}; collisions {s.collision_count}; "
+            f"controlled stop {stop}",
             soft_wrap=True,
         )
     solver = stats.solver

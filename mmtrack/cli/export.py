@@ -8,8 +8,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.console import Console
-from rich.markup import escape
 from rich.table import Table
 
 from mmtrack.cli.common import (
@@ -22,7 +20,7 @@ from mmtrack.cli.common import (
     read_binary_input,
     write_text,
 )
-from mmtrack.cli.console import stderr
+from mmtrack.cli.console import plain_console, stderr
 from mmtrack.errors import UsageError
 
 
@@ -93,12 +91,12 @@ def compare(
         elif chosen == "table":
             table = Table(title="runs", title_justify="left")
             for name, unit, _ in COMPARE_COLUMNS:
-                table.add_column(escape(f"{name} [{unit}]" if unit else name))
+                table.add_column(f"{name} [{unit}]" if unit else name)
             for row in rows:
                 table.add_row(
                     *(f"{v:.3f}" if isinstance(v, float) else str(v) for v in row.values())
                 )
-            Console().print(table)
+            plain_console().print(table)
         else:
             raise UsageError(f"--format must be table, csv or json, got {chosen!r}")
 

@@ -21,6 +21,7 @@ from mmtrack.cli.common import (
 )
 from mmtrack.cli.console import PROGRESS, print_run_summary
 from mmtrack.cli.console import progress as progress_bar
+from mmtrack.configs import shipped
 from mmtrack.errors import UsageError
 
 if TYPE_CHECKING:
@@ -53,7 +54,7 @@ def simulate(
         str | None,
         typer.Option(
             "--controller",
-            help="Shipped controller (ltv_mpc, ltv_mpc_precise, ltv_mpc_full, nmpc, nmpc_gn, nmpc_sqp, classical) or YAML",
+            help=f"Shipped controller ({', '.join(shipped('controllers'))}) or a YAML file",
         ),
     ] = None,
     robot: RobotOption = None,
@@ -67,7 +68,10 @@ def simulate(
     ] = None,
     scenario: Annotated[
         list[str] | None,
-        typer.Option("--scenario", help="Shipped scenario name or YAML (repeat to merge)"),
+        typer.Option(
+            "--scenario",
+            help=f"Shipped scenario ({', '.join(shipped('scenarios'))}) or a YAML file; repeat to merge",
+        ),
     ] = None,
     seed: Annotated[int, typer.Option("--seed", help="Seed of every random draw")] = 0,
     json_output: JsonOption = False,

@@ -46,6 +46,24 @@ from mmtrack.model.trajectory import PHASES, Plan, Reference
 
 SCHEMA = "mmtrack/2"
 READABLE = ("mmtrack/1", SCHEMA)  # mmtrack/1: run facts only in the summary (see _upgrade)
+RUN_DATASETS = (  # what every run file holds (both schemas), one row per control step
+    "t",
+    "state",
+    "command",
+    "base_twist_cmd",
+    "wheel_speed_cmd",
+    "joint_position_setpoint",
+    "joint_velocity_setpoint",
+    "torque_cmd",
+    "errors",
+    "min_clearance",
+    "true_part_error",
+    "controller_time",
+    "solve_time",
+    "iterations",
+    "solver_ok",
+    "solver_status",
+)
 JSON_ATTRIBUTES = ("config", "limits", "scenario", "events", "collisions", "footprint_m")
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
@@ -258,8 +276,17 @@ def read_run(
     with _open(path, name) as f:
         if meta.get("kind") != "run" or "run" not in f:
             raise IOFailure(f"{label}: not a run file (kind {meta.get('kind')!r})")
+        missing = [name for name in RUN_DATASETS if name not in f["run"]]
+        if missing:
+            raise IOFailure(f"{label}: damaged run file, no dataset run/{missing[0]}")
         try:
             data = {name: ds[()] for name, ds in f["run"].items()}
         except (KeyError, OSError) as exc:
             raise IOFailure(f"{label}: incomplete or damaged run file ({exc})") from exc
+    steps = {name: len(data[name]) for name in RUN_DATASETS}
+    if len(set(steps.values())) != 1:
+        short = min(steps, key=steps.get)  # type: ignore[arg-type]
+        raise IOFailure(
+            f"{label}: damaged run file, run/{short} has {steps[short]} of {len(data['t'])} steps"
+        )
     return reference, data, meta

@@ -11,11 +11,12 @@ from typing import Any, Self
 from pydantic import Field, model_validator
 
 from mmtrack.config import ConfigModel, load_layers, to_dict
+from mmtrack.configs import shipped
 from mmtrack.control.classical import ClassicalConfig
 from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.factory import CONTROLLERS
 from mmtrack.control.factory import make_controller as build_controller
-from mmtrack.errors import ConfigError, InputError
+from mmtrack.errors import ConfigError, InputError, UsageError
 from mmtrack.io.hdf5 import HDF5_SIGNATURE, read_reference
 from mmtrack.jobs.plan import PlanJobConfig, default_config_path, run_plan
 from mmtrack.model.robot import RobotModel, load_robot
@@ -56,17 +57,13 @@ class SimulateConfig(ConfigModel):
 
 def _shipped_or_file(kind: str, name: str | Path) -> Path:
     """A shipped config of ``kind`` (``controllers``, ``scenarios``) by name, or a YAML path."""
-    shipped = resources.files("mmtrack.configs") / kind
-    candidate = Path(str(shipped / f"{name}.yaml"))
+    candidate = Path(str(resources.files("mmtrack.configs") / kind / f"{name}.yaml"))
     if candidate.is_file():
         return candidate
     path = Path(name)
     if not path.is_file():
-        names = sorted(
-            p.name.removesuffix(".yaml") for p in shipped.iterdir() if p.name.endswith(".yaml")
-        )
         raise ConfigError(
-            f"{kind[:-1]} '{name}': no such file and not shipped ({', '.join(names)})"
+            f"{kind[:-1]} '{name}': no such file and not shipped ({', '.join(shipped(kind))})"
         )
     return path
 
@@ -149,6 +146,8 @@ def run_simulate(
 
     ``data`` holds the input's bytes when it came from stdin.
     """
+    if not 0 <= seed < 2**63:
+        raise UsageError(f"--seed must be an integer in [0, 2^63), got {seed}")
     raw = data if data is not None else _read_bytes(Path(source))
     digest = hashlib.sha256(raw).hexdigest()
     plan: Plan | None = None

@@ -14,16 +14,18 @@ The run's statistics (errors, limits, scenario outcome, solver) are
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from mmtrack.errors import InputError
+from mmtrack.errors import UsageError
 from mmtrack.report.run import RunData
 from mmtrack.sim.metrics import ERROR_NAMES, ERROR_UNITS
 
 HOLD_PREFIXES = ("tau_",)
+MAX_ROWS = 10_000_000  # a resampled table longer than this is a mistake (~1 GB of CSV)
 
 
 @dataclass(frozen=True)
@@ -72,9 +74,13 @@ def error_table(run: RunData) -> Table:
 
 def resample(table: Table, rate: float) -> Table:
     """``table`` at ``rate`` [Hz]: torques held, everything else interpolated linearly."""
-    if not rate > 0:
-        raise InputError(f"--rate must be positive, got {rate}")
     t = table.columns["t"]
+    if not (math.isfinite(rate) and rate > 0):
+        raise UsageError(f"--rate must be a positive number of Hz, got {rate}")
+    if rate * (t[-1] - t[0]) > MAX_ROWS:
+        raise UsageError(
+            f"--rate {rate:g} Hz over {t[-1] - t[0]:.2f} s makes more than {MAX_ROWS:,} rows"
+        )
     t_new = np.arange(0.0, t[-1] + 0.5 / rate, 1.0 / rate)
     t_new = t_new[t_new <= t[-1] + 1e-12]
     held = np.clip(np.searchsorted(t, t_new, side="right") - 1, 0, t.size - 1)
