@@ -67,7 +67,7 @@ def test_refuses_to_overwrite(tmp_path):
 @pytest.mark.parametrize(
     ("args", "code", "message"),
     [
-        (["plan", "no/such/plan.csv"], 3, "cannot read plan"),
+        (["plan", "no/such/plan.csv"], 5, "cannot read plan"),
         (["plan", PLAN, "--robot", "nobot"], 3, "not a shipped robot"),
         (["plan", PLAN, "-o", "/no/such/dir/x.h5"], 5, "no such folder"),
         (["plan", PLAN, "-o", "-", "--json"], 2, "choose one"),

@@ -84,3 +84,52 @@ def test_damaged_run_files_are_io_failures(run_file, tmp_path, damage):
         result = runner.invoke(app, command)
         assert result.exit_code == 5, result.output
         assert "damaged run file" in result.stderr
+
+
+@pytest.mark.parametrize(
+    ("scenario", "message"),
+    [
+        ("payload: {mass: -3.0}", "payload.mass: Input should be greater than or equal to 0"),
+        ("payload: {mass: 1.0, radius: 0}", "payload.radius: Input should be greater than 0"),
+        ("noise: {joint: -0.1}", "noise.joint: Input should be greater than or equal to 0"),
+        ("noise: {joint: .nan}", "noise.joint: Input should be a finite number"),
+        ("slip: {longitudinal: 1.0}", "slip.longitudinal: Input should be less than 1"),
+        ("part: {position_std: -1}", "part.position_std: Input should be greater than or equal"),
+    ],
+)
+def test_scenario_values_out_of_their_domain_are_bad_input(tmp_path, scenario, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text(f"name: bad\n{scenario}\n")
+    result = runner.invoke(app, ["simulate", PLAN, "--scenario", str(path)])
+    assert result.exit_code == 3, result.output
+    assert message in result.stderr.replace("\n", "")
+
+
+def test_robot_limits_must_be_positive(tmp_path):
+    from mmtrack.model.robot import robot_config_path
+
+    text = robot_config_path("smb_ur5").read_text()
+    assert "base_v: 1.0" in text
+    robot = tmp_path / "robot.yaml"
+    urdf = robot_config_path("smb_ur5").with_name("ur5.urdf")
+    robot.write_text(text.replace("base_v: 1.0", "base_v: -1.0").replace("ur5.urdf", str(urdf)))
+    result = runner.invoke(app, ["plan", PLAN, "--robot", str(robot)])
+    assert result.exit_code == 3, result.output
+    assert "limits.base_v: Input should be greater than 0" in result.stderr.replace("\n", "")
+
+
+@pytest.mark.parametrize("offset", ["nan,0,0", "0,inf,0", "0,0"])
+def test_initial_offset_must_be_three_finite_numbers(offset):
+    result = runner.invoke(app, ["simulate", PLAN, "--initial-offset", offset])
+    assert result.exit_code == 2 and "--initial-offset" in result.stderr
+
+
+def test_plant_step_longer_than_the_control_period_is_refused():
+    result = runner.invoke(app, ["simulate", PLAN, "--set", "plant.dt=0.05"])
+    assert result.exit_code == 3 and "longer than the control period" in result.stderr
+
+
+def test_unreadable_inputs_are_io_failures(tmp_path):
+    for command in (["plan", str(tmp_path)], ["simulate", str(tmp_path / "none.h5")]):
+        result = runner.invoke(app, command)
+        assert result.exit_code == 5, (command, result.output)

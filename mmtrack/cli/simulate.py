@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -38,7 +39,7 @@ def _parse_offset(text: str | None) -> InitialOffset | None:
         values = [float(v) for v in text.split(",")]
     except ValueError:
         values = []
-    if len(values) != 3:
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
         raise UsageError(f"--initial-offset expects DX,DY,DTHETA (m, m, rad), got {text!r}")
     return InitialOffset(*values)
 

@@ -16,7 +16,7 @@ from mmtrack.control.classical import ClassicalConfig
 from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.factory import CONTROLLERS
 from mmtrack.control.factory import make_controller as build_controller
-from mmtrack.errors import ConfigError, InputError, UsageError
+from mmtrack.errors import ConfigError, InputError, IOFailure, UsageError
 from mmtrack.io.hdf5 import HDF5_SIGNATURE, read_reference
 from mmtrack.jobs.plan import PlanJobConfig, default_config_path, run_plan
 from mmtrack.model.robot import RobotModel, load_robot
@@ -169,6 +169,10 @@ def run_simulate(
         robot, reference, plan = job.robot, job.result.reference, job.plan
         plan_source = plan.source
     scenario = load_scenarios([scenario_path(n) for n in scenarios]) if scenarios else Scenario()
+    if cfg.plant.dt > reference.dt + 1e-12:
+        raise ConfigError(
+            f"plant.dt {cfg.plant.dt} s is longer than the control period {reference.dt} s"
+        )
     plant = scenario_plant(robot, scenario, cfg.plant)
     controller = make_controller(robot, cfg, scenario)
     run = simulate(robot, plant, reference, controller, offset, progress, scenario, seed)
@@ -179,4 +183,4 @@ def _read_bytes(path: Path) -> bytes:
     try:
         return path.read_bytes()
     except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from exc
+        raise IOFailure(f"{path}: cannot read ({exc.strerror})") from exc

@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 from pydantic import Field, model_validator
 
-from mmtrack.config import ConfigModel, from_dict, load_yaml
+from mmtrack.config import ConfigModel, Positive, from_dict, load_yaml
 from mmtrack.errors import ConfigError, InputError
 
 SHIPPED_ROBOTS = ("smb_ur5",)
@@ -63,12 +63,12 @@ class Limits(ConfigModel):
     joint_torque: tuple[float, ...]
     joint_position_lower: tuple[float, ...] | None = None
     joint_position_upper: tuple[float, ...] | None = None
-    tool_speed: float = 1.0
-    base_v: float = 1.0
-    base_omega: float = 1.5
-    base_v_dot: float = 1.0
-    base_omega_dot: float = 3.0
-    wheel_speed: float = 21.87
+    tool_speed: Positive = 1.0
+    base_v: Positive = 1.0
+    base_omega: Positive = 1.5
+    base_v_dot: Positive = 1.0
+    base_omega_dot: Positive = 3.0
+    wheel_speed: Positive = 21.87
 
     def scaled(self, fraction: float) -> Limits:
         """Every rate limit (joint speeds, accelerations, torques, base twist and its rates,

@@ -30,7 +30,7 @@ from typing import Any
 
 import yaml
 
-from mmtrack.errors import InputError
+from mmtrack.errors import InputError, IOFailure
 from mmtrack.model.trajectory import Plan, Pose
 
 FORMATS = ("csv", "yaml", "json")
@@ -89,7 +89,7 @@ def read_plan_file(path: str | Path, text: str | None = None) -> RawPlan:
         try:
             raw = Path(path).read_bytes()
         except OSError as exc:
-            raise InputError(f"{name}: cannot read plan ({exc.strerror})") from exc
+            raise IOFailure(f"{name}: cannot read plan ({exc.strerror})") from exc
         try:
             text = raw.decode("utf-8")
         except UnicodeDecodeError as exc:

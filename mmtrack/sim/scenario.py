@@ -10,11 +10,11 @@ Units: SI (m, s, rad, kg).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Self
+from typing import Annotated, Any, Self
 
 from pydantic import Field, model_validator
 
-from mmtrack.config import ConfigModel, from_dict, load_yaml
+from mmtrack.config import ConfigModel, NonNegative, Positive, from_dict, load_yaml
 from mmtrack.errors import ConfigError
 from mmtrack.model.collision import Obstacle
 
@@ -29,10 +29,10 @@ class PartOffset(ConfigModel):
 
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     yaw: float = 0.0
-    position_std: float = 0.0
-    yaw_std: float = 0.0
-    perceived_before: float = 1.0
-    perception_noise_std: float = 0.0
+    position_std: NonNegative = 0.0
+    yaw_std: NonNegative = 0.0
+    perceived_before: NonNegative = 1.0
+    perception_noise_std: NonNegative = 0.0
 
 
 class Payload(ConfigModel):
@@ -41,8 +41,8 @@ class Payload(ConfigModel):
     place) and released when the place window ends; ``known_to_controller`` decides
     whether the controller's model carries it too."""
 
-    mass: float = 0.0
-    radius: float = 0.05
+    mass: NonNegative = 0.0
+    radius: Positive = 0.05
     known_to_controller: bool = False
 
 
@@ -51,18 +51,18 @@ class Slip(ConfigModel):
     velocity ``lateral_gain · v · ω`` [m/s] appears in turns. The controller's model
     stays the ideal unicycle."""
 
-    longitudinal: float = 0.0
+    longitudinal: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0  # 1: the base does not move
     lateral_gain: float = 0.0
 
 
 class Noise(ConfigModel):
     """Gaussian noise (standard deviations) on the measured state."""
 
-    position: float = 0.0  # m, base x and y
-    heading: float = 0.0  # rad
-    twist: float = 0.0  # m/s and rad/s
-    joint: float = 0.0  # rad
-    joint_velocity: float = 0.0  # rad/s
+    position: NonNegative = 0.0  # m, base x and y
+    heading: NonNegative = 0.0  # rad
+    twist: NonNegative = 0.0  # m/s and rad/s
+    joint: NonNegative = 0.0  # rad
+    joint_velocity: NonNegative = 0.0  # rad/s
 
 
 class Scenario(ConfigModel):
