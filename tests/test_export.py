@@ -265,3 +265,11 @@ def test_reads_schema_1_run_files(run_file, tmp_path):
     result = runner.invoke(app, ["export", str(old), "--what", "summary"])
     assert result.exit_code == 0, result.output
     assert json.loads(result.stdout) == new
+
+
+def test_statistics_have_one_grasp_and_the_joint_positions(run_file):
+    report = json.loads(runner.invoke(app, ["export", str(run_file)]).stdout)
+    assert report["phases"]["grasp"] == report["grasp"]  # one definition of the grasp window
+    positions = {k: v for k, v in report["limits"].items() if k.startswith("joint_position:")}
+    assert len(positions) == 6
+    assert all(0 < v["peak_pct"] < 100 for v in positions.values())

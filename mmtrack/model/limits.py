@@ -1,7 +1,8 @@
 """Limit usage of a sampled motion: one place that knows every limit of the robot.
 
 Usage is ``|value| / limit`` per sample; 1.0 means exactly at the limit. The
-names are stable (reports, JSON and tests use them): ``joint_velocity:<joint>``,
+names are stable (reports, JSON and tests use them): ``joint_position:<joint>`` (distance
+from mid-range over half the range: 1.0 at either limit), ``joint_velocity:<joint>``,
 ``joint_acceleration:<joint>``, ``joint_torque:<joint>``, ``base_v``,
 ``base_omega``, ``base_v_dot``, ``base_omega_dot``, ``wheel_speed``,
 ``tool_speed``, and inside the grasp/place windows ``window_base_v`` and
@@ -54,6 +55,7 @@ class MotionSamples:
     qdd: np.ndarray | None = None
     tool_speed: np.ndarray | None = None
     in_window: np.ndarray | None = None
+    q: np.ndarray | None = None  # joint positions [rad]: usage |q − mid| / half-range
 
 
 def usage_series(
@@ -61,6 +63,11 @@ def usage_series(
 ) -> dict[str, np.ndarray]:
     """Per-sample usage of every limit ``m`` has samples of (fractions, K each)."""
     out: dict[str, np.ndarray] = {}
+    if m.q is not None and lim.joint_position_lower and lim.joint_position_upper:
+        lower, upper = np.asarray(lim.joint_position_lower), np.asarray(lim.joint_position_upper)
+        mid, half = 0.5 * (upper + lower), 0.5 * (upper - lower)
+        for j, name in enumerate(joints):  # 100 % at either limit, 0 % mid-range
+            out[f"joint_position:{name}"] = np.abs(m.q[:, j] - mid[j]) / half[j]
     for j, name in enumerate(joints):
         out[f"joint_velocity:{name}"] = np.abs(m.qd[:, j]) / lim.joint_velocity[j]
         if m.qdd is not None:

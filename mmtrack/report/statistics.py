@@ -112,7 +112,6 @@ class RunStatistics:
     phases: dict[str, ErrorStats]
     limits: dict[str, LimitUsage]
     violations: list[str]
-    joint_position_violation_deg: float | None
     scenario: ScenarioOutcome
     solver: SolverStats
     wall_s: float
@@ -147,18 +146,9 @@ def limit_usage(run: RunData) -> dict[str, np.ndarray]:
         qd=d["state"][:, L.qd],
         tau=d["command"][:, L.tau],
         wheel_speed=d["wheel_speed_cmd"],
+        q=d["state"][:, L.q],
     )
     return usage_series(run.limits, run.joints, samples, WindowLimits())
-
-
-def _position_violation(run: RunData) -> float | None:
-    """Largest joint position beyond its limit [rad] (0: inside), None if not recorded."""
-    lim = run.limits
-    if lim.joint_position_lower is None or lim.joint_position_upper is None:
-        return None
-    q = run.data["state"][:, StateLayout(len(run.joints)).q]
-    lower, upper = np.asarray(lim.joint_position_lower), np.asarray(lim.joint_position_upper)
-    return float(np.maximum(np.maximum(q - upper, lower - q), 0.0).max())
 
 
 def _scenario(run: RunData, grasp: np.ndarray) -> ScenarioOutcome:
@@ -193,7 +183,8 @@ def run_statistics(run: RunData) -> RunStatistics:
     assert overall is not None  # a run has at least one sample
     phases = {}
     for index, phase in enumerate(PHASES):
-        stats = ErrorStats.of(errors[ref.phase == index])
+        rows = grasp if phase == "grasp" else ref.phase == index  # one grasp definition
+        stats = ErrorStats.of(errors[rows])
         if stats is not None:
             phases[phase] = stats
     return RunStatistics(
@@ -212,9 +203,6 @@ def run_statistics(run: RunData) -> RunStatistics:
             for name, u in usage.items()
         },
         violations=sorted(name for name, u in usage.items() if u.max() > VIOLATION),
-        joint_position_violation_deg=None
-        if (position := _position_violation(run)) is None
-        else DEG * position,
         scenario=_scenario(run, grasp),
         solver=SolverStats(
             float(np.median(ms)),
