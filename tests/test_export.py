@@ -273,3 +273,19 @@ def test_statistics_have_one_grasp_and_the_joint_positions(run_file):
     positions = {k: v for k, v in report["limits"].items() if k.startswith("joint_position:")}
     assert len(positions) == 6
     assert all(0 < v["peak_pct"] < 100 for v in positions.values())
+
+
+def test_every_dataset_has_one_unit_per_column(run_file):
+    with h5py.File(run_file) as f:
+
+        def check(name, obj):
+            if isinstance(obj, h5py.Dataset):
+                names = json.loads(obj.attrs["names"])
+                units = json.loads(obj.attrs["column_units"])
+                assert len(units) == len(names), name
+
+        f.visititems(check)
+        assert json.loads(f["reference/ee"].attrs["column_units"]) == ["m"] * 3 + ["1"] * 4
+        state = json.loads(f["run/state"].attrs["column_units"])
+        assert state[:5] == ["m", "m", "rad", "m/s", "rad/s"] and state[-1] == "rad/s"
+        assert f["run/torque_cmd"].attrs["units"] == "N m"

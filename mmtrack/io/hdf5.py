@@ -68,14 +68,15 @@ JSON_ATTRIBUTES = ("config", "limits", "scenario", "events", "collisions", "foot
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
 _AXES3 = ["x", "y", "theta"]
+Units = str | list[str]  # one unit for every column, or one per column
 
 
-def _columns(ref_names: tuple[str, ...]) -> dict[str, tuple[str, list[str]]]:
+def _columns(ref_names: tuple[str, ...]) -> dict[str, tuple[Units, list[str]]]:
     joints = list(ref_names)
     return {
         "t": ("s", ["t"]),
         "s": ("1", ["s"]),
-        "base": ("m, m, rad", _AXES3),
+        "base": (["m", "m", "rad"], _AXES3),
         "v": ("m/s", ["v"]),
         "omega": ("rad/s", ["omega"]),
         "v_dot": ("m/s^2", ["v_dot"]),
@@ -84,7 +85,7 @@ def _columns(ref_names: tuple[str, ...]) -> dict[str, tuple[str, list[str]]]:
         "qd": ("rad/s", joints),
         "qdd": ("rad/s^2", joints),
         "tau": ("N m", joints),
-        "ee": ("m, 1", ["x", "y", "z", "qx", "qy", "qz", "qw"]),
+        "ee": (["m"] * 3 + ["1"] * 4, ["x", "y", "z", "qx", "qy", "qz", "qw"]),
         "wheel_speed": ("rad/s", ["right", "left"]),
         "gripper": ("1", ["gripper"]),
         "phase": ("1", ["phase"]),
@@ -92,12 +93,16 @@ def _columns(ref_names: tuple[str, ...]) -> dict[str, tuple[str, list[str]]]:
 
 
 def _write_dataset(
-    group: h5py.Group, name: str, data: np.ndarray, units: str, names: list[str]
+    group: h5py.Group, name: str, data: np.ndarray, units: Units, names: list[str]
 ) -> None:
+    """One dataset with its column ``names`` and units: ``units`` the one unit of every
+    column, or one per column; ``column_units`` (JSON) always one per column."""
     data = np.asarray(data)
     chunks = (min(len(data), 1024), *data.shape[1:]) if data.size else None
     ds = group.create_dataset(name, data=data, compression="gzip", chunks=chunks)
-    ds.attrs["units"] = units
+    per_column = list(units) if isinstance(units, list) else [units] * len(names)
+    ds.attrs["units"] = per_column[0] if len(set(per_column)) == 1 else ", ".join(per_column)
+    ds.attrs["column_units"] = json.dumps(per_column)
     ds.attrs["names"] = json.dumps(names)
 
 
@@ -141,7 +146,7 @@ def _write_reference_group(f: h5py.File, reference: Reference) -> None:
 
 def _write_plan_group(f: h5py.File, plan: Plan) -> None:
     p = f.create_group("plan")
-    _write_dataset(p, "base", plan.base, "m, m, rad", _AXES3)
+    _write_dataset(p, "base", plan.base, ["m", "m", "rad"], _AXES3)
     _write_dataset(p, "q", plan.q, "rad", list(plan.joint_names))
     _write_dataset(p, "gripper", plan.gripper, "1", ["gripper"])
     phase = np.array([PHASES.index(x) for x in plan.phase], np.int8)
@@ -162,7 +167,7 @@ def write_reference(path: Path, reference: Reference, plan: Plan, meta: dict[str
 def write_run(
     path: Path,
     reference: Reference,
-    datasets: dict[str, tuple[np.ndarray, str, list[str]]],
+    datasets: dict[str, tuple[np.ndarray, Units, list[str]]],
     meta: dict[str, Any],
     plan: Plan | None = None,
 ) -> None:

@@ -30,6 +30,12 @@ class StateLayout:
         self.base_input = slice(0, 2)
         self.tau = slice(2, 2 + n)
 
+    def units(self) -> tuple[list[str], list[str]]:
+        """Units of each state and input column."""
+        n = self.n
+        state = ["m", "m", "rad", "m/s", "rad/s", *["rad"] * n, *["rad/s"] * n]
+        return state, ["m/s^2", "rad/s^2", *["N m"] * n]
+
     def names(self, joints: tuple[str, ...]) -> tuple[list[str], list[str]]:
         """Column names of the state and the input."""
         state = ["x", "y", "theta", "v", "omega", *joints, *(f"{j}_dot" for j in joints)]

@@ -18,7 +18,7 @@ from mmtrack.model.trajectory import Reference
 from mmtrack.sim.loop import Run
 from mmtrack.sim.metrics import ERROR_NAMES, ERROR_UNITS
 
-Datasets = dict[str, tuple[np.ndarray, str, list[str]]]
+Datasets = dict[str, tuple[np.ndarray, str | list[str], list[str]]]  # array, units, names
 
 
 @dataclass(frozen=True)
@@ -51,19 +51,20 @@ def run_datasets(robot: RobotModel, run: Run) -> Datasets:
     """The ``run/`` group of ``run``: name → (array, units, column names)."""
     L = StateLayout(robot.n_arm)
     state_names, input_names = L.names(robot.joint_names)
+    state_units, input_units = L.units()
     joints = list(robot.joint_names)
     twist = run.setpoint[:, L.twist]
     right, left = robot.wheel_speeds(twist[:, 0], twist[:, 1])
     return {
         "t": (run.t, "s", ["t"]),
-        "state": (run.state, "m, m, rad, m/s, rad/s, rad, rad/s", state_names),
-        "command": (run.command, "m/s^2, rad/s^2, N m", input_names),
-        "base_twist_cmd": (twist, "m/s, rad/s", ["v", "omega"]),
+        "state": (run.state, state_units, state_names),
+        "command": (run.command, input_units, input_names),
+        "base_twist_cmd": (twist, ["m/s", "rad/s"], ["v", "omega"]),
         "wheel_speed_cmd": (np.column_stack((right, left)), "rad/s", ["right", "left"]),
         "joint_position_setpoint": (run.setpoint[:, L.q], "rad", joints),
         "joint_velocity_setpoint": (run.setpoint[:, L.qd], "rad/s", joints),
         "torque_cmd": (run.command[:, L.tau], "N m", joints),
-        "errors": (run.errors, ", ".join(ERROR_UNITS), list(ERROR_NAMES)),
+        "errors": (run.errors, list(ERROR_UNITS), list(ERROR_NAMES)),
         "min_clearance": (run.min_clearance, "m", ["min_clearance"]),
         "true_part_error": (run.true_part_error, "m", ["true_part_error"]),
         "controller_time": (run.controller_seconds, "s", ["controller_time"]),
