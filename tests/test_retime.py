@@ -119,3 +119,14 @@ def test_infeasible_torque_names_constraint_and_row(robot, straight_plan):
     weak = with_limits(robot, joint_torque=tuple(torque))
     with pytest.raises(InfeasibleError, match=r"row \d+.*joint_torque:shoulder_lift_joint"):
         retime(weak, straight_plan)
+
+
+def test_the_time_grid_is_uniform_and_ends_at_rest(robot, straight_plan):
+    """``dt`` means what it says: every sample one period after the previous; the last one
+    holds the final state, at rest."""
+    result = retime(robot, straight_plan)
+    ref = result.reference
+    np.testing.assert_allclose(np.diff(ref.t), ref.dt, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ref.v[-1], 0.0, atol=1e-9)
+    np.testing.assert_allclose(ref.qd[-1], 0.0, atol=1e-9)
+    assert ref.duration == pytest.approx(ref.dt * (len(ref.t) - 1))

@@ -235,11 +235,11 @@ def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> Re
     _check_admissible(plan, path, grid, cfg)
     limited = robot.derated(1.0 - cfg.headroom) if cfg.headroom else robot
     first, timing, check = _refine(robot, limited, path, plan, grid, cfg)
-    n_samples = int(np.floor(timing.duration / cfg.dt + 1e-9)) + 1
+    # a uniform grid of period dt: the last sample, up to one period after the motion ends,
+    # holds its final state (the controller and the plant step a whole period every sample)
+    n_samples = int(np.ceil(timing.duration / cfg.dt - 1e-9)) + 1
     t = np.arange(n_samples) * cfg.dt
-    if timing.duration - t[-1] > 1e-9:
-        t = np.append(t, timing.duration)
-    arrays, samples = sample(robot, path, plan, timing, t, cfg.window)
+    arrays, samples = sample(robot, path, plan, timing, np.minimum(t, timing.duration), cfg.window)
     right, left = robot.wheel_speeds(arrays["v"], arrays["omega"])
     reference = Reference(
         dt=cfg.dt,
