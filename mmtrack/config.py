@@ -17,6 +17,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from mmtrack.errors import ConfigError
+from mmtrack.io.text import load_yaml_text
 
 M = TypeVar("M", bound=BaseModel)
 Positive = Annotated[float, Field(gt=0.0)]
@@ -30,7 +31,7 @@ def load_yaml(path: Path) -> Any:
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read ({exc.strerror})") from exc
     try:
-        return yaml.safe_load(text)
+        return load_yaml_text(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML ({exc})") from exc
 
@@ -114,7 +115,7 @@ def apply_overrides(data: Mapping[str, Any] | None, overrides: Sequence[str]) ->
         if not sep or not key.strip():
             raise ConfigError(f"--set expects key.path=value, got {item!r}")
         try:
-            value = yaml.safe_load(raw) if raw.strip() else None
+            value = load_yaml_text(raw) if raw.strip() else None
         except yaml.YAMLError as exc:
             raise ConfigError(f"--set {key}: cannot parse value {raw!r}") from exc
         node = result

@@ -133,3 +133,26 @@ def test_unreadable_inputs_are_io_failures(tmp_path):
     for command in (["plan", str(tmp_path)], ["simulate", str(tmp_path / "none.h5")]):
         result = runner.invoke(app, command)
         assert result.exit_code == 5, (command, result.output)
+
+
+def test_exponents_without_a_dot_are_numbers():
+    from mmtrack.jobs.simulate import load_simulate_config
+
+    cfg = load_simulate_config(None, None, ["mpc.slack_weight=1e5", "mpc.slack_linear=2.0e7"])
+    assert cfg.mpc.slack_weight == 1e5 and cfg.mpc.slack_linear == 2e7
+    result = runner.invoke(app, ["plan", PLAN, "--set", "retime.gridpoints=1e3"])
+    assert (
+        result.exit_code == 3
+        and "retime.gridpoints: Input should be a valid integer" in result.stderr
+    )
+
+
+def test_duplicate_keys_are_refused(tmp_path):
+    scenario = tmp_path / "twice.yaml"
+    scenario.write_text("name: twice\npayload: {mass: 1.0}\npayload: {mass: 2.0}\n")
+    result = runner.invoke(app, ["simulate", PLAN, "--scenario", str(scenario)])
+    assert result.exit_code == 3 and "duplicate key 'payload'" in result.stderr
+    plan = tmp_path / "plan.json"
+    plan.write_text('{"points": [], "points": []}')
+    result = runner.invoke(app, ["plan", str(plan)])
+    assert result.exit_code == 3 and "duplicate key 'points'" in result.stderr

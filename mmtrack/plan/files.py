@@ -31,6 +31,7 @@ from typing import Any
 import yaml
 
 from mmtrack.errors import InputError, IOFailure
+from mmtrack.io.text import load_json_text, load_yaml_text
 from mmtrack.model.trajectory import Plan, Pose
 
 FORMATS = ("csv", "yaml", "json")
@@ -69,12 +70,12 @@ def parse_plan_text(text: str, fmt: str, source: str = "<memory>") -> RawPlan:
         return _parse_csv(text, source)
     if fmt == "json":
         try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
+            data = load_json_text(text)
+        except ValueError as exc:
             raise InputError(f"{source}: not valid JSON ({exc})") from exc
     elif fmt == "yaml":
         try:
-            data = yaml.safe_load(text)
+            data = load_yaml_text(text)
         except yaml.YAMLError as exc:
             raise InputError(f"{source}: not valid YAML ({exc})") from exc
     else:

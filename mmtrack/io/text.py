@@ -1,0 +1,57 @@
+"""YAML and JSON text read strictly, the same way for plans and configs (the only YAML
+loader of mmtrack).
+
+* YAML numbers follow YAML 1.2: ``1e5`` and ``1.0e5`` are numbers (PyYAML's YAML 1.1 rules
+  read them as strings; only ``1.0e+5`` parsed);
+* a key given twice in one mapping is an error, in YAML and in JSON (the last one silently
+  won), with its line;
+* YAML never constructs objects (safe loading only).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from typing import Any
+
+import yaml
+
+# YAML 1.2 core-schema floats with an exponent and no dot (the 1.1 resolver needs the dot)
+_FLOAT_12 = re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$")
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """Safe loading with YAML 1.2 exponent floats and duplicate keys refused."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r}", key_node.start_mark
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+_StrictLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12, list("-+0123456789."))
+
+
+def load_yaml_text(text: str) -> Any:
+    """The data of YAML ``text``; raises :class:`yaml.YAMLError` on bad YAML or a duplicate key."""
+    return yaml.load(text, Loader=_StrictLoader)
+
+
+def _unique(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"duplicate key {key!r}")
+        out[key] = value
+    return out
+
+
+def load_json_text(text: str) -> Any:
+    """The data of JSON ``text``; raises :class:`ValueError` on bad JSON or a duplicate key."""
+    return json.loads(text, object_pairs_hook=_unique)
