@@ -37,7 +37,7 @@ SEED = 7
 # obstacle positions of obstacle_path are laid out for the plans driving along y = 0
 SCENARIO_PLANS = {"obstacle_path": ("straight_pass.yaml", "pick_and_place.yaml")}
 TIMING_DATASETS = ("run/controller_time", "run/solve_time")
-TIMING_SUMMARY_KEYS = ("controller_ms", "wall_s", "real_time_factor")  # and every "*_ms"
+TIMING_SUMMARY_KEYS = ("wall_s", "real_time_factor")  # and every "*_ms"
 RELATIVE_TOLERANCE = 1e-6  # off the recording platform
 
 

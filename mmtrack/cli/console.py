@@ -11,6 +11,8 @@ from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
+from mmtrack.errors import UsageError
+
 if TYPE_CHECKING:  # the CLI starts without the numerical stack
     from mmtrack.report.statistics import RunStatistics
 
@@ -59,6 +61,8 @@ def progress(mode: str) -> Iterator[Callable[[int, int], None] | None]:
     """Progress on stderr: ``auto`` a rich bar on a terminal (nothing elsewhere), ``plain``
     one line (``simulating DONE/TOTAL``) at the first step and every tenth of the run, for
     logs and scripts waiting for the loop to start; ``off`` nothing."""
+    if mode not in PROGRESS:
+        raise UsageError(f"--progress must be one of {', '.join(PROGRESS)}, got {mode!r}")
     if mode == "plain":
         yield _plain_progress
         return

@@ -20,7 +20,7 @@ from mmtrack.cli.common import (
     guarded,
     hdf5_target,
 )
-from mmtrack.cli.console import PROGRESS, print_run_summary
+from mmtrack.cli.console import print_run_summary
 from mmtrack.cli.console import progress as progress_bar
 from mmtrack.configs import shipped
 from mmtrack.errors import UsageError
@@ -44,46 +44,55 @@ def _parse_offset(text: str | None) -> InitialOffset | None:
     return InitialOffset(*values)
 
 
+InputArgument = Annotated[
+    str, typer.Argument(help="Reference HDF5 from `mmtrack plan`, or a plan file; - for stdin")
+]
+OutputOption = Annotated[
+    str | None, typer.Option("-o", "--output", help="Run HDF5 file, - for stdout")
+]
+ControllerOption = Annotated[
+    str | None,
+    typer.Option(
+        "--controller",
+        help=f"Shipped controller ({', '.join(shipped('controllers'))}) or a YAML file",
+    ),
+]
+ConfigOption = Annotated[
+    Path | None, typer.Option("--config", help="YAML with plan/retime options")
+]
+OffsetOption = Annotated[
+    str | None,
+    typer.Option("--initial-offset", help="Initial base error DX,DY,DTHETA [m, m, rad]"),
+]
+ScenarioOption = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--scenario",
+        help=f"Shipped scenario ({', '.join(shipped('scenarios'))}) or a YAML file; repeat to merge",
+    ),
+]
+SeedOption = Annotated[int, typer.Option("--seed", help="Seed of every random draw")]
+QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="No progress or summary")]
+ProgressOption = Annotated[
+    str,
+    typer.Option("--progress", help="auto (a bar on a terminal) | plain (lines, for logs) | off"),
+]
+
+
 def simulate(
-    input_file: Annotated[
-        str, typer.Argument(help="Reference HDF5 from `mmtrack plan`, or a plan file; - for stdin")
-    ],
-    output: Annotated[
-        str | None, typer.Option("-o", "--output", help="Run HDF5 file, - for stdout")
-    ] = None,
-    controller: Annotated[
-        str | None,
-        typer.Option(
-            "--controller",
-            help=f"Shipped controller ({', '.join(shipped('controllers'))}) or a YAML file",
-        ),
-    ] = None,
+    input_file: InputArgument,
+    output: OutputOption = None,
+    controller: ControllerOption = None,
     robot: RobotOption = None,
-    config: Annotated[
-        Path | None, typer.Option("--config", help="YAML with plan/retime options")
-    ] = None,
+    config: ConfigOption = None,
     set_: SetOption = None,
-    initial_offset: Annotated[
-        str | None,
-        typer.Option("--initial-offset", help="Initial base error DX,DY,DTHETA [m, m, rad]"),
-    ] = None,
-    scenario: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--scenario",
-            help=f"Shipped scenario ({', '.join(shipped('scenarios'))}) or a YAML file; repeat to merge",
-        ),
-    ] = None,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of every random draw")] = 0,
+    initial_offset: OffsetOption = None,
+    scenario: ScenarioOption = None,
+    seed: SeedOption = 0,
     json_output: JsonOption = False,
     force: ForceOption = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress or summary")] = False,
-    progress: Annotated[
-        str,
-        typer.Option(
-            "--progress", help="auto (a bar on a terminal) | plain (lines, for logs) | off"
-        ),
-    ] = "auto",
+    quiet: QuietOption = False,
+    progress: ProgressOption = "auto",
 ) -> None:
     """Track a retimed reference in closed loop (LTV-MPC on the kinodynamic plant)."""
 
@@ -95,8 +104,6 @@ def simulate(
         cfg = load_simulate_config(config, controller, set_ or [], robot)
         data = sys.stdin.buffer.read() if input_file == "-" else None
         source = "<stdin>" if input_file == "-" else input_file
-        if progress not in PROGRESS:
-            raise UsageError(f"--progress must be one of {', '.join(PROGRESS)}, got {progress!r}")
         with progress_bar("off" if quiet and progress == "auto" else progress) as update:
             result = run_simulate(source, cfg, data, offset, update, scenario, seed)
         statistics = result.statistics

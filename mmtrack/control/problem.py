@@ -83,7 +83,7 @@ class TrackingProblem:
         hi = np.concatenate(([lim.base_v, lim.base_omega], robot.q_upper, robot.qd_max))
         shrink = config.state_margin * 0.5 * (hi - lo)
         self.x_lo, self.x_hi = lo + shrink, hi - shrink
-        self.bounded = np.r_[L.twist.start, L.twist.stop - 1, np.arange(L.q.start, L.nx)]
+        self.bounded = np.arange(L.twist.start, L.nx)  # v, ω, q, q̇
         reserve = np.ones(L.nx)
         reserve[L.qd] = config.avoid_speed_fraction
         self.avoiding_bounds = reserve[self.bounded] * self.x_lo, reserve[self.bounded] * self.x_hi

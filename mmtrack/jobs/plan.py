@@ -56,7 +56,7 @@ class PlanJob:
             "source": self.plan.source,
             "config": to_dict(self.config),
             "limits": {
-                **to_dict(self.robot.config.limits),
+                **to_dict(self.robot.limits),
                 "window": to_dict(self.config.retime.window),
             },
             "summary": summary,

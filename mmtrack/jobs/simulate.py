@@ -23,7 +23,7 @@ from mmtrack.model.robot import RobotModel, load_robot
 from mmtrack.model.trajectory import Plan, Reference
 from mmtrack.plan.retime import RetimeConfig
 from mmtrack.plan.validate import ImportConfig
-from mmtrack.report.run import Datasets, RunData, run_data, run_datasets
+from mmtrack.report.run import Datasets, RunData, run_data, run_datasets, run_metadata
 from mmtrack.report.statistics import RunStatistics, run_statistics
 from mmtrack.sim.controller import Controller
 from mmtrack.sim.loop import InitialOffset, Run, simulate
@@ -110,19 +110,19 @@ class SimulateJob:
 
     def file_metadata(self, command_line: str) -> dict[str, Any]:
         """Root metadata of the run file (the statistics go to ``summary/``)."""
-        meta = {
-            "scenario": to_dict(self.scenario),
+        job = {
             "command_line": command_line,
             "input_sha256": self.input_sha256,
-            "source": self.source,
             "config": to_dict(self.config),
         }
-        return self.data(meta).meta
+        return {**self._meta(), **job, **run_metadata(self.robot, self.run)}
 
-    def data(self, meta: dict[str, Any] | None = None) -> RunData:
+    def _meta(self) -> dict[str, Any]:
+        return {"scenario": to_dict(self.scenario), "source": self.source}
+
+    def data(self) -> RunData:
         """The run as its file holds it."""
-        base = {"scenario": to_dict(self.scenario), "source": self.source} | (meta or {})
-        return run_data(self.robot, self.reference, self.run, base)
+        return run_data(self.robot, self.reference, self.run, self._meta())
 
     @property
     def statistics(self) -> RunStatistics:

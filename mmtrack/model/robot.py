@@ -39,20 +39,12 @@ class MountPose(ConfigModel):
 class BaseParams(ConfigModel):
     """Mobile base: rigid box on a unicycle (skid-steer) drive."""
 
-    mass: float = 109.0
-    size: tuple[float, float, float] = (0.84, 0.84, 0.41)
+    mass: Positive = 109.0
+    size: tuple[Positive, Positive, Positive] = (0.84, 0.84, 0.41)
     com: tuple[float, float, float] = (0.0, 0.0, 0.205)
-    wheel_radius: float = 0.2032
-    track_width: float = 0.72
+    wheel_radius: Positive = 0.2032
+    track_width: Positive = 0.72
     mount: MountPose = Field(default_factory=MountPose)
-
-    @model_validator(mode="after")
-    def _check(self) -> Self:
-        if self.mass <= 0 or min(self.size) <= 0:
-            raise ValueError("base mass and size must be positive")
-        if self.wheel_radius <= 0 or self.track_width <= 0:
-            raise ValueError("wheel_radius and track_width must be positive")
-        return self
 
 
 class Limits(ConfigModel):
@@ -179,7 +171,8 @@ def _build_model(config: RobotConfig, urdf: Path) -> pin.Model:
 
 
 class _LimitArray:
-    """A per-joint limit of :attr:`RobotModel.limits` as an array (read-only view)."""
+    """A per-joint limit of :attr:`RobotModel.limits` as a read-only array, made when the
+    limits are set (the MPC step and the loop read them every period)."""
 
     def __init__(self, field_name: str, doc: str) -> None:
         self.field_name, self.__doc__ = field_name, doc
@@ -195,7 +188,29 @@ class _LimitArray:
     ) -> np.ndarray | _LimitArray:
         if robot is None:  # looked up on the class
             return self
-        return np.array(getattr(robot.limits, self.field_name))
+        return robot._limit_arrays[self.field_name]
+
+
+def _resolved(limits: Limits, model: pin.Model) -> Limits:
+    """``limits`` with the joint position limits from the URDF where the YAML has none."""
+    lower = limits.joint_position_lower or tuple(model.lowerPositionLimit[4:])
+    upper = limits.joint_position_upper or tuple(model.upperPositionLimit[4:])
+    return limits.model_copy(
+        update={
+            "joint_position_lower": tuple(float(v) for v in lower),
+            "joint_position_upper": tuple(float(v) for v in upper),
+        }
+    )
+
+
+def _arrays(limits: Limits) -> dict[str, np.ndarray]:
+    """The per-joint limits as read-only arrays."""
+    out = {}
+    for name, value in limits.model_dump().items():
+        if isinstance(value, tuple | list):
+            out[name] = np.array(value, dtype=float)
+            out[name].setflags(write=False)
+    return out
 
 
 def _check(robot: RobotModel) -> None:
@@ -244,16 +259,16 @@ class RobotModel:
         self.ee_frame_id = self.model.getFrameId(config.ee_frame)
         self.wheel_radius = config.base.wheel_radius
         self.track_width = config.base.track_width
-        lim = config.limits  # joint position limits from the URDF unless the YAML sets them
-        lower = lim.joint_position_lower or tuple(self.model.lowerPositionLimit[4:])
-        upper = lim.joint_position_upper or tuple(self.model.upperPositionLimit[4:])
-        self.limits = lim.model_copy(
-            update={
-                "joint_position_lower": tuple(float(v) for v in lower),
-                "joint_position_upper": tuple(float(v) for v in upper),
-            }
-        )
+        self.limits = _resolved(config.limits, self.model)
         _check(self)
+
+    @property
+    def limits(self) -> Limits:
+        return self._limits
+
+    @limits.setter
+    def limits(self, limits: Limits) -> None:
+        self._limits, self._limit_arrays = limits, _arrays(limits)
 
     @property
     def name(self) -> str:
@@ -277,10 +292,6 @@ class RobotModel:
     qd_max = _LimitArray("joint_velocity", "Joint speed limits [rad/s].")
     qdd_max = _LimitArray("joint_acceleration", "Joint acceleration limits [rad/s²].")
     tau_max = _LimitArray("joint_torque", "Joint torque limits [N m].")
-
-    def limits_dict(self) -> dict[str, object]:
-        """The limits as recorded in files (SI units, joint position limits resolved)."""
-        return self.limits.model_dump(mode="json")
 
     # -- state conversions ------------------------------------------------
     def configuration(self, base: np.ndarray, q: np.ndarray) -> np.ndarray:

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from mmtrack.config import from_dict
+from mmtrack.config import from_dict, to_dict
 from mmtrack.model.robot import Limits, RobotModel
 from mmtrack.model.state import StateLayout
 from mmtrack.model.trajectory import Reference
@@ -81,7 +81,7 @@ def run_metadata(robot: RobotModel, run: Run) -> dict[str, Any]:
         "controller": run.controller,
         "robot": robot.name,
         "seed": run.seed,
-        "limits": robot.limits_dict(),
+        "limits": to_dict(robot.limits),
         "footprint_m": list(robot.config.base.size[:2]),  # base length, width
         "wall_s": run.wall_seconds,
         "events": run.events,

@@ -12,7 +12,7 @@ from threadpoolctl import threadpool_limits
 
 from mmtrack.errors import SolverError
 from mmtrack.model.robot import RobotModel
-from mmtrack.model.state import StateLayout, reference_trajectory
+from mmtrack.model.state import reference_trajectory
 from mmtrack.model.trajectory import Reference
 from mmtrack.sim.controller import Controller, ControlOutput
 from mmtrack.sim.metrics import tracking_errors
@@ -111,12 +111,12 @@ class _Log:
         self.status.append(out.status)
 
 
-def _check_finite(robot: RobotModel, x: np.ndarray, t: float, controller: str) -> None:
+def _check_finite(robot: RobotModel, qd_slice: slice, x: np.ndarray, t: float, name: str) -> None:
     """Raise if the loop diverged: a state not finite or joint speeds beyond RUNAWAY× limits."""
-    qd = x[StateLayout(robot.n_arm).qd]
+    qd = x[qd_slice]
     if not np.isfinite(x).all() or np.any(np.abs(qd) > RUNAWAY * robot.qd_max):
         raise SolverError(
-            f"the closed loop diverged at t = {t:.2f} s (controller {controller}): joint speeds "
+            f"the closed loop diverged at t = {t:.2f} s (controller {name}): joint speeds "
             f"beyond {RUNAWAY:.0f}× their limits or a state no longer finite"
         )
 
@@ -153,7 +153,7 @@ def _closed_loop(
         log.record(k, u, out, seconds)
         if k < K - 1:
             x = plant.advance(x, u, reference.dt)
-            _check_finite(robot, x, float(reference.t[k + 1]), controller.name)
+            _check_finite(robot, plant.layout.qd, x, float(reference.t[k + 1]), controller.name)
         u_prev = u
         if progress is not None:
             progress(k + 1, K)

@@ -18,14 +18,13 @@ actuator limits before they act.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Protocol, Self, TypeVar
+from typing import Protocol, TypeVar
 
 import numpy as np
 import pinocchio as pin
-from pydantic import model_validator
 from scipy.linalg.lapack import dpotrf, dpotrs
 
-from mmtrack.config import ConfigModel
+from mmtrack.config import ConfigModel, Positive
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout
 
@@ -39,14 +38,8 @@ class PlantConfig(ConfigModel):
     saturate : clip torques and base accelerations at their limits
     """
 
-    dt: float = 0.001
+    dt: Positive = 0.001
     saturate: bool = True
-
-    @model_validator(mode="after")
-    def _check(self) -> Self:
-        if self.dt <= 0:
-            raise ValueError("plant dt must be positive")
-        return self
 
 
 class _Vector(Protocol):
@@ -68,6 +61,17 @@ def rk4(f: Callable[[V], V], x: V, h: float) -> V:
     k3 = f(x + 0.5 * h * k2)
     k4 = f(x + h * k3)
     return x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def _scaled_arm(model: pin.Model, mass_scale: float, inertia_scale: float) -> pin.Model:
+    """A copy of ``model`` with the arm links' masses and rotational inertias scaled."""
+    scaled = pin.Model(model)
+    for j in range(2, scaled.njoints):  # arm joints (0: universe, 1: planar base)
+        inertia = scaled.inertias[j]
+        scaled.inertias[j] = pin.Inertia(
+            inertia.mass * mass_scale, inertia.lever, inertia.inertia * inertia_scale
+        )
+    return scaled
 
 
 class Plant:
@@ -100,12 +104,7 @@ class Plant:
         self.config = config or PlantConfig()
         self.layout = StateLayout(robot.n_arm)
         self.u_max = robot.u_max
-        self._model = pin.Model(robot.model)
-        for j in range(2, self._model.njoints):  # arm joints (0: universe, 1: planar base)
-            inertia = self._model.inertias[j]
-            self._model.inertias[j] = pin.Inertia(
-                inertia.mass * mass_scale, inertia.lever, inertia.inertia * inertia_scale
-            )
+        self._model = _scaled_arm(robot.model, mass_scale, inertia_scale)
         self._nominal_inertias = [pin.Inertia(i) for i in self._model.inertias]
         self.payload = (0.0, 0.0)  # (mass [kg], rotational inertia [kg m²]) carried
         self._data = self._model.createData()
