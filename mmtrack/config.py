@@ -17,7 +17,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from mmtrack.errors import ConfigError
-from mmtrack.io.text import load_yaml_text
+from mmtrack.io.text import decode_text, load_yaml_text
 
 M = TypeVar("M", bound=BaseModel)
 Positive = Annotated[float, Field(gt=0.0)]
@@ -27,7 +27,7 @@ NonNegative = Annotated[float, Field(ge=0.0)]
 def load_yaml(path: Path) -> Any:
     """Read a YAML file, turning parse and read failures into :class:`ConfigError`."""
     try:
-        text = Path(path).read_text()
+        text = decode_text(Path(path).read_bytes(), str(path))
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read ({exc.strerror})") from exc
     try:
@@ -59,8 +59,14 @@ def _message(cls: type[BaseModel], error: Any, where: str) -> str:
         return f"unknown config key '{path}' (allowed: {', '.join(_allowed(cls, error['loc']))})"
     text = str(error["msg"]).removeprefix("Value error, ")
     value = error.get("input")
-    shown = "" if isinstance(value, Mapping) or value is None else f", got {value!r}"
+    shown = "" if isinstance(value, Mapping) or value is None else f", got {_short(value)}"
     return f"{path or cls.__name__}: {text}{shown}"
+
+
+def _short(value: Any) -> str:
+    """``repr`` of a user's value, at most 60 characters (a 300-digit integer is not shown)."""
+    text = f"{value:.6g}" if isinstance(value, int) and abs(value) > 10**15 else repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _allowed(cls: type[BaseModel], loc: tuple[Any, ...]) -> list[str]:

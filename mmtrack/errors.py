@@ -10,7 +10,8 @@ Exit codes
 ----------
 0 ok · 1 internal error (a bug: please report) · 2 usage ·
 3 bad input (plan, config, robot file) · 4 infeasible retiming ·
-5 I/O failure · 6 solver failure
+5 I/O failure · 6 solver failure · 130 interrupted (Ctrl-C) · 143 terminated
+(SIGTERM); after 130 and 143 no output or temp file is left behind.
 """
 
 from __future__ import annotations
@@ -64,4 +65,6 @@ EXIT_CODES: dict[int, str] = {
     4: "infeasible retiming",
     5: "I/O failure",
     6: "solver failure",
+    130: "interrupted (Ctrl-C)",
+    143: "terminated (SIGTERM)",
 }

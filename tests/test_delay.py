@@ -45,7 +45,7 @@ def test_known_delay_is_compensated(tmp_path, full_mpc):
 def test_wrapper_predicts_through_the_pending_commands(robot):
     """The wrapped controller sees the state one period ahead, reached with the command
     already sent, and is asked for the input of that later sample."""
-    reference = run_plan(PLAN, PlanJobConfig(), Path(PLAN).read_text()).result.reference
+    reference = run_plan(PLAN, PlanJobConfig(), Path(PLAN).read_bytes()).result.reference
     X, U = reference_trajectory(reference)
     seen = []
 

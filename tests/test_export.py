@@ -145,7 +145,7 @@ def test_compare_runs(run_file, tmp_path):
     result = runner.invoke(app, ["compare", str(run_file), str(second)])
     assert result.exit_code == 0
     rows = list(csv.DictReader(io.StringIO(result.stdout)))
-    assert [r["run"] for r in rows] == ["run.h5", "short.h5"]
+    assert [r["run"] for r in rows] == [str(run_file), str(second)]  # as given, not basenames
     result = runner.invoke(app, ["compare", str(run_file), str(second), "--json"])
     assert len(json.loads(result.stdout)["runs"]) == 2
 
@@ -192,7 +192,8 @@ def test_export_rejects_files_that_are_not_runs(tmp_path):
     assert result.exit_code == 2
 
 
-def test_sigint_during_simulate_leaves_no_file(tmp_path):
+@pytest.mark.parametrize(("signum", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_during_simulate_leaves_no_file(tmp_path, signum, code):
     out = tmp_path / "run.h5"
     proc = subprocess.Popen(
         [
@@ -216,9 +217,9 @@ def test_sigint_during_simulate_leaves_no_file(tmp_path):
     assert proc.stderr is not None
     started = proc.stderr.readline()  # the first progress line: the loop is running
     assert started.startswith(b"simulating 1/"), started
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signum)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, (proc.returncode, err.decode()[-2000:])
+    assert proc.returncode == code, (proc.returncode, err.decode()[-2000:])
     assert b"Traceback" not in err
     assert list(tmp_path.iterdir()) == []
 

@@ -1,6 +1,11 @@
 """Hostile or careless input gets a clear message and a documented exit code: user text is
 never read as markup, options are checked before the work, damaged files are exit 5."""
 
+import hashlib
+import json
+import subprocess
+import sys
+
 import h5py
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -156,3 +161,102 @@ def test_duplicate_keys_are_refused(tmp_path):
     plan.write_text('{"points": [], "points": []}')
     result = runner.invoke(app, ["plan", str(plan)])
     assert result.exit_code == 3 and "duplicate key 'points'" in result.stderr
+
+
+def _csv_plan(tmp_path):
+    path = tmp_path / "plan.csv"
+    assert runner.invoke(app, ["generate", "-o", str(path)]).exit_code == 0
+    return path
+
+
+def test_huge_numbers_in_a_plan_are_bad_input_with_a_short_message(tmp_path):
+    lines = _csv_plan(tmp_path).read_text().splitlines()
+    header = next(i for i, ln in enumerate(lines) if not ln.startswith("#"))
+    cells = lines[header + 5].split(",")
+    cells[1] = "1e300"  # column x
+    lines[header + 5] = ",".join(cells)
+    bad = tmp_path / "big.csv"
+    bad.write_text("\n".join(lines) + "\n")
+    result = runner.invoke(app, ["plan", str(bad)])
+    assert result.exit_code == 3, result.output
+    assert f"line {header + 6}, column 'x': value 1e+300" in result.stderr
+    assert len(result.stderr) < 200
+
+
+def test_a_utf8_byte_order_mark_is_accepted_in_every_plan_format(tmp_path):
+    from mmtrack.jobs.plan import PlanJobConfig, run_plan
+
+    plain = _csv_plan(tmp_path)
+    expected = run_plan(str(plain), PlanJobConfig()).result.reference.duration
+    for fmt in ("csv", "yaml", "json"):
+        path = tmp_path / f"bom.{fmt}"
+        assert runner.invoke(app, ["generate", "-o", str(path)]).exit_code == 0
+        path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+        result = runner.invoke(app, ["plan", str(path), "--json", "-q"])
+        assert result.exit_code == 0, (fmt, result.output)
+        assert json.loads(result.stdout)["duration_s"] == pytest.approx(expected, rel=1e-12)
+
+
+def test_latin1_on_stdin_is_bad_input():
+    text = "# café\nt,x\n0,1\n".encode("latin-1")
+    for command in (["plan", "-"], ["simulate", "-"]):
+        result = runner.invoke(app, command, input=text)
+        assert result.exit_code == 3, result.output
+        assert "not UTF-8 text (byte 0xe9" in result.stderr
+
+
+def test_input_hash_is_of_the_file_bytes(tmp_path):
+    path = tmp_path / "crlf.csv"
+    path.write_bytes(_csv_plan(tmp_path).read_bytes().replace(b"\n", b"\r\n"))
+    result = runner.invoke(app, ["plan", str(path), "-q", "-o", str(tmp_path / "ref.h5")])
+    assert result.exit_code == 0, result.output
+    with h5py.File(tmp_path / "ref.h5") as f:
+        assert f.attrs["input_sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_a_robot_without_base_limits_is_refused(tmp_path):
+    from mmtrack.model.robot import robot_config_path
+
+    shipped = robot_config_path("smb_ur5")
+    lines = [ln for ln in shipped.read_text().splitlines() if "base_v:" not in ln]
+    robot = tmp_path / "robot.yaml"
+    text = "\n".join(lines).replace("ur5.urdf", str(shipped.with_name("ur5.urdf")))
+    robot.write_text(text)
+    result = runner.invoke(app, ["plan", PLAN, "--robot", str(robot)])
+    assert result.exit_code == 3
+    assert f"{robot}: limits.base_v: Field required" in result.stderr.replace("\n", "")
+
+
+def test_urdf_parser_lines_become_one_message(tmp_path):
+    """urdfdom prints to the C stderr; the user sees one line naming the problem."""
+    from mmtrack.model.robot import robot_config_path
+
+    urdf = tmp_path / "bad.urdf"
+    urdf.write_text(
+        '<robot name="x"><link name="a"/><joint name="j" type="revolute">'
+        '<parent link="a"/><child link="b"/></joint><link name="b"/></robot>'
+    )
+    robot = tmp_path / "robot.yaml"
+    robot.write_text(robot_config_path("smb_ur5").read_text().replace("ur5.urdf", str(urdf)))
+    done = subprocess.run(
+        [sys.executable, "-m", "mmtrack", "plan", PLAN, "--robot", str(robot)],
+        capture_output=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 3
+    err = done.stderr.decode()
+    assert err.count("\n") == 1 and "does not specify limits" in err, err
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("mpc.horizon=" + "9" * 80, "horizon must be in 1..500"),
+        ("retime.gridpoints=100000000", "gridpoints must be in 10..200000"),
+    ],
+)
+def test_sizes_are_bounded_before_any_allocation(override, message):
+    result = runner.invoke(app, ["simulate", PLAN, "--set", override])
+    assert result.exit_code == 3 and message in result.stderr
+    assert len(result.stderr) < 300

@@ -39,7 +39,10 @@ def test_minimal_csv_plan(robot):
     ("rows", "message"),
     [
         ([f"0,0,0,0,{Q},0"], "at least 2 points"),
-        ([f"0,0,0,0,{Q},0", f"1,nan,0,0,{Q},0"], "line 3, column 'x': value 'nan' is not finite"),
+        (
+            [f"0,0,0,0,{Q},0", f"1,nan,0,0,{Q},0"],
+            "line 3, column 'x': value nan is not a finite number",
+        ),
         ([f"0,0,0,0,{Q},0", f"0,0.1,0,0,{Q},0"], "line 3, column 't': time 0.0 not after"),
         ([f"0,0,0,0,{Q},0", f"1,0,0,0,{Q},0"], "line 3: duplicate of the previous point"),
         ([f"0,0,0,0,{Q},0", f"1,0.1,0,0,{Q},2"], "column 'gripper': '2' is not 0 or 1"),

@@ -14,6 +14,7 @@ import typer
 
 from mmtrack import __version__
 from mmtrack.cli import export, plan, simulate
+from mmtrack.cli.common import Terminated, handle_sigterm
 from mmtrack.cli.console import stderr
 from mmtrack.errors import EXIT_CODES
 
@@ -54,8 +55,12 @@ def main_callback(
 
 def main() -> None:
     """Console-script entry point."""
+    handle_sigterm()
     try:
         app()
     except KeyboardInterrupt:  # outside a command's own handling (argument parsing, startup)
         stderr.print("interrupted")
         sys.exit(130)
+    except Terminated:
+        stderr.print("terminated")
+        sys.exit(143)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from collections.abc import Callable
 from contextlib import AbstractContextManager
@@ -25,10 +26,26 @@ ForceOption = Annotated[bool, typer.Option("--force", help="Overwrite an existin
 JsonOption = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout")]
 
 
+class Terminated(BaseException):
+    """SIGTERM arrived: unwinds like Ctrl-C, so no temp or half-written file stays."""
+
+
+def _raise_terminated(signum: int, frame: object) -> None:
+    raise Terminated
+
+
+def handle_sigterm() -> None:
+    """Turn SIGTERM into :class:`Terminated` (exit 143 after the cleanup)."""
+    signal.signal(signal.SIGTERM, _raise_terminated)
+
+
 def guarded(job: Callable[[], None]) -> None:
     """Run ``job``; turn our errors into a one-line message and their exit code."""
     try:
         job()
+    except Terminated:
+        stderr.print("terminated")
+        raise typer.Exit(143) from None
     except MmtrackError as exc:
         stderr.print(Text("error: ", style="bold red"), str(exc), sep="", soft_wrap=True)
         raise typer.Exit(exc.exit_code) from None
@@ -48,14 +65,38 @@ def guarded(job: Callable[[], None]) -> None:
         raise typer.Exit(1) from None
 
 
-def check_output(output: str | None, json_output: bool, force: bool) -> None:
-    """Reject conflicting stdout use and an existing output file before any work is done."""
-    from mmtrack.io.atomic import check_target
+def check_output(output: str | None, json_output: bool, force: bool, binary: bool = True) -> None:
+    """Reject what the output step would refuse, before any work is done.
+
+    Conflicting stdout use, binary output to a terminal, an existing file
+    without ``force``, a special file, a missing or read-only folder.
+    """
+    from mmtrack.io.atomic import check_stdout_binary, check_target
 
     if output == "-" and json_output:
         raise UsageError("--json and -o - both write to stdout: choose one")
+    if output == "-" and binary:
+        check_stdout_binary()
     if output not in (None, "-"):
         check_target(Path(output), force)
+
+
+def output_format(
+    output: str | None, fmt: str | None, by_suffix: dict[str, tuple[str, ...]], default: str
+) -> str:
+    """The format to write: ``--format``, else the one the suffix names, else ``default``.
+
+    ``by_suffix`` maps a suffix to the formats such a file may hold (the first
+    is implied); a ``--format`` the suffix contradicts is a usage error.
+    """
+    suffix = Path(output).suffix.lower() if output not in (None, "-") else ""
+    allowed = by_suffix.get(suffix)
+    if fmt is not None and allowed is not None and fmt not in allowed:
+        raise UsageError(
+            f"--format {fmt} but {output!r} names a {allowed[0]} file: "
+            "change the suffix or drop --format"
+        )
+    return fmt or (allowed[0] if allowed else default)
 
 
 def hdf5_target(output: str, force: bool) -> AbstractContextManager[Path]:
@@ -67,12 +108,6 @@ def hdf5_target(output: str, force: bool) -> AbstractContextManager[Path]:
 
 def command_line() -> str:
     return " ".join(["mmtrack", *sys.argv[1:]])
-
-
-def read_input(name: str) -> tuple[str, str | None]:
-    if name == "-":
-        return "<stdin>", sys.stdin.read()
-    return name, None
 
 
 def read_binary_input(name: str) -> tuple[str, bytes | None]:

@@ -17,6 +17,7 @@ from mmtrack.cli.common import (
     command_line,
     guarded,
     hdf5_target,
+    output_format,
     read_binary_input,
     write_text,
 )
@@ -47,11 +48,10 @@ def export(
         from mmtrack.jobs.export import FORMATS, hdf5_payload, load_run, render_text
 
         suffix = Path(output).suffix.lower() if output != "-" else ""
-        chosen = fmt or {".h5": "hdf5", ".hdf5": "hdf5", ".csv": "csv"}.get(suffix, "json")
+        chosen = output_format(output, fmt, _EXPORT_SUFFIXES, "json")
         if chosen not in FORMATS:
             raise UsageError(f"--format must be one of {', '.join(FORMATS)}, got {chosen!r}")
-        if output not in (None, "-"):
-            check_output(output, False, force)
+        check_output(output, False, force, binary=chosen == "hdf5")
         source, data = read_binary_input(run_file)
         run = load_run(source, data)
         if chosen == "hdf5":
@@ -63,6 +63,16 @@ def export(
         write_text(output, render_text(run, what, chosen, rate, suffix), force)
 
     guarded(job)
+
+
+_EXPORT_SUFFIXES: dict[str, tuple[str, ...]] = {
+    ".h5": ("hdf5",),
+    ".hdf5": ("hdf5",),
+    ".csv": ("csv",),
+    ".json": ("json", "ros"),
+    ".yaml": ("ros",),
+    ".yml": ("ros",),
+}
 
 
 def compare(

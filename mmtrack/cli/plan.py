@@ -17,7 +17,8 @@ from mmtrack.cli.common import (
     command_line,
     guarded,
     hdf5_target,
-    read_input,
+    output_format,
+    read_binary_input,
     write_text,
 )
 from mmtrack.cli.console import print_plan_summary, stderr
@@ -47,8 +48,8 @@ def plan(
 
         check_output(output, json_output, force)
         cfg = load_plan_config(config, set_ or [], robot)
-        source, text = read_input(plan_file)
-        result = run_plan(plan_file if text is None else source, cfg, text)
+        source, data = read_binary_input(plan_file)
+        result = run_plan(source, cfg, data)
         summary = result.summary()
         if output is not None:
             meta = result.file_metadata(command_line(), summary)
@@ -61,6 +62,14 @@ def plan(
             typer.echo(json.dumps(summary))
 
     guarded(job)
+
+
+_PLAN_SUFFIXES: dict[str, tuple[str, ...]] = {
+    ".yaml": ("yaml",),
+    ".yml": ("yaml",),
+    ".json": ("json",),
+    ".csv": ("csv",),
+}
 
 
 def generate(
@@ -83,13 +92,10 @@ def generate(
         from mmtrack.plan.files import FORMATS, format_plan
         from mmtrack.plan.generator import GeneratorConfig, generate_plan
 
-        chosen = fmt or (Path(output).suffix.lstrip(".").replace("yml", "yaml") or "yaml")
-        if output == "-" and fmt is None:
-            chosen = "yaml"
+        chosen = output_format(output, fmt, _PLAN_SUFFIXES, "yaml")
         if chosen not in FORMATS:
             raise UsageError(f"--format must be one of {', '.join(FORMATS)}, got {chosen!r}")
-        if output == "-" and json_output:
-            raise UsageError("--json and -o - both write to stdout: choose one")
+        check_output(output, json_output, force, binary=False)
         cfg = from_dict(GeneratorConfig, apply_overrides({"shape": shape}, set_ or []))
         plan = generate_plan(load_robot(robot), cfg)
         write_text(output, format_plan(plan, chosen), force)

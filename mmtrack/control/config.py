@@ -32,6 +32,10 @@ class MPCWeights(ConfigModel):
     torque_rate: float = 1e-3
 
 
+MAX_HORIZON = 500
+"""Longest horizon [periods] (10 s at 50 Hz): the condensed QP is O(horizon²) in memory."""
+
+
 class MPCConfig(ConfigModel):
     """LTV-MPC options (see ``configs/controllers/ltv_mpc.yaml``)."""
 
@@ -61,8 +65,8 @@ class MPCConfig(ConfigModel):
 
     @model_validator(mode="after")
     def _check(self) -> Self:
-        if self.horizon < 1:
-            raise ValueError("horizon must be at least 1")
+        if not 1 <= self.horizon <= MAX_HORIZON:
+            raise ValueError(f"horizon must be in 1..{MAX_HORIZON}")
         if self.basis not in BASES:
             raise ValueError(f"basis must be one of {', '.join(BASES)}")
         if self.basis != "identity" and not 1 <= self.basis_size <= self.horizon:
@@ -81,8 +85,8 @@ class MPCConfig(ConfigModel):
             raise ValueError("disturbance_gain must be in [0, 1]")
         if self.obstacle_margin < 0 or self.obstacle_activation <= self.obstacle_margin:
             raise ValueError("need 0 <= obstacle_margin < obstacle_activation")
-        if self.clearance_rows_per_stage < 1:
-            raise ValueError("clearance_rows_per_stage must be at least 1")
+        if not 1 <= self.clearance_rows_per_stage <= 100:
+            raise ValueError("clearance_rows_per_stage must be in 1..100")
         if not 0.0 < self.avoid_speed_fraction <= 1.0:
             raise ValueError("avoid_speed_fraction must be in (0, 1]")
         if self.payload_tolerance <= 0:
@@ -119,6 +123,6 @@ class NMPCConfig(ConfigModel):
             raise ValueError(f"nmpc.solver must be one of {', '.join(NLP_SOLVERS)}")
         if self.hessian not in ("exact", "gauss_newton"):
             raise ValueError("nmpc.hessian must be 'exact' or 'gauss_newton'")
-        if self.max_iterations < 1 or self.tolerance <= 0:
-            raise ValueError("nmpc.max_iterations must be >= 1 and nmpc.tolerance > 0")
+        if not 1 <= self.max_iterations <= 10_000 or self.tolerance <= 0:
+            raise ValueError("nmpc.max_iterations must be in 1..10000 and nmpc.tolerance > 0")
         return self

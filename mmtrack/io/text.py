@@ -5,16 +5,20 @@ loader of mmtrack).
   read them as strings; only ``1.0e+5`` parsed);
 * a key given twice in one mapping is an error, in YAML and in JSON (the last one silently
   won), with its line;
-* YAML never constructs objects (safe loading only).
+* YAML never constructs objects (safe loading only);
+* files are UTF-8, with or without the byte-order mark spreadsheet programs write.
 """
 
 from __future__ import annotations
 
 import json
 import re
+from pathlib import Path
 from typing import Any
 
 import yaml
+
+from mmtrack.errors import InputError, IOFailure
 
 # YAML 1.2 core-schema floats with an exponent and no dot (the 1.1 resolver needs the dot)
 _FLOAT_12 = re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$")
@@ -36,6 +40,25 @@ class _StrictLoader(yaml.SafeLoader):
 
 
 _StrictLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12, list("-+0123456789."))
+
+
+def read_bytes(path: Path, what: str) -> bytes:
+    """The bytes of the file at ``path``; :class:`IOFailure` names ``what`` it is."""
+    try:
+        return Path(path).read_bytes()
+    except OSError as exc:
+        raise IOFailure(f"{path}: cannot read {what} ({exc.strerror})") from exc
+
+
+def decode_text(raw: bytes, source: str) -> str:
+    """UTF-8 text of ``raw`` (a leading byte-order mark dropped); :class:`InputError` if not."""
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InputError(
+            f"{source}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}; "
+            "save the file as UTF-8)"
+        ) from exc
 
 
 def load_yaml_text(text: str) -> Any:

@@ -88,7 +88,9 @@ def compare(sources: list[str]) -> list[dict[str, Any]]:
     reports = []
     for source in sources:
         try:
-            reports.append((Path(source).name, run_statistics(load_run(source))))
+            reports.append(
+                (source, run_statistics(load_run(source)))
+            )  # as given: two run.h5 differ
         except IOFailure:
             raise
         except (KeyError, ValueError) as exc:

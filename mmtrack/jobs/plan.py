@@ -11,6 +11,7 @@ from typing import Any
 from pydantic import Field
 
 from mmtrack.config import ConfigModel, load_layers, to_dict
+from mmtrack.io.text import read_bytes
 from mmtrack.model.robot import RobotModel, load_robot
 from mmtrack.model.trajectory import Plan
 from mmtrack.plan.files import read_plan_file
@@ -89,12 +90,11 @@ class PlanJob:
         }
 
 
-def run_plan(plan_path: str, config: PlanJobConfig, text: str | None = None) -> PlanJob:
-    """Read ``plan_path`` (or ``text`` from stdin), validate it and retime it."""
+def run_plan(plan_path: str, config: PlanJobConfig, data: bytes | None = None) -> PlanJob:
+    """Read ``plan_path`` (or its bytes ``data``, from stdin), validate it and retime it."""
     robot = load_robot(config.robot)
-    raw = read_plan_file(plan_path, text)
-    digest_source = text if text is not None else Path(plan_path).read_text()
-    plan = build_plan(raw, robot, config.validation)
+    data = read_bytes(Path(plan_path), "plan") if data is None else data
+    plan = build_plan(read_plan_file(plan_path, data), robot, config.validation)
     result = retime(robot, plan, config.retime)
-    digest = hashlib.sha256(digest_source.encode()).hexdigest()
+    digest = hashlib.sha256(data).hexdigest()  # of the file's bytes, as ``sha256sum`` says
     return PlanJob(robot, plan, result, digest, config)

@@ -16,8 +16,9 @@ from mmtrack.control.classical import ClassicalConfig
 from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.factory import CONTROLLERS
 from mmtrack.control.factory import make_controller as build_controller
-from mmtrack.errors import ConfigError, InputError, IOFailure, UsageError
+from mmtrack.errors import ConfigError, InputError, UsageError
 from mmtrack.io.hdf5 import HDF5_SIGNATURE, read_reference
+from mmtrack.io.text import read_bytes
 from mmtrack.jobs.plan import PlanJobConfig, default_config_path, run_plan
 from mmtrack.model.robot import RobotModel, load_robot
 from mmtrack.model.trajectory import Plan, Reference
@@ -148,7 +149,7 @@ def run_simulate(
     """
     if not 0 <= seed < 2**63:
         raise UsageError(f"--seed must be an integer in [0, 2^63), got {seed}")
-    raw = data if data is not None else _read_bytes(Path(source))
+    raw = data if data is not None else read_bytes(Path(source), "input")
     digest = hashlib.sha256(raw).hexdigest()
     plan: Plan | None = None
     if raw[:8] == HDF5_SIGNATURE:
@@ -161,11 +162,7 @@ def run_simulate(
                 f"robot '{robot.name}' ({', '.join(robot.joint_names)}): pass --robot"
             )
     else:
-        try:
-            text = raw.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            raise InputError(f"{source}: neither an HDF5 reference nor a UTF-8 plan file") from exc
-        job = run_plan(source, cfg.plan_job, text)
+        job = run_plan(source, cfg.plan_job, raw)
         robot, reference, plan = job.robot, job.result.reference, job.plan
         plan_source = plan.source
     scenario = load_scenarios([scenario_path(n) for n in scenarios]) if scenarios else Scenario()
@@ -177,10 +174,3 @@ def run_simulate(
     controller = make_controller(robot, cfg, scenario)
     run = simulate(robot, plant, reference, controller, offset, progress, scenario, seed)
     return SimulateJob(robot, reference, plan, run, digest, cfg, scenario, plan_source)
-
-
-def _read_bytes(path: Path) -> bytes:
-    try:
-        return path.read_bytes()
-    except OSError as exc:
-        raise IOFailure(f"{path}: cannot read ({exc.strerror})") from exc

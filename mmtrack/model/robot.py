@@ -24,6 +24,7 @@ from pydantic import Field, model_validator
 
 from mmtrack.config import ConfigModel, Positive, from_dict, load_yaml
 from mmtrack.errors import ConfigError, InputError
+from mmtrack.model.urdf import parse_urdf
 
 SHIPPED_ROBOTS = ("smb_ur5",)
 DEFAULT_ROBOT = "smb_ur5"
@@ -48,19 +49,20 @@ class BaseParams(ConfigModel):
 
 
 class Limits(ConfigModel):
-    """Actuator and safety limits. Arm arrays are in chain order."""
+    """Actuator and safety limits. Arm arrays are in chain order; every limit is required
+    (a robot file without one must not inherit another robot's)."""
 
     joint_velocity: tuple[float, ...]
     joint_acceleration: tuple[float, ...]
     joint_torque: tuple[float, ...]
     joint_position_lower: tuple[float, ...] | None = None
     joint_position_upper: tuple[float, ...] | None = None
-    tool_speed: Positive = 1.0
-    base_v: Positive = 1.0
-    base_omega: Positive = 1.5
-    base_v_dot: Positive = 1.0
-    base_omega_dot: Positive = 3.0
-    wheel_speed: Positive = 21.87
+    tool_speed: Positive
+    base_v: Positive
+    base_omega: Positive
+    base_v_dot: Positive
+    base_omega_dot: Positive
+    wheel_speed: Positive
 
     def scaled(self, fraction: float) -> Limits:
         """Every rate limit (joint speeds, accelerations, torques, base twist and its rates,
@@ -130,16 +132,16 @@ def load_robot(robot: str | Path | None = None) -> RobotModel:
     raw = load_yaml(path)
     if not isinstance(raw, dict):
         raise ConfigError(f"{path}: a robot file is a mapping")
-    config = from_dict(RobotConfig, raw, "")
+    try:
+        config = from_dict(RobotConfig, raw, "")
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
     urdf = (path.parent / config.urdf).resolve()
     return RobotModel(config, urdf)
 
 
 def _build_model(config: RobotConfig, urdf: Path) -> pin.Model:
-    try:
-        arm = pin.buildModelFromUrdf(str(urdf))
-    except (RuntimeError, ValueError, OSError) as exc:
-        raise InputError(f"{urdf}: cannot build a model from this URDF ({exc})") from exc
+    arm = parse_urdf(urdf)
     if arm.nq != arm.nv:
         raise InputError(
             f"{urdf}: only revolute/prismatic arm joints are supported "

@@ -57,6 +57,8 @@ class Plan:
         Phase of each row, one of :data:`PHASES`.
     grasp_window, place_window : (first_row, last_row) or None
         Rows where the gripper must stay on the part (pick) and on the place pose.
+    row_labels : tuple of str
+        Where each row is in its file (``line 12``, ``columns.x[3]``), for messages.
     """
 
     base: np.ndarray
@@ -72,10 +74,16 @@ class Plan:
     allow_reverse: bool = False
     notes: str = ""
     source: str = "<memory>"
+    row_labels: tuple[str, ...] = ()
 
     @property
     def n_rows(self) -> int:
         return int(self.base.shape[0])
+
+    def where(self, row: int) -> str:
+        """``source: label`` of a row, as the importer's messages name it."""
+        label = self.row_labels[row] if row < len(self.row_labels) else f"row {row}"
+        return f"{self.source}: {label}"
 
 
 @dataclass(frozen=True)

@@ -30,8 +30,8 @@ from typing import Any
 
 import yaml
 
-from mmtrack.errors import InputError, IOFailure
-from mmtrack.io.text import load_json_text, load_yaml_text
+from mmtrack.errors import InputError
+from mmtrack.io.text import decode_text, load_json_text, load_yaml_text, read_bytes
 from mmtrack.model.trajectory import Plan, Pose
 
 FORMATS = ("csv", "yaml", "json")
@@ -83,18 +83,12 @@ def parse_plan_text(text: str, fmt: str, source: str = "<memory>") -> RawPlan:
     return _parse_mapping(data, source)
 
 
-def read_plan_file(path: str | Path, text: str | None = None) -> RawPlan:
-    """Read a plan file (``text`` given: already read, e.g. from stdin)."""
+def read_plan_file(path: str | Path, raw: bytes | None = None) -> RawPlan:
+    """Read a plan file (``raw`` given: its bytes, already read, e.g. from stdin)."""
     name = str(path)
-    if text is None:
-        try:
-            raw = Path(path).read_bytes()
-        except OSError as exc:
-            raise IOFailure(f"{name}: cannot read plan ({exc.strerror})") from exc
-        try:
-            text = raw.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            raise InputError(f"{name}: not a UTF-8 text file") from exc
+    if raw is None:
+        raw = read_bytes(Path(path), "plan")
+    text = decode_text(raw, name)
     return parse_plan_text(text, detect_format(name, text), name)
 
 

@@ -62,12 +62,14 @@ class RetimeConfig(ConfigModel):
             raise ValueError("headroom must be in [0, 0.9)")
         if self.dt <= 0 or self.check_rate <= 0:
             raise ValueError("dt and check_rate must be positive")
-        if self.gridpoints < 10:
-            raise ValueError("gridpoints must be at least 10")
+        if not 10 <= self.gridpoints <= 200_000:
+            raise ValueError("gridpoints must be in 10..200000")
+        if not 1e-4 <= self.dt <= 1.0 or self.check_rate > 1e5:
+            raise ValueError("dt must be in [0.0001, 1] s and check_rate at most 100000 Hz")
         if self.angle_weight <= 0:
             raise ValueError("angle_weight must be positive")
-        if self.max_iterations < 1:
-            raise ValueError("max_iterations must be at least 1")
+        if not 1 <= self.max_iterations <= 100:
+            raise ValueError("max_iterations must be in 1..100")
         return self
 
 
@@ -146,13 +148,13 @@ def _check_admissible(plan: Plan, path: PlanPath, grid: np.ndarray, cfg: RetimeC
         k = int(np.argmax(ratio))
         row = int(path.row_at(grid[k : k + 1])[0])
         raise InputError(
-            f"{plan.source}: near row {row} the interpolated base path moves sideways "
+            f"{plan.where(row)}: near here the interpolated base path moves sideways "
             f"({100 * ratio[k]:.1f}% of its speed): heading does not follow the path tangent"
         )
     if not plan.allow_reverse and (rates.u[:, 0] < -1e-6).any():
         row = int(path.row_at(grid[np.argmax(rates.u[:, 0] < -1e-6)][None])[0])
         raise InputError(
-            f"{plan.source}: near row {row} the base path reverses; allow_reverse is off"
+            f"{plan.where(row)}: near here the base path reverses; allow_reverse is off"
         )
 
 

@@ -211,7 +211,7 @@ def solve(path: PlanPath, coeffs: Coefficients, grid: np.ndarray, plan: Plan) ->
         row = int(path.row_at(grid[k : k + 1])[0])
         when = f", plan time {plan.t[row]:.2f} s" if plan.t is not None else ""
         raise InfeasibleError(
-            f"{plan.source}: retiming infeasible near row {row}{when} "
+            f"{plan.where(row)}: retiming infeasible near here{when} "
             f"(s = {grid[k]:.3f} of {path.length:.3f}): {coeffs.diagnose(k)}"
         )
     return Timing(grid, np.maximum(sd, 0.0))

@@ -43,6 +43,13 @@ class ImportConfig(ConfigModel):
 
 
 BASE_COLUMNS = ("x", "y", "theta")
+MAX_MAGNITUDE = 1e6
+"""Largest absolute plan value [m, rad, s, kg] (1000 km, 11 days): beyond it the maths
+loses every digit that matters (float spacing at 1e16 m is 2 m)."""
+
+
+def _in_range(value: float) -> bool:
+    return math.isfinite(value) and abs(value) <= MAX_MAGNITUDE
 
 
 def _where(raw: RawPlan, row: int, column: str | None = None) -> str:
@@ -59,8 +66,11 @@ def _numeric(raw: RawPlan, name: str) -> np.ndarray:
             out[i] = float(value)
         except (TypeError, ValueError):
             raise InputError(f"{_where(raw, i, name)}: not a number: {value!r}") from None
-        if not math.isfinite(out[i]):
-            raise InputError(f"{_where(raw, i, name)}: value {value!r} is not finite")
+        if not _in_range(out[i]):
+            raise InputError(
+                f"{_where(raw, i, name)}: value {out[i]:.6g} is not a finite number "
+                f"within ±{MAX_MAGNITUDE:g}"
+            )
     return out
 
 
@@ -104,8 +114,11 @@ def _vector(value: Any, n: int, where: str) -> tuple[float, ...]:
         out = tuple(float(v) for v in value)
     except (TypeError, ValueError):
         raise InputError(f"{where}: expected {n} numbers, got {value!r}") from None
-    if not all(math.isfinite(v) for v in out):
-        raise InputError(f"{where}: values must be finite, got {value!r}")
+    if not all(_in_range(v) for v in out):
+        shown = ", ".join(f"{v:.6g}" for v in out)
+        raise InputError(
+            f"{where}: values must be finite and within ±{MAX_MAGNITUDE:g}, got [{shown}]"
+        )
     return out
 
 
@@ -305,7 +318,10 @@ def _part(raw: RawPlan, closing_pose: pin.SE3 | None) -> Part | None:
         data = raw.metadata["part"]
         mass = data.get("mass") if isinstance(data, Mapping) else None
         if mass is not None and (
-            isinstance(mass, bool) or not isinstance(mass, int | float) or mass < 0
+            isinstance(mass, bool)
+            or not isinstance(mass, int | float)
+            or mass < 0
+            or not _in_range(mass)
         ):
             raise InputError(f"{raw.source}: part.mass must be a non-negative number, got {mass!r}")
         return Part(_pose(data, f"{raw.source}: part"), None if mass is None else float(mass))
@@ -373,4 +389,5 @@ def build_plan(raw: RawPlan, robot: RobotModel, cfg: ImportConfig | None = None)
         allow_reverse=allow_reverse,
         notes=str(raw.metadata.get("notes", "") or ""),
         source=raw.source,
+        row_labels=tuple(raw.row_labels),
     )

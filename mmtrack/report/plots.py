@@ -148,10 +148,12 @@ def _joints(plt, run: RunData):  # type: ignore[no-untyped-def]
 
 
 def write_report(run: RunData, folder: Path, overwrite: bool = False) -> list[Path]:
-    """Write the PNG plots of ``run`` into ``folder`` (created if missing)."""
+    """Write the PNG plots of ``run`` into ``folder`` (created if missing, its parent not)."""
     plt = _pyplot()
+    if not folder.parent.is_dir():
+        raise IOFailure(f"{folder.parent}: no such folder")
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        folder.mkdir(exist_ok=True)
     except OSError as exc:
         raise IOFailure(f"{folder}: cannot create folder ({exc.strerror})") from exc
     targets = [folder / f"{name}.png" for name in PLOTS]

@@ -82,8 +82,8 @@ class Scenario(ConfigModel):
 
     @model_validator(mode="after")
     def _check(self) -> Self:
-        if self.delay_periods < 0:
-            raise ValueError("delay_periods must be >= 0")
+        if not 0 <= self.delay_periods <= 1000:
+            raise ValueError("delay_periods must be in 0..1000")
         if self.link_mass_scale <= 0 or self.link_inertia_scale <= 0:
             raise ValueError("link mass and inertia scales must be positive")
         return self
