@@ -253,7 +253,7 @@ def test_urdf_parser_lines_become_one_message(tmp_path):
     ("override", "message"),
     [
         ("mpc.horizon=" + "9" * 80, "horizon must be in 1..500"),
-        ("retime.gridpoints=100000000", "gridpoints must be in 10..200000"),
+        ("retime.gridpoints=100000000", "gridpoints must be in 10..200000 and grid_step"),
     ],
 )
 def test_sizes_are_bounded_before_any_allocation(override, message):

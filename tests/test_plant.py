@@ -8,7 +8,7 @@ import pytest
 from mmtrack.control.linearize import continuous_jacobians, rk4_step_jacobians
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import reference_trajectory
-from mmtrack.sim.plant import Plant, PlantConfig
+from mmtrack.sim.plant import Plant, PlantConfig, kinetic_energy
 
 
 def random_xu(rng, plant):
@@ -39,10 +39,10 @@ def test_energy_conserved_without_gravity_and_torque(robot):
     x, _ = random_xu(rng, plant)
     x[3:5] = 0.0  # still base
     u = np.zeros(plant.layout.nu)
-    e0 = plant.kinetic_energy(x)
+    e0 = kinetic_energy(plant, x)
     for _ in range(30):
         x = plant.advance(x, u, 0.1)
-    assert abs(plant.kinetic_energy(x) - e0) / e0 < 1e-6  # 3 s at 1 kHz
+    assert abs(kinetic_energy(plant, x) - e0) / e0 < 1e-6  # 3 s at 1 kHz
 
 
 def test_partitioned_equation_matches_whole_body(robot, plant):

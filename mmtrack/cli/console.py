@@ -129,7 +129,16 @@ def print_run_summary(stats: RunStatistics) -> None:
     solver = stats.solver
     stderr.print(
         f"controller time per step: median {solver.median_ms:.3f} ms, p95 {solver.p95_ms:.3f} ms, "
-        f"max {solver.max_ms:.3f} ms; solver failures {solver.failures}; limits over 100 %: "
-        f"{len(stats.violations)}; real-time factor {stats.real_time_factor:.1f}",
+        f"max {solver.max_ms:.3f} ms; solver failures {solver.failures}; "
+        f"real-time factor {stats.real_time_factor:.1f}",
+        soft_wrap=True,
+    )
+
+    def listed(names: list[str]) -> str:
+        return ", ".join(f"{n} {stats.limits[n].peak_pct:.1f} %" for n in names) or "none"
+
+    stderr.print(
+        f"limits over 100 % (plant rate): hardware {listed(stats.violations)}; "
+        f"planning {listed(stats.planning_exceeded)}",
         soft_wrap=True,
     )

@@ -11,13 +11,17 @@ validation:
 
 retime:
   dt: 0.02                    # s, period of the delivered reference (controller rate 50 Hz)
-  gridpoints: 1000            # TOPP-RA gridpoints along the path
+  gridpoints: 1000            # TOPP-RA gridpoints along the path, at least
+  grid_step: 0.01             # largest gridpoint spacing (path parameter, m): more for long paths
   check_rate: 1000.0          # Hz, dense re-check of every limit on the result
   max_iterations: 8           # solves allowed to remove overshoot between gridpoints
   lateral_tolerance: 0.05     # sideways/total base speed of the interpolated path
   angle_weight: 0.05          # m per rad of joint/heading motion in the chord-length parameter
   headroom: 0.0               # fraction of every rate limit left to the feedback (0: time-optimal;
                               # 0.05 lets the base make up 10 % wheel slip at full speed)
+  feedback_margin: 0.02       # fraction of the base speed and turn rate, joint and tool speed
+                              # limits left to the controller on top of headroom (a reference
+                              # at 100 % of a limit the controller bounds cannot be caught up)
   window:                     # inside the grasp and place windows
     base_speed: 0.3           # m/s
     joint_speed_scale: 1.0    # fraction of the arm joint speed limits

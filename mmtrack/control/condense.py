@@ -21,7 +21,7 @@ import numpy as np
 
 from mmtrack.control.qp import QP
 
-SLACKS = 2  # decision vector z = (θ, ε_state, ε_clearance)
+SLACKS = 3  # decision vector z = (θ, ε_state, ε_clearance, ε_tool)
 
 
 @dataclass(frozen=True)
@@ -44,6 +44,7 @@ class LTVProblem:
         None means zero (track the reference)
     lin_stage, lin_coeff, lin_lower : (k,), (k, nx), (k,) soft one-sided rows
         ``lin_coeff_r · δx_{lin_stage_r + 1} ≥ lin_lower_r`` (obstacle clearance), sharing the slack
+    tool_stage, tool_coeff, tool_lower : the same for the tool speed (its own slack)
     """
 
     A: np.ndarray
@@ -67,6 +68,16 @@ class LTVProblem:
     lin_stage: np.ndarray | None = None
     lin_coeff: np.ndarray | None = None
     lin_lower: np.ndarray | None = None
+    tool_stage: np.ndarray | None = None
+    tool_coeff: np.ndarray | None = None
+    tool_lower: np.ndarray | None = None
+
+    @property
+    def clearance(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The clearance rows ``(stage, coefficient, lower)``, None without obstacles."""
+        if self.lin_stage is None or self.lin_coeff is None or self.lin_lower is None:
+            return None
+        return self.lin_stage, self.lin_coeff, self.lin_lower
 
 
 @dataclass(frozen=True)
@@ -97,7 +108,7 @@ def predict(prob: LTVProblem) -> Prediction:
 
 
 def condense(prob: LTVProblem, prediction: Prediction | None = None) -> QP:
-    """Build the dense QP in ``z = (θ, ε_state, ε_clearance)``."""
+    """Build the dense QP in ``z = (θ, ε_state, ε_clearance, ε_tool)``."""
     pred = prediction or predict(prob)
     N, nx, nu = prob.B.shape
     ntheta = prob.Phi.shape[1]
@@ -122,31 +133,35 @@ def condense(prob: LTVProblem, prediction: Prediction | None = None) -> QP:
     H = 0.5 * (H + H.T)
     f = np.concatenate((2.0 * f_theta, [prob.slack_linear] * SLACKS))
     # hard input bounds on every stage; soft state bounds as two one-sided rows each
-    # (slack column ntheta); soft clearance rows (their own slack, column ntheta + 1)
+    # (slack column ntheta); soft one-sided rows: clearance (slack ntheta + 1), tool speed
+    # (slack ntheta + 2)
     stage, index = prob.state_rows[:, 0], prob.state_rows[:, 1]
     k = stage.size
-    k_lin = 0 if prob.lin_stage is None else len(prob.lin_stage)
-    A = np.zeros((N * nu + 2 * k + k_lin, nz))
-    A[: N * nu, :ntheta] = prob.Phi
+    bounds = np.zeros((N * nu + 2 * k, nz))
+    bounds[: N * nu, :ntheta] = prob.Phi
     rows = pred.Psi[stage, index, :]
-    A[N * nu : N * nu + k, :ntheta] = rows
-    A[N * nu : N * nu + k, ntheta] = -1.0
-    A[N * nu + k : N * nu + 2 * k, :ntheta] = rows
-    A[N * nu + k : N * nu + 2 * k, ntheta] = 1.0
+    bounds[N * nu : N * nu + k, :ntheta] = rows
+    bounds[N * nu : N * nu + k, ntheta] = -1.0
+    bounds[N * nu + k :, :ntheta] = rows
+    bounds[N * nu + k :, ntheta] = 1.0
     offset = pred.psi[stage, index]
+    blocks = [bounds]
     lb = [prob.du_lb.ravel(), np.full(k, -np.inf), prob.state_lb - offset]
     ub = [prob.du_ub.ravel(), prob.state_ub - offset, np.full(k, np.inf)]
-    if k_lin:
-        assert (
-            prob.lin_stage is not None and prob.lin_coeff is not None and prob.lin_lower is not None
-        )
-        A[N * nu + 2 * k :, :ntheta] = np.einsum(
-            "rx,rxt->rt", prob.lin_coeff, pred.Psi[prob.lin_stage]
-        )
-        A[N * nu + 2 * k :, ntheta + 1] = 1.0
-        offset_lin = np.einsum("rx,rx->r", prob.lin_coeff, pred.psi[prob.lin_stage])
-        lb.append(prob.lin_lower - offset_lin)
-        ub.append(np.full(k_lin, np.inf))
+    soft = (
+        (prob.lin_stage, prob.lin_coeff, prob.lin_lower),
+        (prob.tool_stage, prob.tool_coeff, prob.tool_lower),
+    )
+    for slack, (row_stage, coeff, lower) in enumerate(soft, start=ntheta + 1):
+        if row_stage is None or coeff is None or lower is None or not len(row_stage):
+            continue
+        block = np.zeros((len(row_stage), nz))
+        block[:, :ntheta] = np.einsum("rx,rxt->rt", coeff, pred.Psi[row_stage])
+        block[:, slack] = 1.0
+        blocks.append(block)
+        lb.append(lower - np.einsum("rx,rx->r", coeff, pred.psi[row_stage]))
+        ub.append(np.full(len(row_stage), np.inf))
+    A = np.vstack(blocks) if len(blocks) > 1 else bounds
     z_lb = np.concatenate((np.full(ntheta, -np.inf), np.zeros(SLACKS)))
     z_ub = np.full(nz, np.inf)
     return QP(H, f, A, np.concatenate(lb), np.concatenate(ub), z_lb, z_ub)

@@ -9,8 +9,10 @@ scaled by the non-decreasing ``w_i = growth^i`` (no terminal ingredient, Alamir 
 with ``δx = x − X_ref`` (heading wrapped), ``δu = u − U_ref``, ``δx*`` the end-effector
 target shift towards the true part (zero until it is perceived). Inputs are bounded hard
 at the actuator limits; ``v, ω, q, q̇`` softly (tightened by ``state_margin``; while an
-obstacle is present the joint speeds keep a braking reserve); obstacle clearance is a
-soft linearized row per close sphere–obstacle pair (:mod:`mmtrack.control.clearance`).
+obstacle is present the joint speeds keep a braking reserve); the tool speed by a soft
+linearized row where the reference uses it (:mod:`mmtrack.control.tool_speed`); obstacle
+clearance by a soft linearized row per close sphere–obstacle pair
+(:mod:`mmtrack.control.clearance`).
 
 The problem holds the reference extended by ``N + 1`` samples at rest (the horizon runs
 past the end), the stage weights along it and the scene the controller has learnt of
@@ -25,6 +27,7 @@ from mmtrack.control.clearance import ClearanceRows
 from mmtrack.control.config import MPCConfig
 from mmtrack.control.part_target import part_target
 from mmtrack.control.tables import stage_weight
+from mmtrack.control.tool_speed import ToolSpeedRows
 from mmtrack.model.collision import Obstacle
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout, reference_trajectory
@@ -74,6 +77,7 @@ class TrackingProblem:
         )
         self.target: np.ndarray | None = None
         self.screen = self.uses_range(self.X[:, self.bounded])
+        self.tool = ToolSpeedRows(robot, self.X, config.state_margin, config.constraint_screen)
 
     def _bounds(self, robot: RobotModel, config: MPCConfig) -> None:
         """Soft bounds of ``v, ω, q, q̇``, tightened by ``state_margin`` so that the slack never
@@ -136,6 +140,11 @@ class TrackingProblem:
         lower = np.broadcast_to(lo, mask.shape)[mask] - x_ref
         upper = np.broadcast_to(hi, mask.shape)[mask] - x_ref
         return state_rows.astype(int), lower, upper
+
+    def tool_rows(self, k: int, dX_guess: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(stage, coefficient, lower)`` tool-speed rows of the horizon from ``k``: about
+        the reference, or about the guess ``dX_guess`` (N, nx) while avoiding an obstacle."""
+        return self.tool.rows(self.stages(k), dX_guess if self.obstacles else None)
 
     def target_window(self, k: int) -> np.ndarray | None:
         """EE target shifts (N, nx) of the horizon from ``k``, None before the part is seen."""

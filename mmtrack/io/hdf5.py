@@ -64,7 +64,16 @@ RUN_DATASETS = (  # what every run file holds (both schemas), one row per contro
     "solver_ok",
     "solver_status",
 )
-JSON_ATTRIBUTES = ("config", "limits", "scenario", "events", "collisions", "footprint_m")
+OPTIONAL_RUN_DATASETS = ("limit_usage",)  # since 0.3: per-period peak usage at the plant rate
+JSON_ATTRIBUTES = (
+    "config",
+    "limits",
+    "scenario",
+    "events",
+    "collisions",
+    "footprint_m",
+    "limit_usage_columns",
+)
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
 _AXES3 = ["x", "y", "theta"]
@@ -288,7 +297,9 @@ def read_run(
             data = {name: ds[()] for name, ds in f["run"].items()}
         except (KeyError, OSError) as exc:
             raise IOFailure(f"{label}: incomplete or damaged run file ({exc})") from exc
-    steps = {name: len(data[name]) for name in RUN_DATASETS}
+    steps = {
+        name: len(data[name]) for name in (*RUN_DATASETS, *OPTIONAL_RUN_DATASETS) if name in data
+    }
     if len(set(steps.values())) != 1:
         short = min(steps, key=steps.get)  # type: ignore[arg-type]
         raise IOFailure(

@@ -7,6 +7,13 @@ from mid-range over half the range: 1.0 at either limit), ``joint_velocity:<join
 ``base_omega``, ``base_v_dot``, ``base_omega_dot``, ``wheel_speed``,
 ``tool_speed``, and inside the grasp/place windows ``window_base_v`` and
 ``window_joint_velocity``.
+
+Two kinds: *hardware* limits (what the robot's controller or safety system enforces:
+joint positions, speeds and torques, the tool speed, the base twist, its accelerations and
+the wheel speeds) and *planning* limits (:data:`PLANNING_LIMITS`: bounds the retimed
+reference keeps so that the motion is smooth; a closed loop exceeds them when its feedback
+accelerates on top of a time-optimal reference). A run's ``violations`` are the hardware
+limits it exceeds; the planning limits it exceeds are listed apart.
 """
 
 from __future__ import annotations
@@ -19,6 +26,16 @@ from pydantic import model_validator
 
 from mmtrack.config import ConfigModel
 from mmtrack.model.robot import Limits
+
+PLANNING_LIMITS = ("joint_acceleration",)
+"""Limit kinds (the part of a usage name before ``:``) that bound the plan, not the
+hardware: a UR arm has no joint acceleration limit of its own (its motion is bounded by
+the torques and speeds), the robot file's value is a planning default."""
+
+
+def is_planning_limit(name: str) -> bool:
+    """Whether the usage ``name`` (``joint_acceleration:elbow_joint``) is a planning limit."""
+    return name.split(":", 1)[0] in PLANNING_LIMITS
 
 
 class WindowLimits(ConfigModel):

@@ -64,13 +64,14 @@ class Limits(ConfigModel):
     base_omega_dot: Positive
     wheel_speed: Positive
 
-    def scaled(self, fraction: float) -> Limits:
+    def scaled(self, fraction: float, names: tuple[str, ...] | None = None) -> Limits:
         """Every rate limit (joint speeds, accelerations, torques, base twist and its rates,
-        wheel and tool speed) at ``fraction`` of its value; joint position limits unchanged."""
+        wheel and tool speed), or only those ``names``, at ``fraction`` of its value; joint
+        position limits unchanged."""
         scaled: dict[str, Any] = {}
         for name in type(self).model_fields:
             value = getattr(self, name)
-            if not name.startswith("joint_position"):
+            if not name.startswith("joint_position") and (names is None or name in names):
                 scaled[name] = (
                     tuple(fraction * v for v in value)
                     if isinstance(value, tuple)
@@ -281,11 +282,11 @@ class RobotModel:
         """Bounds of the input ``(v̇, ω̇, τ)`` [m/s², rad/s², N m] (symmetric)."""
         return np.concatenate(([self.limits.base_v_dot, self.limits.base_omega_dot], self.tau_max))
 
-    def derated(self, fraction: float) -> RobotModel:
-        """This robot with every rate limit at ``fraction`` of its value (:meth:`Limits.scaled`);
-        shares the pinocchio model."""
+    def with_limits(self, limits: Limits) -> RobotModel:
+        """This robot with other ``limits`` (e.g. :meth:`Limits.scaled`); shares the
+        pinocchio model."""
         other = copy.copy(self)
-        other.limits = self.limits.scaled(fraction)
+        other.limits = limits
         return other
 
     # -- the limits as arrays (views of ``limits``, held once) ---------------------

@@ -29,6 +29,8 @@ from mmtrack.model.trajectory import PHASES, Plan, Reference
 from mmtrack.plan.path import PlanPath, lateral_ratio, path_rates
 from mmtrack.plan.topp import Coefficients, Timing, solve, window_mask
 
+MAX_GRIDPOINTS = 200_000  # TOPP-RA's memory and time are linear in them
+
 
 class RetimeConfig(ConfigModel):
     """Retiming options.
@@ -36,7 +38,11 @@ class RetimeConfig(ConfigModel):
     Attributes
     ----------
     dt : period of the delivered reference (the control period) [s]
-    gridpoints : TOPP-RA gridpoints along the path
+    gridpoints : TOPP-RA gridpoints along the path, at least
+    grid_step : largest gridpoint spacing [path parameter: m, plus angle_weight m per rad];
+        a long path gets more gridpoints, so a limit is resolved as finely on a 600 m plan
+        as on a 5 m one (with 1000 gridpoints a 150 m plan retimed 10 % slower than
+        time-optimal, and tracked a different, smoother motion)
     check_rate : rate of the dense limit check of the result [Hz]
     max_iterations : solves allowed to remove overshoot between gridpoints
     lateral_tolerance : largest sideways/total base speed ratio of the spline path
@@ -45,25 +51,34 @@ class RetimeConfig(ConfigModel):
     headroom : fraction of every rate limit the reference leaves unused, so the feedback
         has authority left (a reference at 100 % of the base speed cannot make up wheel
         slip); 0 is time-optimal. Usage is still reported against the full limits.
+    feedback_margin : fraction of the limits the controller bounds as *states*
+        (:data:`FEEDBACK_LIMITS`: base speed and turn rate, joint and tool speeds) the
+        reference leaves to the feedback on top of ``headroom``. A reference riding such a
+        limit leaves the controller no room to make up an error along it: on a long plan
+        the base then falls behind for good, and the tool overshoots its speed limit.
     """
 
     dt: float = 0.02
     gridpoints: int = 1000
+    grid_step: float = 0.01
     check_rate: float = 1000.0
     max_iterations: int = 8
     lateral_tolerance: float = 0.05
     angle_weight: float = 0.05
     window: WindowLimits = Field(default_factory=WindowLimits)
     headroom: float = 0.0
+    feedback_margin: float = 0.02
 
     @model_validator(mode="after")
     def _check(self) -> Self:
-        if not 0.0 <= self.headroom < 0.9:
-            raise ValueError("headroom must be in [0, 0.9)")
+        if not 0.0 <= self.headroom < 0.9 or not 0.0 <= self.feedback_margin < 0.5:
+            raise ValueError("headroom must be in [0, 0.9) and feedback_margin in [0, 0.5)")
         if self.dt <= 0 or self.check_rate <= 0:
             raise ValueError("dt and check_rate must be positive")
-        if not 10 <= self.gridpoints <= 200_000:
-            raise ValueError("gridpoints must be in 10..200000")
+        if not 10 <= self.gridpoints <= MAX_GRIDPOINTS or not 1e-4 <= self.grid_step <= 10.0:
+            raise ValueError(
+                f"gridpoints must be in 10..{MAX_GRIDPOINTS} and grid_step in [0.0001, 10]"
+            )
         if not 1e-4 <= self.dt <= 1.0 or self.check_rate > 1e5:
             raise ValueError("dt must be in [0.0001, 1] s and check_rate at most 100000 Hz")
         if self.angle_weight <= 0:
@@ -71,6 +86,11 @@ class RetimeConfig(ConfigModel):
         if not 1 <= self.max_iterations <= 100:
             raise ValueError("max_iterations must be in 1..100")
         return self
+
+
+FEEDBACK_LIMITS = ("base_v", "base_omega", "joint_velocity", "tool_speed")
+"""The limits the tracking controller bounds on its predicted states (the inputs it
+saturates have their authority in the dynamics)."""
 
 
 @dataclass(frozen=True)
@@ -169,6 +189,30 @@ class _Checked:
     iteration: int
 
 
+def _gridpoints(length: float, cfg: RetimeConfig, plan: Plan) -> int:
+    """``gridpoints``, or more for a long path: spacing at most ``grid_step``."""
+    needed = max(cfg.gridpoints, int(np.ceil(length / cfg.grid_step)) + 1)
+    if needed > MAX_GRIDPOINTS:
+        raise InputError(
+            f"{plan.source}: a path of {length:.0f} m needs {needed} gridpoints at "
+            f"retime.grid_step {cfg.grid_step} (at most {MAX_GRIDPOINTS}): raise grid_step"
+        )
+    return needed
+
+
+def _check_times(duration: float, cfg: RetimeConfig) -> np.ndarray:
+    """Times [s] of the dense check: ``check_rate`` over the motion and every sample of the
+    delivered reference (so what is delivered is what was checked)."""
+    dense = np.linspace(0.0, duration, int(np.ceil(duration * cfg.check_rate)) + 1)
+    return np.union1d(dense, np.minimum(_sample_times(duration, cfg.dt), duration))
+
+
+def _sample_times(duration: float, dt: float) -> np.ndarray:
+    """The reference's uniform time grid [s]: the last sample, up to one period after the
+    motion ends, holds its final state (the controller and the plant step whole periods)."""
+    return np.arange(int(np.ceil(duration / dt - 1e-9)) + 1) * dt
+
+
 def _refine(
     robot: RobotModel,
     limited: RobotModel,
@@ -182,8 +226,7 @@ def _refine(
     coeffs = Coefficients(limited, path, plan, grid, cfg.window)
     first = timing = solve(path, coeffs, grid, plan)
     for iteration in range(1, cfg.max_iterations + 1):
-        n_check = int(np.ceil(timing.duration * cfg.check_rate)) + 1
-        t_check = np.linspace(0.0, timing.duration, n_check)
+        t_check = _check_times(timing.duration, cfg)
         _, checked = sample(robot, path, plan, timing, t_check, cfg.window, with_ee=False)
         series = usage_series(limited.limits, robot.joint_names, checked, cfg.window)
         usage = peak_usage(series)
@@ -233,14 +276,14 @@ def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> Re
     """
     cfg = cfg or RetimeConfig()
     path = PlanPath(plan, cfg.angle_weight)
-    grid = np.linspace(0.0, path.length, cfg.gridpoints)
+    grid = np.linspace(0.0, path.length, _gridpoints(path.length, cfg, plan))
     _check_admissible(plan, path, grid, cfg)
-    limited = robot.derated(1.0 - cfg.headroom) if cfg.headroom else robot
+    limited = robot
+    if cfg.headroom or cfg.feedback_margin:
+        limits = robot.limits.scaled(1.0 - cfg.headroom)
+        limited = robot.with_limits(limits.scaled(1.0 - cfg.feedback_margin, FEEDBACK_LIMITS))
     first, timing, check = _refine(robot, limited, path, plan, grid, cfg)
-    # a uniform grid of period dt: the last sample, up to one period after the motion ends,
-    # holds its final state (the controller and the plant step a whole period every sample)
-    n_samples = int(np.ceil(timing.duration / cfg.dt - 1e-9)) + 1
-    t = np.arange(n_samples) * cfg.dt
+    t = _sample_times(timing.duration, cfg.dt)
     arrays, samples = sample(robot, path, plan, timing, np.minimum(t, timing.duration), cfg.window)
     right, left = robot.wheel_speeds(arrays["v"], arrays["omega"])
     reference = Reference(

@@ -72,6 +72,7 @@ def run_datasets(robot: RobotModel, run: Run) -> Datasets:
         "iterations": (run.iterations, "1", ["iterations"]),
         "solver_ok": (run.ok.astype(np.int8), "1", ["solver_ok"]),
         "solver_status": (np.array(run.status, dtype=object), "", ["solver_status"]),
+        "limit_usage": (run.limit_usage, "1", list(run.limit_usage_names)),
     }
 
 
@@ -86,6 +87,7 @@ def run_metadata(robot: RobotModel, run: Run) -> dict[str, Any]:
         "wall_s": run.wall_seconds,
         "events": run.events,
         "collisions": run.collisions,
+        "limit_usage_columns": list(run.limit_usage_names),
     }
 
 

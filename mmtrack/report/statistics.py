@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from mmtrack.model.limits import MotionSamples, WindowLimits, usage_series
+from mmtrack.model.limits import MotionSamples, WindowLimits, is_planning_limit, usage_series
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout
 from mmtrack.model.trajectory import PHASES, Reference
@@ -111,7 +111,8 @@ class RunStatistics:
     grasp: ErrorStats | None
     phases: dict[str, ErrorStats]
     limits: dict[str, LimitUsage]
-    violations: list[str]
+    violations: list[str]  # hardware limits exceeded
+    planning_exceeded: list[str]  # planning limits exceeded (model.limits.PLANNING_LIMITS)
     scenario: ScenarioOutcome
     solver: SolverStats
     wall_s: float
@@ -133,10 +134,15 @@ def grasp_mask(reference: Reference, t: np.ndarray) -> np.ndarray:
 
 
 def limit_usage(run: RunData) -> dict[str, np.ndarray]:
-    """Per-sample usage (fraction of the limit) of every limit the run's samples show:
-    measured twist and joint speeds, applied base accelerations and torques, commanded
-    wheel speeds (:func:`mmtrack.model.limits.usage_series`, the retiming's check too)."""
+    """Usage (fraction of the limit) of every limit, one value per control period.
+
+    From the plant's substeps (the period's peak, :mod:`mmtrack.sim.usage`) when the file
+    has them; else (files written before 0.3) from the control samples: measured twist and
+    joint speeds, applied base accelerations and torques, commanded wheel speeds."""
     d, L = run.data, StateLayout(len(run.joints))
+    names = run.meta.get("limit_usage_columns")
+    if "limit_usage" in d and names:
+        return {name: d["limit_usage"][:, j] for j, name in enumerate(names)}
     twist, base_input = d["state"][:, L.twist], d["command"][:, L.base_input]
     samples = MotionSamples(
         v=twist[:, 0],
@@ -176,6 +182,7 @@ def run_statistics(run: RunData) -> RunStatistics:
     errors, t = d["errors"], d["t"]
     grasp = grasp_mask(ref, t)
     usage = limit_usage(run)
+    exceeded = [name for name, u in usage.items() if u.max() > VIOLATION]
     ms = 1e3 * d["controller_time"]
     duration = float(t[-1] - t[0])
     wall = float(run.meta.get("wall_s", 0.0))
@@ -202,7 +209,8 @@ def run_statistics(run: RunData) -> RunStatistics:
             name: LimitUsage(100.0 * float(u.max()), ref.dt * int((u > BUSY_FRACTION).sum()))
             for name, u in usage.items()
         },
-        violations=sorted(name for name, u in usage.items() if u.max() > VIOLATION),
+        violations=sorted(n for n in exceeded if not is_planning_limit(n)),
+        planning_exceeded=sorted(n for n in exceeded if is_planning_limit(n)),
         scenario=_scenario(run, grasp),
         solver=SolverStats(
             float(np.median(ms)),

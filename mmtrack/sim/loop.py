@@ -12,13 +12,14 @@ from threadpoolctl import threadpool_limits
 
 from mmtrack.errors import SolverError
 from mmtrack.model.robot import RobotModel
-from mmtrack.model.state import reference_trajectory
+from mmtrack.model.state import StateLayout, reference_trajectory
 from mmtrack.model.trajectory import Reference
 from mmtrack.sim.controller import Controller, ControlOutput
 from mmtrack.sim.metrics import tracking_errors
 from mmtrack.sim.plant import Plant
 from mmtrack.sim.runtime import ScenarioRuntime
 from mmtrack.sim.scenario import Scenario
+from mmtrack.sim.usage import PlantRateUsage
 
 
 @dataclass(frozen=True)
@@ -28,6 +29,12 @@ class InitialOffset:
     x: float = 0.0
     y: float = 0.0
     theta: float = 0.0
+
+    def state_shift(self, layout: StateLayout) -> np.ndarray:
+        """The offset as a state vector (zero but for the base pose)."""
+        shift = np.zeros(layout.nx)
+        shift[layout.pose] = (self.x, self.y, self.theta)
+        return shift
 
 
 @dataclass(frozen=True)
@@ -42,6 +49,8 @@ class Run:
     errors : (K, 5) see :data:`mmtrack.sim.metrics.ERROR_NAMES`
     controller_seconds, solve_seconds : (K,) time per step [s]
     iterations : (K,); ok : (K,) bool; status : list of solver status strings
+    limit_usage : (K, limits) peak usage of each limit within each control period, from the
+        plant's substeps (:mod:`mmtrack.sim.usage`); limit_usage_names : its columns
     """
 
     t: np.ndarray
@@ -62,6 +71,8 @@ class Run:
     collisions: list[dict[str, Any]] = field(default_factory=list)
     scenario: str = "nominal"
     seed: int = 0
+    limit_usage: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    limit_usage_names: list[str] = field(default_factory=list)
 
 
 RUNAWAY = 50.0  # joint speeds beyond this many times their limits: the loop has diverged
@@ -95,7 +106,8 @@ def simulate(
 class _Log:
     """The per-step records of one run, preallocated for ``K`` control steps."""
 
-    def __init__(self, K: int, nx: int, nu: int) -> None:
+    def __init__(self, robot: RobotModel, K: int, nx: int, nu: int) -> None:
+        self.usage = PlantRateUsage(robot, K)
         self.state, self.setpoint = np.empty((K, nx)), np.empty((K, nx))
         self.command = np.empty((K, nu))
         self.controller_seconds, self.solve_seconds = np.empty(K), np.empty(K)
@@ -109,6 +121,12 @@ class _Log:
         self.controller_seconds[k], self.solve_seconds[k] = seconds, out.solve_seconds
         self.iterations[k], self.ok[k] = out.iterations, out.ok
         self.status.append(out.status)
+
+    def advance(self, plant: Plant, k: int, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        """The plant's state a period ``dt`` [s] after ``x``; its substeps go to the usage."""
+        x_next, states, rates = plant.advance_sampled(x, u, dt)
+        self.usage.record(k, states, rates, u)
+        return x_next
 
 
 def _check_finite(robot: RobotModel, qd_slice: slice, x: np.ndarray, t: float, name: str) -> None:
@@ -134,14 +152,12 @@ def _closed_loop(
     start = time.perf_counter()
     X_ref, U_ref = reference_trajectory(reference)
     K = len(reference.t)
-    x = X_ref[0].copy()
-    if offset is not None:
-        x[plant.layout.pose] += (offset.x, offset.y, offset.theta)
+    x = X_ref[0] + (0.0 if offset is None else offset.state_shift(plant.layout))
     controller.reset(reference)
     runtime = ScenarioRuntime(
         scenario, robot, plant, controller, reference, np.random.default_rng(seed)
     )
-    log = _Log(K, plant.layout.nx, plant.layout.nu)
+    log = _Log(robot, K, plant.layout.nx, plant.layout.nu)
     u_prev = U_ref[0].copy()
     for k in range(K):
         log.state[k] = x
@@ -152,12 +168,14 @@ def _closed_loop(
         u = plant.saturate(runtime.delayed(out.u, U_ref[0]))
         log.record(k, u, out, seconds)
         if k < K - 1:
-            x = plant.advance(x, u, reference.dt)
+            x = log.advance(plant, k, x, u, reference.dt)
             _check_finite(robot, plant.layout.qd, x, float(reference.t[k + 1]), controller.name)
         u_prev = u
         if progress is not None:
             progress(k + 1, K)
+    log.usage.record(K - 1, x[None], plant.derivative(x, u_prev)[None], u_prev)  # last sample
     errors, ee = tracking_errors(robot, reference, log.state)
+    usage_names, usage_peaks = log.usage.finish()
     return Run(
         reference.t.copy(),
         log.state,
@@ -177,4 +195,6 @@ def _closed_loop(
         collisions=runtime.collisions,
         scenario=runtime.scenario.name,
         seed=seed,
+        limit_usage=usage_peaks,
+        limit_usage_names=usage_names,
     )

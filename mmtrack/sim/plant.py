@@ -53,10 +53,11 @@ class _Vector(Protocol):
 V = TypeVar("V", bound=_Vector)
 
 
-def rk4(f: Callable[[V], V], x: V, h: float) -> V:
+def rk4(f: Callable[[V], V], x: V, h: float, k1: V | None = None) -> V:
     """One classical Runge–Kutta step of length ``h`` of ``ẋ = f(x)``: the one integrator of
-    mmtrack, for numpy arrays (the plant) and CasADi expressions (the NMPC) alike."""
-    k1 = f(x)
+    mmtrack, for numpy arrays (the plant) and CasADi expressions (the NMPC) alike. ``k1``:
+    ``f(x)`` when the caller has it already."""
+    k1 = f(x) if k1 is None else k1
     k2 = f(x + 0.5 * h * k1)
     k3 = f(x + 0.5 * h * k2)
     k4 = f(x + h * k3)
@@ -104,10 +105,11 @@ class Plant:
         self.config = config or PlantConfig()
         self.layout = StateLayout(robot.n_arm)
         self.u_max = robot.u_max
-        self._model = _scaled_arm(robot.model, mass_scale, inertia_scale)
-        self._nominal_inertias = [pin.Inertia(i) for i in self._model.inertias]
+        # the plant's own pinocchio model (scaled inertias, payload attached) and its data
+        self.pinocchio_model = _scaled_arm(robot.model, mass_scale, inertia_scale)
+        self._nominal_inertias = [pin.Inertia(i) for i in self.pinocchio_model.inertias]
         self.payload = (0.0, 0.0)  # (mass [kg], rotational inertia [kg m²]) carried
-        self._data = self._model.createData()
+        self.pinocchio_data = self.pinocchio_model.createData()
         self.slip = (slip_longitudinal, slip_lateral_gain)
         nv = robot.model.nv
         self._q_full = np.zeros(robot.model.nq)
@@ -136,16 +138,6 @@ class Plant:
         )
         return q_full, v_full, a_full
 
-    @property
-    def pinocchio_model(self) -> pin.Model:
-        """The plant's own pinocchio model (scaled inertias, payload attached)."""
-        return self._model
-
-    @property
-    def pinocchio_data(self) -> pin.Data:
-        """The work data of :attr:`pinocchio_model`."""
-        return self._data
-
     def set_payload(self, mass: float, radius: float = 0.05) -> None:
         """Attach a solid sphere of ``mass`` [kg] at the end-effector frame (0 releases it)."""
         self.set_payload_inertia(mass, 0.4 * mass * radius**2)
@@ -154,16 +146,16 @@ class Plant:
         """Attach a payload of ``mass`` [kg] centred at the end-effector frame with the
         isotropic rotational inertia ``rotational`` [kg m²] about its centre."""
         self.payload = (mass, rotational)
-        frame = self._model.frames[self.robot.ee_frame_id]
+        frame = self.pinocchio_model.frames[self.robot.ee_frame_id]
         joint = frame.parentJoint
-        self._model.inertias[joint] = pin.Inertia(self._nominal_inertias[joint])
+        self.pinocchio_model.inertias[joint] = pin.Inertia(self._nominal_inertias[joint])
         if mass > 0 or rotational > 0:
             payload = pin.Inertia(mass, frame.placement.translation, np.eye(3) * rotational)
-            self._model.inertias[joint] = self._model.inertias[joint] + payload
+            self.pinocchio_model.inertias[joint] = self.pinocchio_model.inertias[joint] + payload
 
     def arm_factor(self, q_full: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Whole-body ``M`` (CRBA, upper triangle) and the Cholesky factor of ``M_qq``."""
-        M = pin.crba(self._model, self._data, q_full)
+        M = pin.crba(self.pinocchio_model, self.pinocchio_data, q_full)
         factor, info = dpotrf(M[3:, 3:], lower=0, clean=0)
         if info != 0:
             raise np.linalg.LinAlgError("arm mass matrix is not positive definite")
@@ -177,13 +169,15 @@ class Plant:
         u = np.concatenate((base_acceleration, np.zeros(self.layout.n)))
         q_full, v_full, a_full = self.whole_body(x, u)
         a_full[3:] = qdd
-        return pin.rnea(self._model, self._data, q_full, v_full, a_full)[3:].copy()
+        return pin.rnea(self.pinocchio_model, self.pinocchio_data, q_full, v_full, a_full)[
+            3:
+        ].copy()
 
     def arm_acceleration(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``q̈`` from the partitioned arm equation [rad/s²]."""
         q_full, v_full, a_full = self.whole_body(x, u)
         a_full[3:] = 0.0
-        bias = pin.rnea(self._model, self._data, q_full, v_full, a_full)[3:]
+        bias = pin.rnea(self.pinocchio_model, self.pinocchio_data, q_full, v_full, a_full)[3:]
         _, factor = self.arm_factor(q_full)
         return dpotrs(factor, u[self.layout.tau] - bias, lower=0)[0]
 
@@ -209,14 +203,30 @@ class Plant:
 
     def advance(self, x: np.ndarray, u: np.ndarray, duration: float) -> np.ndarray:
         """Integrate over ``duration`` [s] under a zero-order hold of the saturated ``u``."""
+        return self.advance_sampled(x, u, duration)[0]
+
+    def advance_sampled(
+        self, x: np.ndarray, u: np.ndarray, duration: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`advance`, also returning the state at the start of every substep and its rate
+        ``ẋ`` there (P, nx) each, P = ``duration / dt`` (the rates RK4 computes anyway)."""
         u = self.saturate(np.asarray(u, dtype=float))
         steps = max(1, round(duration / self.config.dt))
         h = duration / steps
-        for _ in range(steps):
-            x = self.rk4(x, u, h)
-        return x
+        states, rates = np.empty((steps, x.size)), np.empty((steps, x.size))
 
-    def kinetic_energy(self, x: np.ndarray) -> float:
-        """Whole-body kinetic energy [J] (base moving as a unicycle)."""
-        q_full, v_full, _ = self.whole_body(x, np.zeros(self.layout.nu))
-        return float(pin.computeKineticEnergy(self._model, self._data, q_full, v_full))
+        def f(z: np.ndarray) -> np.ndarray:
+            return self.derivative(z, u)
+
+        for i in range(steps):
+            states[i], rates[i] = x, f(x)
+            x = rk4(f, x, h, rates[i])
+        return x, states, rates
+
+
+def kinetic_energy(plant: Plant, x: np.ndarray) -> float:
+    """Whole-body kinetic energy [J] of ``plant`` in state ``x`` (base moving as a unicycle)."""
+    q_full, v_full, _ = plant.whole_body(x, np.zeros(plant.layout.nu))
+    return float(
+        pin.computeKineticEnergy(plant.pinocchio_model, plant.pinocchio_data, q_full, v_full)
+    )

@@ -108,6 +108,7 @@ class LTVQPSolver:
         A, B, r = model
         shifted = np.vstack((self._dX[1:], self._dX[-1:]))  # last prediction, one stage on
         state_rows, state_lb, state_ub = problem.state_rows(k, shifted)
+        tool_stage, tool_coeff, tool_lower = problem.tool_rows(k, shifted)
         U = problem.U[k : k + N]
         ntheta = self.Phi.shape[1]
         Phi = np.matmul(self.S[k : k + N], self.Phi.reshape(N, L.nu, ntheta)).reshape(-1, ntheta)
@@ -130,6 +131,9 @@ class LTVQPSolver:
             slack_weight=cfg.slack_weight,
             slack_linear=cfg.slack_linear,
             x_target=problem.target_window(k),
+            tool_stage=tool_stage,
+            tool_coeff=tool_coeff,
+            tool_lower=tool_lower,
         )
         if problem.obstacles:
             stage, coeff, lower = problem.clearance_rows(k, shifted)
@@ -162,16 +166,12 @@ class LTVQPSolver:
         else:
             self._dU = np.vstack((self._dU[1:], np.zeros((1, nu))))  # shifted previous plan
             dx1 = A[0] @ dx0 + B[0] @ self._dU[0] + r[0]
-        clearance = None
-        if qp_problem.lin_stage is not None:
-            assert qp_problem.lin_coeff is not None and qp_problem.lin_lower is not None
-            clearance = (qp_problem.lin_stage, qp_problem.lin_coeff, qp_problem.lin_lower)
         first = FirstStage(dx0, problem.X[k + 1], dx1, B[0])
         return Solution(
             problem.U[k] + self._dU[0],
             first.x_next(),
             dX,
-            clearance,
+            qp_problem.clearance,
             result.seconds,
             result.iterations,
             result.status,

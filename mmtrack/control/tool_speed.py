@@ -1,0 +1,63 @@
+"""The tool-speed limit as soft linear rows on the predicted joint speeds.
+
+The flange speed relative to the arm base is ``‖w‖`` with ``w = J(q) q̇`` (``J`` the
+linear rows of the arm's flange Jacobian, world-aligned). About a state ``(q̂, q̂̇)`` with
+``ŵ = J(q̂) q̂̇`` and direction ``n = ŵ / ‖ŵ‖`` the limit is, to first order in ``q̇``
+(``J`` frozen at ``q̂``),
+
+    nᵀ J(q̂) (q̄̇ + δq̇) ≤ s_max (1 − margin)   ⇔   −nᵀ J(q̂) δq̇ ≥ nᵀ J(q̂) q̄̇ − s_max (1 − margin),
+
+the supporting half-space of the speed ball in the direction the tool moves (``q̄̇`` the
+reference, ``δq̇`` the deviation the QP decides). Near the reference the rows are taken
+about the reference and built once; while avoiding an obstacle the motion leaves the
+reference, and they are taken about the last prediction. Rows exist only where the tool
+uses at least ``screen`` of its limit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import StateLayout
+
+
+class ToolSpeedRows:
+    """Tool-speed rows along a reference ``X`` (K, nx): coefficients on ``δx``, lower bounds."""
+
+    def __init__(self, robot: RobotModel, X: np.ndarray, margin: float, screen: float) -> None:
+        self.robot, self.X, self.layout = robot, X, StateLayout(robot.n_arm)
+        self.limit = robot.limits.tool_speed * (1.0 - margin)
+        self.screen = screen * robot.limits.tool_speed
+        self.coeff, self.lower = self._rows(X, X[:, self.layout.qd])
+
+    def _rows(self, about: np.ndarray, qd_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rows about the states ``about`` (m, nx) for reference joint speeds ``qd_ref``;
+        lower bound −inf where the tool is slow (no row)."""
+        L, robot = self.layout, self.robot
+        q_full = robot.configurations(about[:, L.pose], about[:, L.q])
+        coeff, lower = np.zeros((len(about), L.nx)), np.full(len(about), -np.inf)
+        for k in range(len(about)):
+            J = pin.computeFrameJacobian(
+                robot.model, robot.data, q_full[k], robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED
+            )[:3, 3:]
+            w = J @ about[k, L.qd]
+            speed = float(np.linalg.norm(w))
+            if speed >= self.screen:
+                coeff[k, L.qd] = -(w / speed) @ J
+                lower[k] = -coeff[k, L.qd] @ qd_ref[k] - self.limit
+        return coeff, lower
+
+    def rows(
+        self, stages: np.ndarray, dX_guess: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(stage i, coefficient, lower)`` on ``δx_{i+1}`` at reference samples ``stages``,
+        about the reference, or about ``X[stages] + dX_guess`` (N, nx) when given."""
+        if dX_guess is None:
+            coeff, lower = self.coeff[stages], self.lower[stages]
+        else:
+            about = self.X[stages] + dX_guess
+            coeff, lower = self._rows(about, self.X[stages][:, self.layout.qd])
+        i = np.flatnonzero(np.isfinite(lower))
+        return i, coeff[i], lower[i]
