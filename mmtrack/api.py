@@ -51,10 +51,16 @@ def simulate(
 ) -> SimulateJob:
     """Track a reference file (from :func:`retime_plan` written out, or ``mmtrack plan``) or a
     plan file (retimed on the way) in closed loop, as ``mmtrack simulate``: ``controller`` a
-    shipped name or YAML, ``scenarios`` shipped names or YAMLs merged in order."""
+    shipped name or YAML, ``scenarios`` shipped names or YAMLs merged in order. A reference
+    file is tracked with the robot it records; a different ``robot`` is refused."""
     cfg = load_simulate_config(config, controller, list(overrides), robot)
     return run_simulate(
-        str(source), cfg, offset=initial_offset, scenarios=list(scenarios) or None, seed=seed
+        str(source),
+        cfg,
+        offset=initial_offset,
+        scenarios=list(scenarios) or None,
+        seed=seed,
+        robot_given=robot is not None,
     )
 
 

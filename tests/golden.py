@@ -96,7 +96,10 @@ def run_fingerprints(path: Path) -> dict[str, dict[str, Any]]:
 
         def visit(name: str, obj: object) -> None:
             if isinstance(obj, h5py.Dataset) and name not in TIMING_DATASETS:
-                out[name] = fingerprint(obj[()])
+                value = obj[()]
+                if isinstance(value, bytes):  # a text dataset (robot/urdf): its bytes
+                    value = np.frombuffer(value, dtype=np.uint8)
+                out[name] = fingerprint(value)
 
         f.visititems(visit)
         summary = json.loads(f["summary"].attrs["json"])

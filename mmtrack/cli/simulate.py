@@ -105,7 +105,9 @@ def simulate(
         data = sys.stdin.buffer.read() if input_file == "-" else None
         source = "<stdin>" if input_file == "-" else input_file
         with progress_bar("off" if quiet and progress == "auto" else progress) as update:
-            result = run_simulate(source, cfg, data, offset, update, scenario, seed)
+            result = run_simulate(
+                source, cfg, data, offset, update, scenario, seed, robot_given=robot is not None
+            )
         statistics = result.statistics
         summary = statistics.to_dict()
         if output is not None:

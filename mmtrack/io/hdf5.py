@@ -74,6 +74,12 @@ JSON_ATTRIBUTES = (
     "footprint_m",
     "limit_usage_columns",
 )
+INTERPOLATION = (
+    "samples exact at t (uniform, period dt; the last holds the final state); between "
+    "samples the retimed motion has piecewise-constant path acceleration (TOPP-RA); "
+    "interpolate linearly or hold, not with a spline (it overshoots the limits)"
+)
+ROBOT_RECORD = ("config", "urdf")  # group robot/: the robot YAML (JSON) and the URDF text
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
 _AXES3 = ["x", "y", "theta"]
@@ -139,12 +145,19 @@ def _write_root(f: h5py.File, kind: str, meta: dict[str, Any]) -> None:
             meta.get(key, {} if key in ("config", "limits", "scenario") else [])
         )
     f.create_group("summary").attrs["json"] = json.dumps(meta.get("summary", {}))
+    if all(f"robot_{key}" in meta for key in ROBOT_RECORD):  # datasets: no 64 KiB limit
+        group = f.create_group("robot")
+        for key in ROBOT_RECORD:
+            ds = group.create_dataset(key, data=str(meta[f"robot_{key}"]).encode("utf-8"))
+            ds.attrs["names"], ds.attrs["units"] = json.dumps([key]), ""  # UTF-8 text
+            ds.attrs["column_units"] = json.dumps([""])
 
 
 def _write_reference_group(f: h5py.File, reference: Reference) -> None:
     g = f.create_group("reference")
     g.attrs["dt"] = reference.dt
     g.attrs["phases"] = json.dumps(list(PHASES))
+    g.attrs["interpolation"] = INTERPOLATION
     for key in ("grasp_window", "place_window"):
         window = getattr(reference, key)
         g.attrs[key] = np.array(window if window is not None else (np.nan, np.nan))
@@ -266,6 +279,8 @@ def read_reference(path: Path | bytes, name: str | None = None) -> tuple[Referen
                 if key in meta:
                     meta[key] = json.loads(meta[key])
             meta["summary"] = json.loads(f["summary"].attrs["json"])
+            for key in ROBOT_RECORD if "robot" in f else ():
+                meta[f"robot_{key}"] = f["robot"][key][()].decode("utf-8")
             if meta["schema"] == "mmtrack/1":
                 _upgrade(meta)
         except (KeyError, ValueError, OSError) as exc:

@@ -13,6 +13,7 @@ from pydantic import Field
 from mmtrack.config import ConfigModel, load_layers, to_dict
 from mmtrack.io.text import read_bytes
 from mmtrack.model.robot import RobotModel, load_robot
+from mmtrack.model.robot_file import robot_record
 from mmtrack.model.trajectory import Plan
 from mmtrack.plan.files import read_plan_file
 from mmtrack.plan.retime import RetimeConfig, RetimeResult, retime
@@ -61,6 +62,7 @@ class PlanJob:
                 "window": to_dict(self.config.retime.window),
             },
             "summary": summary,
+            **robot_record(self.robot),
         }
 
     def summary(self) -> dict[str, Any]:

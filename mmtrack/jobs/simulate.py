@@ -21,6 +21,7 @@ from mmtrack.io.hdf5 import HDF5_SIGNATURE, read_reference
 from mmtrack.io.text import read_bytes
 from mmtrack.jobs.plan import PlanJobConfig, default_config_path, run_plan
 from mmtrack.model.robot import RobotModel, load_robot
+from mmtrack.model.robot_file import robot_fingerprint, robot_from_record, robot_record
 from mmtrack.model.trajectory import Plan, Reference
 from mmtrack.plan.retime import RetimeConfig
 from mmtrack.plan.validate import ImportConfig
@@ -116,7 +117,12 @@ class SimulateJob:
             "input_sha256": self.input_sha256,
             "config": to_dict(self.config),
         }
-        return {**self._meta(), **job, **run_metadata(self.robot, self.run)}
+        return {
+            **self._meta(),
+            **job,
+            **run_metadata(self.robot, self.run),
+            **robot_record(self.robot),
+        }
 
     def _meta(self) -> dict[str, Any]:
         return {"scenario": to_dict(self.scenario), "source": self.source}
@@ -142,10 +148,13 @@ def run_simulate(
     progress: Any = None,
     scenarios: list[str] | None = None,
     seed: int = 0,
+    robot_given: bool = False,
 ) -> SimulateJob:
     """Simulate a plan file (retimed on the way) or a reference HDF5 file from ``mmtrack plan``.
 
-    ``data`` holds the input's bytes when it came from stdin.
+    ``data`` holds the input's bytes when it came from stdin. A reference file is tracked
+    with the robot it records; ``robot_given`` (the user named ``cfg.robot``) must then
+    be that same robot.
     """
     if not 0 <= seed < 2**63:
         raise UsageError(f"--seed must be an integer in [0, 2^63), got {seed}")
@@ -155,12 +164,7 @@ def run_simulate(
     if raw[:8] == HDF5_SIGNATURE:
         reference, ref_meta = read_reference(raw, source)
         plan_source = str(ref_meta.get("source", ""))
-        robot = load_robot(cfg.robot)
-        if reference.joint_names != robot.joint_names:
-            raise InputError(
-                f"{source}: reference joints {', '.join(reference.joint_names)} do not match "
-                f"robot '{robot.name}' ({', '.join(robot.joint_names)}): pass --robot"
-            )
+        robot = _reference_robot(source, reference, ref_meta, cfg.robot, robot_given)
     else:
         job = run_plan(source, cfg.plan_job, raw)
         robot, reference, plan = job.robot, job.result.reference, job.plan
@@ -174,3 +178,26 @@ def run_simulate(
     controller = make_controller(robot, cfg, scenario)
     run = simulate(robot, plant, reference, controller, offset, progress, scenario, seed)
     return SimulateJob(robot, reference, plan, run, digest, cfg, scenario, plan_source)
+
+
+def _reference_robot(
+    source: str, reference: Reference, meta: dict[str, Any], robot: str, given: bool
+) -> RobotModel:
+    """The robot to track a reference file with: the one it records (a different
+    ``robot`` the user gave is refused), else (older files) ``robot``."""
+    recorded = robot_from_record(meta, source)
+    if recorded is not None and not given:
+        return recorded
+    chosen = load_robot(robot)
+    if recorded is not None and robot_fingerprint(chosen) != robot_fingerprint(recorded):
+        raise UsageError(
+            f"{source} was retimed for robot '{recorded.name}' (recorded in the file); "
+            f"--robot {robot} is a different robot: retime the plan for it "
+            f"(mmtrack plan PLAN --robot {robot}) or drop --robot"
+        )
+    if reference.joint_names != chosen.joint_names:
+        raise InputError(
+            f"{source}: reference joints {', '.join(reference.joint_names)} do not match "
+            f"robot '{chosen.name}' ({', '.join(chosen.joint_names)}): pass --robot"
+        )
+    return chosen

@@ -141,8 +141,8 @@ def load_robot(robot: str | Path | None = None) -> RobotModel:
     return RobotModel(config, urdf)
 
 
-def _build_model(config: RobotConfig, urdf: Path) -> pin.Model:
-    arm = parse_urdf(urdf)
+def _build_model(config: RobotConfig, urdf: Path, text: str | None) -> pin.Model:
+    arm = parse_urdf(urdf, text)
     if arm.nq != arm.nv:
         raise InputError(
             f"{urdf}: only revolute/prismatic arm joints are supported "
@@ -247,13 +247,18 @@ class RobotModel:
     config
         The parsed robot YAML.
     urdf
-        Path of the arm URDF.
+        Path of the arm URDF (a placeholder naming the robot when built from ``urdf_text``).
+    urdf_text
+        The URDF's text instead of a file (a robot carried in a reference file).
     """
 
-    def __init__(self, config: RobotConfig, urdf: Path) -> None:
+    def __init__(
+        self, config: RobotConfig, urdf: Path | None = None, urdf_text: str | None = None
+    ) -> None:
         self.config = config
-        self.urdf = urdf
-        self.model = _build_model(config, urdf)
+        self.urdf = urdf or Path(f"<{config.name} URDF from the reference file>")
+        self._urdf_text = urdf_text
+        self.model = _build_model(config, self.urdf, urdf_text)
         self.data = self.model.createData()
         self.n_arm = self.model.nv - 3
         self.joint_names: tuple[str, ...] = tuple(self.model.names[2:])
@@ -276,6 +281,11 @@ class RobotModel:
     @property
     def name(self) -> str:
         return self.config.name
+
+    @property
+    def urdf_text(self) -> str:
+        """The arm URDF's text (read from :attr:`urdf` unless the model was built from text)."""
+        return self._urdf_text if self._urdf_text is not None else self.urdf.read_text()
 
     @property
     def u_max(self) -> np.ndarray:

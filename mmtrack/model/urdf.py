@@ -12,14 +12,15 @@ import pinocchio as pin
 from mmtrack.errors import InputError
 
 
-def parse_urdf(urdf: Path) -> pin.Model:
-    """The arm model of ``urdf``; urdfdom's own stderr lines go into our message instead."""
+def parse_urdf(urdf: Path, text: str | None = None) -> pin.Model:
+    """The arm model of the URDF file ``urdf`` (or of its ``text``, ``urdf`` then naming it
+    in messages); urdfdom's own stderr lines go into our message instead."""
     with tempfile.TemporaryFile() as captured:
         sys.stderr.flush()
         saved = os.dup(2)
         os.dup2(captured.fileno(), 2)
         try:
-            arm = pin.buildModelFromUrdf(str(urdf))
+            arm = pin.buildModelFromUrdf(str(urdf)) if text is None else pin.buildModelFromXML(text)
             failure = None
         except (RuntimeError, ValueError, OSError) as exc:
             failure = exc
