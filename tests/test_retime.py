@@ -130,3 +130,28 @@ def test_the_time_grid_is_uniform_and_ends_at_rest(robot, straight_plan):
     np.testing.assert_allclose(ref.v[-1], 0.0, atol=1e-9)
     np.testing.assert_allclose(ref.qd[-1], 0.0, atol=1e-9)
     assert ref.duration == pytest.approx(ref.dt * (len(ref.t) - 1))
+
+
+def test_dense_generated_plans_retime_like_coarse_ones(robot):
+    """The generator joins its joint-space moves to the Cartesian phase with its velocity
+    (C1) and solves IK to 1e-10: the path's curvature does not grow as rows get denser, and
+    a 22 501-row plan retimes within 4 % of the 226-row one (measured 9.46 s for 9.18 s;
+    it took 13.5 s before)."""
+    durations, curvature = [], []
+    for spacing in (0.02, 0.0002):
+        plan = generate_plan(robot, GeneratorConfig(row_spacing=spacing))
+        curvature.append(np.abs(np.diff(plan.q, 2, axis=0)).max() / spacing**2)
+        durations.append(retime(robot, plan).reference.duration)
+    assert curvature[1] < 1.1 * curvature[0]
+    assert durations[1] < 1.04 * durations[0]
+
+
+def test_a_long_path_gets_gridpoints_for_its_length(straight_plan):
+    from mmtrack.errors import InputError
+    from mmtrack.plan.retime import grid_size
+
+    cfg = RetimeConfig()
+    assert grid_size(4.5, cfg, straight_plan) == 1000  # the shipped plans: the minimum
+    assert grid_size(150.0, cfg, straight_plan) == 15001  # one per centimetre
+    with pytest.raises(InputError, match="raise grid_step"):
+        grid_size(5000.0, cfg, straight_plan)

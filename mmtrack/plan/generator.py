@@ -27,6 +27,7 @@ from mmtrack.model.trajectory import Part, Plan, Pose, Station
 from mmtrack.plan.ik import solve_ik
 
 SHAPES = ("straight", "curved", "pick_place")
+IK_TOLERANCE = 1e-10  # SE(3) log error: rows 0.2 mm apart must not differ by IK noise
 
 
 class GeneratorConfig(ConfigModel):
@@ -293,22 +294,53 @@ def _arm_motion(
             height = 0.0
         else:
             height = float(_smoothstep((s - task.sigma_end) / (s_lift - task.sigma_end)))
-        q[i] = solve_ik(robot, base[i], above(height), q_prev)
+        q[i] = solve_ik(robot, base[i], above(height), q_prev, tol=IK_TOLERANCE)
         if i != cartesian[0] and np.abs(q[i] - q_prev).max() > 0.5:
             raise InputError(
                 f"generate: arm changes branch at base pose {np.round(base[i], 3).tolist()}"
             )
         q_prev = q[i]
-    # joint-space moves from the current pose and back to the transport pose
+    # joint-space moves from the transport pose and back to it, joined to the Cartesian
+    # phase with its joint velocity (C1: a velocity jump would be an infinite acceleration
+    # at any base speed, and a dense plan keeps the kink the spline of a coarse one smooths)
     first, last = cartesian[0], cartesian[-1]
     s_move = s_pre - cfg.arm_travel
     move = (sigma >= s_move) & (sigma < s_pre)
-    u = _smoothstep((sigma[move] - s_move) / (sigma[first] - s_move))[:, None]
-    q[move] = q[move] * (1 - u) + q[first] * u
+    span = sigma[first] - s_move
+    u = ((sigma[move] - s_move) / span)[:, None]
+    rate = _arm_rate(robot, sigma, base, q[first], first)
+    q[move] = q_transport + (q[first] - q_transport) * _smoothstep(u) + span * rate * _ends_with(u)
     back = (sigma > s_lift) & (sigma <= s_lift + cfg.arm_travel)
-    u = _smoothstep((sigma[back] - sigma[last]) / (s_lift + cfg.arm_travel - sigma[last]))[:, None]
-    q[back] = q[last] * (1 - u) + q_transport * u
+    span = s_lift + cfg.arm_travel - sigma[last]
+    u = ((sigma[back] - sigma[last]) / span)[:, None]
+    rate = _arm_rate(robot, sigma, base, q[last], last)
+    q[back] = q[last] + (q_transport - q[last]) * _smoothstep(u) + span * rate * _starts_with(u)
     return s_lift
+
+
+def _starts_with(u: np.ndarray) -> np.ndarray:
+    """Quintic Hermite basis of a unit start velocity (zero at both ends, as is its slope at
+    the end and its curvature at both ends)."""
+    u = np.clip(u, 0.0, 1.0)
+    return u - 6 * u**3 + 8 * u**4 - 3 * u**5
+
+
+def _ends_with(u: np.ndarray) -> np.ndarray:
+    """Quintic Hermite basis of a unit end velocity."""
+    u = np.clip(u, 0.0, 1.0)
+    return -4 * u**3 + 7 * u**4 - 3 * u**5
+
+
+def _arm_rate(
+    robot: RobotModel, sigma: np.ndarray, base: np.ndarray, q: np.ndarray, row: int
+) -> np.ndarray:
+    """``dq/dσ`` [rad/m] that holds the flange still in the world while the base drives on
+    at row ``row`` (the Cartesian phase's ends, where the vertical motion is at rest)."""
+    lo, hi = max(row - 1, 0), min(row + 1, len(sigma) - 1)
+    curvature = (base[hi, 2] - base[lo, 2]) / (sigma[hi] - sigma[lo])
+    J = robot.ee_jacobian(base[row], q)  # least squares: the minimum-norm rate of a 7-DOF arm
+    flange = J[:, :3] @ np.array([1.0, 0.0, curvature])
+    return -np.linalg.lstsq(J[:, 3:], flange, rcond=None)[0]
 
 
 def _first_solution(
@@ -320,7 +352,7 @@ def _first_solution(
         seed = q_transport.copy()
         seed[0] = pan
         try:
-            q = solve_ik(robot, base, target, seed)
+            q = solve_ik(robot, base, target, seed, tol=IK_TOLERANCE)
         except InputError as exc:
             last_error = exc
             continue

@@ -41,8 +41,7 @@ class RetimeConfig(ConfigModel):
     gridpoints : TOPP-RA gridpoints along the path, at least
     grid_step : largest gridpoint spacing [path parameter: m, plus angle_weight m per rad];
         a long path gets more gridpoints, so a limit is resolved as finely on a 600 m plan
-        as on a 5 m one (with 1000 gridpoints a 150 m plan retimed 10 % slower than
-        time-optimal, and tracked a different, smoother motion)
+        as on a 5 m one (1000 gridpoints on a 150 m plan are 16 cm apart)
     check_rate : rate of the dense limit check of the result [Hz]
     max_iterations : solves allowed to remove overshoot between gridpoints
     lateral_tolerance : largest sideways/total base speed ratio of the spline path
@@ -189,7 +188,7 @@ class _Checked:
     iteration: int
 
 
-def _gridpoints(length: float, cfg: RetimeConfig, plan: Plan) -> int:
+def grid_size(length: float, cfg: RetimeConfig, plan: Plan) -> int:
     """``gridpoints``, or more for a long path: spacing at most ``grid_step``."""
     needed = max(cfg.gridpoints, int(np.ceil(length / cfg.grid_step)) + 1)
     if needed > MAX_GRIDPOINTS:
@@ -276,7 +275,7 @@ def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> Re
     """
     cfg = cfg or RetimeConfig()
     path = PlanPath(plan, cfg.angle_weight)
-    grid = np.linspace(0.0, path.length, _gridpoints(path.length, cfg, plan))
+    grid = np.linspace(0.0, path.length, grid_size(path.length, cfg, plan))
     _check_admissible(plan, path, grid, cfg)
     limited = robot
     if cfg.headroom or cfg.feedback_margin:
