@@ -35,7 +35,6 @@ def main() -> None:
             start = time.perf_counter()
             result = retime(robot, plan, cfg)
             times.append(time.perf_counter() - start)
-        ref = result.reference
         rows.append(
             {
                 "plan": path.name,
@@ -44,8 +43,8 @@ def main() -> None:
                 "retime_s_best": min(times),
                 "solves": result.iterations,
                 "duration_plain_s": result.duration_plain,
-                "duration_s": ref.duration,
-                "overhead_pct": 100 * (ref.duration / result.duration_plain - 1),
+                "duration_s": result.duration,
+                "overhead_pct": 100 * (result.duration / result.duration_plain - 1),
                 "peak_usage_1khz_pct": 100 * max(result.check_usage.values()),
                 "peak_limit": max(result.check_usage, key=result.check_usage.get),
             }

@@ -4,7 +4,7 @@
 
     planned = mmtrack.retime_plan("trajectories/straight_pass.yaml")
     job = mmtrack.simulate("trajectories/straight_pass.yaml", scenarios=["payload"], seed=1)
-    print(job.statistics.errors.ee_pos_rms_mm, planned.result.reference.duration)
+    print(job.statistics.errors.ee_pos_rms_mm, planned.result.duration)
     run = mmtrack.load_run("straight_pass.run.h5")
     print(mmtrack.run_statistics(run).scenario.grasp_success)
 

@@ -30,7 +30,7 @@ def test_plan_writes_reference_and_json(tmp_path):
     assert summary["margin_overhead_pct"] <= 3.0
     ref, meta = read_reference(out)
     assert meta["schema"] == "mmtrack/2" and meta["kind"] == "reference"
-    assert ref.duration == pytest.approx(summary["duration_s"])
+    assert ref.duration == pytest.approx(summary["duration_s"] + summary["settle_s"], abs=ref.dt)
     with h5py.File(out) as f:
         for name, ds in f["reference"].items():
             assert "units" in ds.attrs and "names" in ds.attrs, name

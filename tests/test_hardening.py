@@ -5,6 +5,7 @@ import hashlib
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import h5py
 import pytest
@@ -187,7 +188,7 @@ def test_a_utf8_byte_order_mark_is_accepted_in_every_plan_format(tmp_path):
     from mmtrack.jobs.plan import PlanJobConfig, run_plan
 
     plain = _csv_plan(tmp_path)
-    expected = run_plan(str(plain), PlanJobConfig()).result.reference.duration
+    expected = run_plan(str(plain), PlanJobConfig()).result.duration
     for fmt in ("csv", "yaml", "json"):
         path = tmp_path / f"bom.{fmt}"
         assert runner.invoke(app, ["generate", "-o", str(path)]).exit_code == 0
@@ -260,3 +261,26 @@ def test_sizes_are_bounded_before_any_allocation(override, message):
     result = runner.invoke(app, ["simulate", PLAN, "--set", override])
     assert result.exit_code == 3 and message in result.stderr
     assert len(result.stderr) < 300
+
+
+def test_a_reference_with_a_nan_is_damaged(tmp_path):
+    ref = tmp_path / "ref.h5"
+    assert runner.invoke(app, ["plan", PLAN, "-q", "-o", str(ref)]).exit_code == 0
+    with h5py.File(ref, "r+") as f:
+        q = f["reference/q"][()]
+        q[100, 2] = float("nan")
+        f["reference/q"][...] = q
+    result = runner.invoke(app, ["simulate", str(ref), "-q"])
+    assert result.exit_code == 5
+    assert "reference/q row 100 is not finite" in result.stderr
+
+
+def test_joint_names_must_be_the_robots(tmp_path):
+    import yaml
+
+    data = yaml.safe_load(Path(PLAN).read_text())
+    data["joint_names"] = data["joint_names"][:5]
+    plan = tmp_path / "short.yaml"
+    plan.write_text(yaml.safe_dump(data))
+    result = runner.invoke(app, ["plan", str(plan)])
+    assert result.exit_code == 3 and "are not the arm joints of smb_ur5" in result.stderr

@@ -5,6 +5,7 @@ import pytest
 
 from mmtrack.errors import InfeasibleError
 from mmtrack.model.robot import RobotModel
+from mmtrack.model.trajectory import PHASES
 from mmtrack.plan.generator import GeneratorConfig, generate_plan
 from mmtrack.plan.retime import RetimeConfig, retime
 
@@ -84,7 +85,7 @@ def test_grasp_window_keeps_ee_on_part(robot, dense):
 
 def test_margin_overhead_small(dense):
     _, result = dense
-    assert result.reference.duration <= 1.03 * result.duration_plain
+    assert result.duration <= 1.03 * result.duration_plain
 
 
 def test_slower_limits_give_longer_motion(robot, straight_plan):
@@ -132,6 +133,26 @@ def test_the_time_grid_is_uniform_and_ends_at_rest(robot, straight_plan):
     assert ref.duration == pytest.approx(ref.dt * (len(ref.t) - 1))
 
 
+def test_the_reference_settles_at_rest(robot, straight_plan):
+    """After the motion the reference holds its final state for ``settle_time``, phase
+    ``settle``, truly at rest: no speed, no acceleration (the last sample used to carry the
+    final deceleration, −1 m/s² at v = 0), torques that hold the arm against gravity."""
+    ref = retime(robot, straight_plan, RetimeConfig(settle_time=0.5)).reference
+    settle = ref.phase == PHASES.index("settle")
+    assert settle[-1] and np.count_nonzero(settle) == pytest.approx(0.5 / ref.dt, abs=1)
+    assert np.flatnonzero(settle)[0] == np.flatnonzero(~settle)[-1] + 1  # one block at the end
+    for name in ("v", "omega", "v_dot", "omega_dot", "qd", "qdd"):
+        np.testing.assert_array_equal(getattr(ref, name)[settle], 0.0, err_msg=name)
+    k = int(np.flatnonzero(settle)[0])
+    base_zero, arm_zero = np.zeros(3), np.zeros(robot.n_arm)
+    gravity = robot.inverse_dynamics(
+        ref.base[k], ref.q[k], base_zero, arm_zero, base_zero, arm_zero
+    )[3:]
+    np.testing.assert_allclose(ref.tau[settle], np.tile(gravity, (settle.sum(), 1)), atol=1e-9)
+    shorter = retime(robot, straight_plan, RetimeConfig(settle_time=0.0)).reference
+    assert ref.duration == pytest.approx(shorter.duration + 0.5, abs=ref.dt)
+
+
 def test_dense_generated_plans_retime_like_coarse_ones(robot):
     """The generator joins its joint-space moves to the Cartesian phase with its velocity
     (C1) and solves IK to 1e-10: the path's curvature does not grow as rows get denser, and
@@ -141,7 +162,7 @@ def test_dense_generated_plans_retime_like_coarse_ones(robot):
     for spacing in (0.02, 0.0002):
         plan = generate_plan(robot, GeneratorConfig(row_spacing=spacing))
         curvature.append(np.abs(np.diff(plan.q, 2, axis=0)).max() / spacing**2)
-        durations.append(retime(robot, plan).reference.duration)
+        durations.append(retime(robot, plan).duration)
     assert curvature[1] < 1.1 * curvature[0]
     assert durations[1] < 1.04 * durations[0]
 

@@ -12,6 +12,7 @@ from mmtrack.control.config import MPCConfig
 from mmtrack.control.factory import ltv_mpc
 from mmtrack.io.hdf5 import read_run
 from mmtrack.model.limits import is_planning_limit
+from mmtrack.model.state import StateLayout
 from mmtrack.model.trajectory import Reference
 from mmtrack.report.statistics import summarize
 from mmtrack.sim.loop import InitialOffset, simulate
@@ -47,6 +48,11 @@ def test_nominal_tracking_targets(robot, shipped_reference, name):
     # the planning limit the feedback exceeds (on top of a reference at 100 % of it)
     assert {n.split(":")[0] for n in stats.planning_exceeded} <= {"joint_acceleration"}
     assert max(u.peak_pct for u in stats.limits.values()) <= 125.0
+    # the run ends with the robot at rest on the target (the settle phase)
+    L = StateLayout(robot.n_arm)
+    assert np.abs(run.state[-1, L.twist]).max() < 0.01
+    assert np.abs(run.state[-1, L.qd]).max() < 0.02
+    assert stats.phases["settle"].ee_pos_max_mm < 1.0
 
 
 def test_recovers_from_initial_offset_within_limits(robot, shipped_reference):

@@ -32,7 +32,8 @@ def print_plan_summary(summary: dict[str, Any]) -> None:
         Text(str(summary["plan"]), style="bold"),
         f": {summary['rows']} rows on {summary['robot']}; "
         f"duration {'untimed' if before is None else f'{before:.2f} s'} → "
-        f"{summary['duration_s']:.3f} s (plain TOPP-RA {summary['duration_plain_s']:.3f} s, "
+        f"{summary['duration_s']:.3f} s + {summary['settle_s']:.2f} s settling "
+        f"(plain TOPP-RA {summary['duration_plain_s']:.3f} s, "
         f"+{summary['margin_overhead_pct']:.2f}% for the dense limit check, "
         f"{summary['solves']} solves)",
     )

@@ -19,6 +19,7 @@ retime:
   angle_weight: 0.05          # m per rad of joint/heading motion in the chord-length parameter
   headroom: 0.0               # fraction of every rate limit left to the feedback (0: time-optimal;
                               # 0.05 lets the base make up 10 % wheel slip at full speed)
+  settle_time: 1.0            # s the reference holds its final state at rest (phase settle)
   feedback_margin: 0.02       # fraction of the base speed and turn rate, joint and tool speed
                               # limits left to the controller on top of headroom (a reference
                               # at 100 % of a limit the controller bounds cannot be caught up)

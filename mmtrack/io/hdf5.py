@@ -256,6 +256,14 @@ def _window(w: np.ndarray) -> tuple[float, float] | None:
     return None if np.isnan(w).any() else (float(w[0]), float(w[1]))
 
 
+def _check_finite(label: str, arrays: dict[str, np.ndarray]) -> None:
+    """A reference with a NaN or an infinity is damaged: tracking it is garbage."""
+    for name, array in arrays.items():
+        if array.dtype.kind == "f" and not np.isfinite(array).all():
+            row = int(np.argwhere(~np.isfinite(array))[0][0])
+            raise IOFailure(f"{label}: damaged reference, reference/{name} row {row} is not finite")
+
+
 def read_reference(path: Path | bytes, name: str | None = None) -> tuple[Reference, dict[str, Any]]:
     """Read the reference of an mmtrack file (path, or bytes named ``name``); also its root metadata."""
     label = _label(path, name)
@@ -266,6 +274,7 @@ def read_reference(path: Path | bytes, name: str | None = None) -> tuple[Referen
         try:
             joints = tuple(json.loads(g["q"].attrs["names"]))
             arrays = {name: g[name][()] for name in _columns(joints)}
+            _check_finite(label, arrays)
             reference = Reference(
                 dt=float(g.attrs["dt"]),
                 joint_names=joints,

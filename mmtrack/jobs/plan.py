@@ -68,7 +68,7 @@ class PlanJob:
     def summary(self) -> dict[str, Any]:
         """Stable JSON summary: durations [s], peak usage per limit [%], active limits."""
         ref = self.result.reference
-        duration = ref.duration
+        duration = self.result.duration
         return {
             "plan": self.plan.source,
             "robot": self.robot.name,
@@ -78,6 +78,7 @@ class PlanJob:
             else float(self.plan.t[-1] - self.plan.t[0]),
             "duration_plain_s": self.result.duration_plain,
             "duration_s": duration,
+            "settle_s": self.config.retime.settle_time,
             "margin_overhead_pct": 100.0 * (duration / self.result.duration_plain - 1.0),
             "solves": self.result.iterations,
             "samples": int(ref.t.size),

@@ -11,7 +11,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-PHASES = ("approach", "grasp", "lift", "transport", "place", "retreat")
+PLAN_PHASES = ("approach", "grasp", "lift", "transport", "place", "retreat")
+"""Phases a plan's rows may have."""
+PHASES = (*PLAN_PHASES, "settle")
+"""Phases of a reference: the plan's, then ``settle`` (the robot brought to rest at the end)."""
 
 
 @dataclass(frozen=True)

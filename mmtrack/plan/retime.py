@@ -50,6 +50,9 @@ class RetimeConfig(ConfigModel):
     headroom : fraction of every rate limit the reference leaves unused, so the feedback
         has authority left (a reference at 100 % of the base speed cannot make up wheel
         slip); 0 is time-optimal. Usage is still reported against the full limits.
+    settle_time : the reference holds its final state, at rest, this long [s] after the
+        motion (phase ``settle``): the run ends with the robot at rest, not while it still
+        catches up (the base was still at 0.08 m/s at the last sample)
     feedback_margin : fraction of the limits the controller bounds as *states*
         (:data:`FEEDBACK_LIMITS`: base speed and turn rate, joint and tool speeds) the
         reference leaves to the feedback on top of ``headroom``. A reference riding such a
@@ -67,6 +70,7 @@ class RetimeConfig(ConfigModel):
     window: WindowLimits = Field(default_factory=WindowLimits)
     headroom: float = 0.0
     feedback_margin: float = 0.02
+    settle_time: float = 1.0
 
     @model_validator(mode="after")
     def _check(self) -> Self:
@@ -82,6 +86,8 @@ class RetimeConfig(ConfigModel):
             raise ValueError("dt must be in [0.0001, 1] s and check_rate at most 100000 Hz")
         if self.angle_weight <= 0:
             raise ValueError("angle_weight must be positive")
+        if not 0.0 <= self.settle_time <= 60.0:
+            raise ValueError("settle_time must be in [0, 60] s")
         if not 1 <= self.max_iterations <= 100:
             raise ValueError("max_iterations must be in 1..100")
         return self
@@ -98,6 +104,7 @@ class RetimeResult:
 
     reference: Reference
     duration_plain: float  # duration of the first TOPP-RA solve (no shrinking) [s]
+    duration: float  # duration of the delivered motion, the settle phase excluded [s]
     iterations: int
     check_usage: dict[str, float]  # peak usage on the check_rate resampling
     active: list[tuple[float, float, str]]  # (t_start, t_end, limit) where a limit is ≥ 98 %
@@ -112,8 +119,11 @@ def sample(
     window: WindowLimits,
     with_ee: bool = True,
 ) -> tuple[dict[str, np.ndarray], MotionSamples]:
-    """Evaluate the timed motion at times ``t``: reference arrays and limit samples."""
+    """Evaluate the timed motion at times ``t``: reference arrays and limit samples. From the
+    motion's end on (``t ≥ duration``) the robot is at rest: no speed, no acceleration."""
     s, sd, sdd = timing.at(t)
+    rest = t >= timing.duration
+    sd, sdd = np.where(rest, 0.0, sd), np.where(rest, 0.0, sdd)
     rates = path_rates(path, s)
     vel = rates.u * sd[:, None]
     acc = rates.u * sdd[:, None] + rates.du * (sd**2)[:, None]
@@ -282,8 +292,9 @@ def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> Re
         limits = robot.limits.scaled(1.0 - cfg.headroom)
         limited = robot.with_limits(limits.scaled(1.0 - cfg.feedback_margin, FEEDBACK_LIMITS))
     first, timing, check = _refine(robot, limited, path, plan, grid, cfg)
-    t = _sample_times(timing.duration, cfg.dt)
+    t = _sample_times(timing.duration + cfg.settle_time, cfg.dt)
     arrays, samples = sample(robot, path, plan, timing, np.minimum(t, timing.duration), cfg.window)
+    arrays["phase"][t > timing.duration] = PHASES.index("settle")  # held at rest
     right, left = robot.wheel_speeds(arrays["v"], arrays["omega"])
     reference = Reference(
         dt=cfg.dt,
@@ -299,5 +310,10 @@ def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> Re
     if limited is not robot:  # report against the full limits
         usage = peak_usage(usage_series(robot.limits, robot.joint_names, check.samples, cfg.window))
     return RetimeResult(
-        reference, first.duration, check.iteration, usage, active_limits(check.t, check.series)
+        reference,
+        first.duration,
+        timing.duration,
+        check.iteration,
+        usage,
+        active_limits(check.t, check.series),
     )

@@ -15,7 +15,7 @@ import pinocchio as pin
 from mmtrack.config import ConfigModel
 from mmtrack.errors import InputError
 from mmtrack.model.robot import RobotModel
-from mmtrack.model.trajectory import PHASES, Part, Plan, Pose, Station
+from mmtrack.model.trajectory import PLAN_PHASES, Part, Plan, Pose, Station
 from mmtrack.plan.files import RawPlan
 
 
@@ -76,6 +76,14 @@ def _numeric(raw: RawPlan, name: str) -> np.ndarray:
 
 def _joint_columns(raw: RawPlan, robot: RobotModel) -> list[str]:
     names = list(robot.joint_names)
+    declared = raw.metadata.get("joint_names")
+    if declared is not None and (
+        not isinstance(declared, list) or sorted(map(str, declared)) != sorted(names)
+    ):
+        raise InputError(
+            f"{raw.source}: joint_names {declared!r} are not the arm joints of {robot.name} "
+            f"({', '.join(names)})"
+        )
     generic = [f"q{j + 1}" for j in range(robot.n_arm)]
     given = set(raw.columns) - {"t", "gripper", "phase", *BASE_COLUMNS}
     for required in (*BASE_COLUMNS, "gripper"):
@@ -305,9 +313,9 @@ def _phase_column(raw: RawPlan) -> list[str] | None:
         return None
     phase = [str(p) for p in raw.columns["phase"]]
     for i, p in enumerate(phase):
-        if p not in PHASES:
+        if p not in PLAN_PHASES:
             raise InputError(
-                f"{_where(raw, i, 'phase')}: unknown phase {p!r} (one of {', '.join(PHASES)})"
+                f"{_where(raw, i, 'phase')}: unknown phase {p!r} (one of {', '.join(PLAN_PHASES)})"
             )
     return phase
 
