@@ -5,6 +5,7 @@ import pinocchio as pin
 import pytest
 
 from mmtrack.model.collision import Obstacle, clearances, distance, robot_spheres, sphere_centres
+from mmtrack.model.robot import split_configuration
 
 
 @pytest.mark.parametrize(
@@ -100,7 +101,7 @@ def test_sphere_jacobians_match_finite_differences(robot):
         dv = np.zeros(robot.model.nv)
         dv[k] = 1e-7
         c1, _ = sphere_centres(
-            robot, spheres, *robot.split_configuration(pin.integrate(robot.model, q_full, dv))
+            robot, spheres, *split_configuration(pin.integrate(robot.model, q_full, dv))
         )
         np.testing.assert_allclose(J[:, :, k], (c1 - c0) / 1e-7, atol=1e-5)
 

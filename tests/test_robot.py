@@ -4,6 +4,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from mmtrack.model.robot import split_configuration
+
 # UR5 (CB3) DH parameters as published by Universal Robots (thesis eq. 2.42 convention)
 D = [0.089159, 0.0, 0.0, 0.10915, 0.09465, 0.0823]
 A = [0.0, -0.425, -0.39225, 0.0, 0.0, 0.0]
@@ -80,7 +82,7 @@ def test_jacobian_matches_finite_differences_on_manifold(robot):
         for k in range(robot.model.nv):
             dv = np.zeros(robot.model.nv)
             dv[k] = eps
-            M1 = robot.ee_pose(*robot.split_configuration(pin.integrate(robot.model, q_full, dv)))
+            M1 = robot.ee_pose(*split_configuration(pin.integrate(robot.model, q_full, dv)))
             lin = (M1.translation - M0.translation) / eps
             ang = pin.log3(M1.rotation @ M0.rotation.T) / eps
             np.testing.assert_allclose(J[:3, k], lin, atol=1e-5)

@@ -75,7 +75,8 @@ JSON_ATTRIBUTES = (
     "limit_usage_columns",
 )
 INTERPOLATION = (
-    "samples exact at t (uniform, period dt; the last holds the final state); between "
+    "samples exact at t (uniform, period dt; the settle samples hold the final state at "
+    "rest); between "
     "samples the retimed motion has piecewise-constant path acceleration (TOPP-RA); "
     "interpolate linearly or hold, not with a spline (it overshoots the limits)"
 )

@@ -318,12 +318,6 @@ class RobotModel:
         theta = base[:, 2]
         return np.column_stack((base[:, :2], np.cos(theta), np.sin(theta), q))
 
-    @staticmethod
-    def split_configuration(q_full: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Inverse of :meth:`configuration`: ``(base pose, arm q)``."""
-        theta = np.arctan2(q_full[3], q_full[2])
-        return np.array([q_full[0], q_full[1], theta]), np.array(q_full[4:])
-
     # -- kinematics -------------------------------------------------------
     def ee_pose(self, base: np.ndarray, q: np.ndarray) -> pin.SE3:
         """End-effector pose in the world frame."""
@@ -394,3 +388,9 @@ class RobotModel:
         """Right and left wheel angular speeds [rad/s] of a unicycle twist (thesis eq. 2.6)."""
         half = self.track_width / 2
         return (v + half * omega) / self.wheel_radius, (v - half * omega) / self.wheel_radius
+
+
+def split_configuration(q_full: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of :meth:`RobotModel.configuration`: ``(base pose, arm q)``."""
+    theta = np.arctan2(q_full[3], q_full[2])
+    return np.array([q_full[0], q_full[1], theta]), np.array(q_full[4:])

@@ -76,14 +76,12 @@ class RetimeConfig(ConfigModel):
     def _check(self) -> Self:
         if not 0.0 <= self.headroom < 0.9 or not 0.0 <= self.feedback_margin < 0.5:
             raise ValueError("headroom must be in [0, 0.9) and feedback_margin in [0, 0.5)")
-        if self.dt <= 0 or self.check_rate <= 0:
-            raise ValueError("dt and check_rate must be positive")
         if not 10 <= self.gridpoints <= MAX_GRIDPOINTS or not 1e-4 <= self.grid_step <= 10.0:
             raise ValueError(
                 f"gridpoints must be in 10..{MAX_GRIDPOINTS} and grid_step in [0.0001, 10]"
             )
-        if not 1e-4 <= self.dt <= 1.0 or self.check_rate > 1e5:
-            raise ValueError("dt must be in [0.0001, 1] s and check_rate at most 100000 Hz")
+        if not 1e-4 <= self.dt <= 1.0 or not 0.0 < self.check_rate <= 1e5:
+            raise ValueError("dt must be in [0.0001, 1] s and check_rate in (0, 100000] Hz")
         if self.angle_weight <= 0:
             raise ValueError("angle_weight must be positive")
         if not 0.0 <= self.settle_time <= 60.0:

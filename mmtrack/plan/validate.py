@@ -6,17 +6,15 @@ Every rejection names the file, the row and the column, and the offending value.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from mmtrack.config import ConfigModel
 from mmtrack.errors import InputError
 from mmtrack.model.robot import RobotModel
-from mmtrack.model.trajectory import PLAN_PHASES, Part, Plan, Pose, Station
+from mmtrack.model.trajectory import PLAN_PHASES, Plan
 from mmtrack.plan.files import RawPlan
+from mmtrack.plan.scene import MAX_MAGNITUDE, in_range, part, stations
 
 
 class ImportConfig(ConfigModel):
@@ -43,13 +41,6 @@ class ImportConfig(ConfigModel):
 
 
 BASE_COLUMNS = ("x", "y", "theta")
-MAX_MAGNITUDE = 1e6
-"""Largest absolute plan value [m, rad, s, kg] (1000 km, 11 days): beyond it the maths
-loses every digit that matters (float spacing at 1e16 m is 2 m)."""
-
-
-def _in_range(value: float) -> bool:
-    return math.isfinite(value) and abs(value) <= MAX_MAGNITUDE
 
 
 def _where(raw: RawPlan, row: int, column: str | None = None) -> str:
@@ -66,7 +57,7 @@ def _numeric(raw: RawPlan, name: str) -> np.ndarray:
             out[i] = float(value)
         except (TypeError, ValueError):
             raise InputError(f"{_where(raw, i, name)}: not a number: {value!r}") from None
-        if not _in_range(out[i]):
+        if not in_range(out[i]):
             raise InputError(
                 f"{_where(raw, i, name)}: value {out[i]:.6g} is not a finite number "
                 f"within ±{MAX_MAGNITUDE:g}"
@@ -102,32 +93,6 @@ def _joint_columns(raw: RawPlan, robot: RobotModel) -> list[str]:
     if missing:
         raise InputError(f"{raw.source}: missing joint column '{missing[0]}'")
     return use
-
-
-def _pose(data: Any, where: str) -> Pose:
-    if not isinstance(data, Mapping) or "position" not in data:
-        raise InputError(f"{where}: expected a mapping with 'position' (and 'rpy')")
-    unknown = sorted(set(data) - {"position", "rpy", "mass", "name", "size"})
-    if unknown:
-        raise InputError(f"{where}: unknown key '{unknown[0]}'")
-    position = _vector(data["position"], 3, f"{where}.position")
-    rpy = _vector(data.get("rpy", [0.0, 0.0, 0.0]), 3, f"{where}.rpy")
-    return Pose(position, rpy)  # type: ignore[arg-type]
-
-
-def _vector(value: Any, n: int, where: str) -> tuple[float, ...]:
-    if not isinstance(value, list | tuple) or len(value) != n:
-        raise InputError(f"{where}: expected {n} numbers, got {value!r}")
-    try:
-        out = tuple(float(v) for v in value)
-    except (TypeError, ValueError):
-        raise InputError(f"{where}: expected {n} numbers, got {value!r}") from None
-    if not all(_in_range(v) for v in out):
-        shown = ", ".join(f"{v:.6g}" for v in out)
-        raise InputError(
-            f"{where}: values must be finite and within ±{MAX_MAGNITUDE:g}, got [{shown}]"
-        )
-    return out
 
 
 def _unwrap_heading(raw: RawPlan, theta: np.ndarray, cfg: ImportConfig) -> np.ndarray:
@@ -320,40 +285,6 @@ def _phase_column(raw: RawPlan) -> list[str] | None:
     return phase
 
 
-def _part(raw: RawPlan, closing_pose: pin.SE3 | None) -> Part | None:
-    """The part of the metadata, else the end-effector pose where the gripper closes."""
-    if "part" in raw.metadata:
-        data = raw.metadata["part"]
-        mass = data.get("mass") if isinstance(data, Mapping) else None
-        if mass is not None and (
-            isinstance(mass, bool)
-            or not isinstance(mass, int | float)
-            or mass < 0
-            or not _in_range(mass)
-        ):
-            raise InputError(f"{raw.source}: part.mass must be a non-negative number, got {mass!r}")
-        return Part(_pose(data, f"{raw.source}: part"), None if mass is None else float(mass))
-    if closing_pose is None:
-        return None
-    x, y, z = (float(v) for v in closing_pose.translation)
-    roll, pitch, yaw = (float(v) for v in pin.rpy.matrixToRpy(closing_pose.rotation))
-    return Part(Pose((x, y, z), (roll, pitch, yaw)))
-
-
-def _stations(raw: RawPlan) -> tuple[Station, ...]:
-    stations_raw = raw.metadata.get("stations", [])
-    if not isinstance(stations_raw, list):
-        raise InputError(f"{raw.source}: stations must be a list")
-    stations = []
-    for k, st in enumerate(stations_raw):
-        where = f"{raw.source}: stations[{k}]"
-        pose = _pose(st, where)
-        size = None if st.get("size") is None else _vector(st["size"], 3, f"{where}.size")
-        name = str(st.get("name", f"station{k}"))
-        stations.append(Station(name, pose, None if size is None else (size[0], size[1], size[2])))
-    return tuple(stations)
-
-
 def build_plan(raw: RawPlan, robot: RobotModel, cfg: ImportConfig | None = None) -> Plan:
     """Validate ``raw`` against ``robot`` and return the :class:`Plan`.
 
@@ -392,8 +323,8 @@ def build_plan(raw: RawPlan, robot: RobotModel, cfg: ImportConfig | None = None)
         t=t,
         grasp_window=grasp,
         place_window=place,
-        part=_part(raw, closing_pose),
-        stations=_stations(raw),
+        part=part(raw, closing_pose),
+        stations=stations(raw),
         allow_reverse=allow_reverse,
         notes=str(raw.metadata.get("notes", "") or ""),
         source=raw.source,
