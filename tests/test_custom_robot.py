@@ -43,6 +43,7 @@ def make_7dof(tmp_path):
     for key, value in (
         ("joint_velocity", "2.0"),
         ("joint_acceleration", "6.0"),
+        ("joint_jerk", "60.0"),
         ("joint_torque", "10.0"),
         ("transport", "0.0"),
     ):

@@ -284,3 +284,16 @@ def test_joint_names_must_be_the_robots(tmp_path):
     plan.write_text(yaml.safe_dump(data))
     result = runner.invoke(app, ["plan", str(plan)])
     assert result.exit_code == 3 and "are not the arm joints of smb_ur5" in result.stderr
+
+
+def test_joint_jerk_limits_have_one_value_per_joint(tmp_path):
+    from mmtrack.model.robot import robot_config_path
+
+    shipped = robot_config_path("smb_ur5")
+    text = shipped.read_text().replace("ur5.urdf", str(shipped.with_name("ur5.urdf")))
+    robot = tmp_path / "robot.yaml"
+    robot.write_text(text.replace("joint_jerk: [40.0, 40.0, 40.0,", "joint_jerk: [40.0, 40.0,"))
+    result = runner.invoke(app, ["plan", PLAN, "--robot", str(robot)])
+    assert (
+        result.exit_code == 3 and "limits.joint_jerk: expected 6 positive values" in result.stderr
+    )

@@ -5,7 +5,13 @@ import pinocchio as pin
 
 from mmtrack.config import from_dict
 from mmtrack.control.tool_speed import ToolSpeedRows
-from mmtrack.model.limits import MotionSamples, WindowLimits, is_planning_limit, usage_series
+from mmtrack.model.limits import (
+    MotionSamples,
+    WindowLimits,
+    is_planning_limit,
+    jerk_usage,
+    usage_series,
+)
 from mmtrack.model.state import StateLayout, reference_trajectory
 from mmtrack.plan.retime import FEEDBACK_LIMITS, RetimeConfig
 from mmtrack.sim.plant import Plant
@@ -112,3 +118,20 @@ def test_planning_limits_are_named_apart():
     assert not is_planning_limit("joint_velocity:elbow_joint")
     assert not is_planning_limit("tool_speed")
     assert from_dict(RetimeConfig, {"feedback_margin": 0.0}).feedback_margin == 0.0
+
+
+def test_jerk_usage_is_the_acceleration_change_per_period(robot):
+    """A base acceleration ramping at 5 m/s³ and an elbow at 20 rad/s³, sampled at 50 Hz:
+    half the default base limit (10 m/s³) and of the elbow's (40 rad/s³)."""
+    dt, t = 0.02, np.arange(10) * 0.02
+    base = np.column_stack((5.0 * t, np.zeros_like(t)))
+    qdd = np.zeros((10, robot.n_arm))
+    qdd[:, 2] = 20.0 * t
+    usage = jerk_usage(robot.limits, robot.joint_names, dt, base, qdd)
+    assert usage["base_v_ddot"][0] == 0.0
+    np.testing.assert_allclose(usage["base_v_ddot"][1:], 0.5)
+    np.testing.assert_allclose(usage["joint_jerk:elbow_joint"][1:], 0.5)
+    np.testing.assert_allclose(usage["base_omega_ddot"], 0.0)
+    assert all(is_planning_limit(name) for name in usage)
+    without = robot.limits.model_copy(update={"joint_jerk": None, "base_v_ddot": None})
+    assert set(jerk_usage(without, robot.joint_names, dt, base, qdd)) == {"base_omega_ddot"}

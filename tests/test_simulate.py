@@ -11,7 +11,7 @@ from mmtrack.cli.app import app
 from mmtrack.control.config import MPCConfig
 from mmtrack.control.factory import ltv_mpc
 from mmtrack.io.hdf5 import read_run
-from mmtrack.model.limits import is_planning_limit
+from mmtrack.model.limits import PLANNING_LIMITS, is_planning_limit
 from mmtrack.model.state import StateLayout
 from mmtrack.model.trajectory import Reference
 from mmtrack.report.statistics import summarize
@@ -45,9 +45,12 @@ def test_nominal_tracking_targets(robot, shipped_reference, name):
     hardware = [u.peak_pct for n, u in stats.limits.items() if not is_planning_limit(n)]
     assert max(hardware) <= 100.0 + 1e-9
     assert stats.limits["tool_speed"].peak_pct <= 99.5  # the reference leaves 2 %
-    # the planning limit the feedback exceeds (on top of a reference at 100 % of it)
-    assert {n.split(":")[0] for n in stats.planning_exceeded} <= {"joint_acceleration"}
-    assert max(u.peak_pct for u in stats.limits.values()) <= 125.0
+    # the planning limits the feedback exceeds (joint accelerations on top of a reference at
+    # 100 % of them; jerk, which the time-optimal reference does not bound yet)
+    assert {n.split(":")[0] for n in stats.planning_exceeded} <= set(PLANNING_LIMITS)
+    assert "base_v_ddot" in stats.limits and "joint_jerk:elbow_joint" in stats.limits
+    accel = [u.peak_pct for n, u in stats.limits.items() if n.startswith("joint_accel")]
+    assert max(accel) <= 125.0
     # the run ends with the robot at rest on the target (the settle phase)
     L = StateLayout(robot.n_arm)
     assert np.abs(run.state[-1, L.twist]).max() < 0.01

@@ -6,7 +6,8 @@ from mid-range over half the range: 1.0 at either limit), ``joint_velocity:<join
 ``joint_acceleration:<joint>``, ``joint_torque:<joint>``, ``base_v``,
 ``base_omega``, ``base_v_dot``, ``base_omega_dot``, ``wheel_speed``,
 ``tool_speed``, and inside the grasp/place windows ``window_base_v`` and
-``window_joint_velocity``.
+``window_joint_velocity``; the jerk limits (:func:`jerk_usage`, over a control period)
+``base_v_ddot``, ``base_omega_ddot``, ``joint_jerk:<joint>``.
 
 Two kinds: *hardware* limits (what the robot's controller or safety system enforces:
 joint positions, speeds and torques, the tool speed, the base twist, its accelerations and
@@ -27,10 +28,10 @@ from pydantic import model_validator
 from mmtrack.config import ConfigModel
 from mmtrack.model.robot import Limits
 
-PLANNING_LIMITS = ("joint_acceleration",)
+PLANNING_LIMITS = ("joint_acceleration", "joint_jerk", "base_v_ddot", "base_omega_ddot")
 """Limit kinds (the part of a usage name before ``:``) that bound the plan, not the
-hardware: a UR arm has no joint acceleration limit of its own (its motion is bounded by
-the torques and speeds), the robot file's value is a planning default."""
+hardware: a UR arm has no joint acceleration or jerk limit of its own (its motion is
+bounded by the torques and speeds), and the base jerk bounds are smoothness defaults."""
 
 
 def is_planning_limit(name: str) -> bool:
@@ -102,6 +103,31 @@ def usage_series(
         out["window_base_v"] = np.where(inside, np.abs(m.v) / window.base_speed, 0.0)
         scaled = np.abs(m.qd) / (np.asarray(lim.joint_velocity) * window.joint_speed_scale)
         out["window_joint_velocity"] = np.where(inside, scaled.max(axis=1), 0.0)
+    return out
+
+
+def jerk_usage(
+    lim: Limits, joints: tuple[str, ...], dt: float, base_acceleration: np.ndarray, qdd: np.ndarray
+) -> dict[str, np.ndarray]:
+    """Usage of the jerk limits over each period ``dt`` [s] of samples of the base
+    accelerations ``(v̇, ω̇)`` (K, 2) and joint accelerations (K, n): the change from one
+    sample to the next over ``dt`` (K values, the first 0). Only the jerk limits ``lim``
+    has (they are optional)."""
+
+    def rate(x: np.ndarray) -> np.ndarray:
+        return np.concatenate((np.zeros((1, *x.shape[1:])), np.abs(np.diff(x, axis=0)) / dt))
+
+    out = {}
+    base = rate(base_acceleration)
+    for k, (name, limit) in enumerate(
+        (("base_v_ddot", lim.base_v_ddot), ("base_omega_ddot", lim.base_omega_ddot))
+    ):
+        if limit is not None:
+            out[name] = base[:, k] / limit
+    if lim.joint_jerk is not None:
+        arm = rate(qdd)
+        for j, joint in enumerate(joints):
+            out[f"joint_jerk:{joint}"] = arm[:, j] / lim.joint_jerk[j]
     return out
 
 

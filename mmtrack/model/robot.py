@@ -49,12 +49,14 @@ class BaseParams(ConfigModel):
 
 
 class Limits(ConfigModel):
-    """Actuator and safety limits. Arm arrays are in chain order; every limit is required
-    (a robot file without one must not inherit another robot's)."""
+    """Actuator and safety limits. Arm arrays are in chain order; every hardware limit is
+    required (a robot file without one must not inherit another robot's); the jerk limits
+    are optional planning limits (without them jerk is not reported)."""
 
     joint_velocity: tuple[float, ...]
     joint_acceleration: tuple[float, ...]
     joint_torque: tuple[float, ...]
+    joint_jerk: tuple[float, ...] | None = None  # planning limits: None, not reported
     joint_position_lower: tuple[float, ...] | None = None
     joint_position_upper: tuple[float, ...] | None = None
     tool_speed: Positive
@@ -63,6 +65,8 @@ class Limits(ConfigModel):
     base_v_dot: Positive
     base_omega_dot: Positive
     wheel_speed: Positive
+    base_v_ddot: Positive | None = None
+    base_omega_ddot: Positive | None = None
 
     def scaled(self, fraction: float, names: tuple[str, ...] | None = None) -> Limits:
         """Every rate limit (joint speeds, accelerations, torques, base twist and its rates,
@@ -71,7 +75,8 @@ class Limits(ConfigModel):
         scaled: dict[str, Any] = {}
         for name in type(self).model_fields:
             value = getattr(self, name)
-            if not name.startswith("joint_position") and (names is None or name in names):
+            chosen = names is None or name in names
+            if value is not None and not name.startswith("joint_position") and chosen:
                 scaled[name] = (
                     tuple(fraction * v for v in value)
                     if isinstance(value, tuple)
@@ -219,6 +224,9 @@ def _arrays(limits: Limits) -> dict[str, np.ndarray]:
 def _check(robot: RobotModel) -> None:
     """The robot file's limits, poses and collision frames against the model."""
     n = robot.n_arm
+    jerk = robot.limits.joint_jerk
+    if jerk is not None and (len(jerk) != n or min(jerk) <= 0):
+        raise ConfigError(f"limits.joint_jerk: expected {n} positive values, got {list(jerk)}")
     for name in ("qd_max", "qdd_max", "tau_max", "q_lower", "q_upper"):
         field_name = getattr(RobotModel, name).field_name
         arr = getattr(robot, name)

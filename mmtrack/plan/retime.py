@@ -21,6 +21,7 @@ from mmtrack.model.limits import (
     MotionSamples,
     WindowLimits,
     active_limits,
+    jerk_usage,
     peak_usage,
     usage_series,
 )
@@ -294,6 +295,8 @@ def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> Re
     arrays, samples = sample(robot, path, plan, timing, np.minimum(t, timing.duration), cfg.window)
     arrays["phase"][t > timing.duration] = PHASES.index("settle")  # held at rest
     right, left = robot.wheel_speeds(arrays["v"], arrays["omega"])
+    base_acceleration = np.column_stack((arrays["v_dot"], arrays["omega_dot"]))
+    jerk = jerk_usage(robot.limits, robot.joint_names, cfg.dt, base_acceleration, arrays["qdd"])
     reference = Reference(
         dt=cfg.dt,
         t=t,
@@ -301,7 +304,10 @@ def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> Re
         joint_names=robot.joint_names,
         grasp_window=_window_times(path, timing, plan.grasp_window),
         place_window=_window_times(path, timing, plan.place_window),
-        usage=peak_usage(usage_series(robot.limits, robot.joint_names, samples, cfg.window)),
+        usage={
+            **peak_usage(usage_series(robot.limits, robot.joint_names, samples, cfg.window)),
+            **peak_usage(jerk),  # over a control period: reported, not yet enforced
+        },
         **arrays,
     )
     usage = check.usage

@@ -15,7 +15,13 @@ from typing import Any
 
 import numpy as np
 
-from mmtrack.model.limits import MotionSamples, WindowLimits, is_planning_limit, usage_series
+from mmtrack.model.limits import (
+    MotionSamples,
+    WindowLimits,
+    is_planning_limit,
+    jerk_usage,
+    usage_series,
+)
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout
 from mmtrack.model.trajectory import PHASES, Reference
@@ -142,7 +148,8 @@ def limit_usage(run: RunData) -> dict[str, np.ndarray]:
     d, L = run.data, StateLayout(len(run.joints))
     names = run.meta.get("limit_usage_columns")
     if "limit_usage" in d and names:
-        return {name: d["limit_usage"][:, j] for j, name in enumerate(names)}
+        usage = {name: d["limit_usage"][:, j] for j, name in enumerate(names)}
+        return {**usage, **_jerk_usage(run)}
     twist, base_input = d["state"][:, L.twist], d["command"][:, L.base_input]
     samples = MotionSamples(
         v=twist[:, 0],
@@ -154,7 +161,18 @@ def limit_usage(run: RunData) -> dict[str, np.ndarray]:
         wheel_speed=d["wheel_speed_cmd"],
         q=d["state"][:, L.q],
     )
-    return usage_series(run.limits, run.joints, samples, WindowLimits())
+    return {**usage_series(run.limits, run.joints, samples, WindowLimits()), **_jerk_usage(run)}
+
+
+def _jerk_usage(run: RunData) -> dict[str, np.ndarray]:
+    """Jerk over each control period: the change of the applied base accelerations, and of
+    the joints' mean acceleration over consecutive periods (from the measured speeds)."""
+    d, L, dt = run.data, StateLayout(len(run.joints)), float(run.reference.dt)
+    qd = d["state"][:, L.qd]
+    qdd = np.diff(qd, axis=0, append=qd[-1:]) / dt  # mean over period k (0 after the last)
+    qdd[-1] = qdd[-2] if len(qdd) > 1 else 0.0
+    base = d["command"][:, L.base_input]
+    return jerk_usage(run.limits, run.joints, dt, base, qdd)
 
 
 def _scenario(run: RunData, grasp: np.ndarray) -> ScenarioOutcome:

@@ -21,6 +21,8 @@ limits:
   # Not a published UR figure: a conservative default for planning (UR's own
   # move-joint default is 1.4 rad/s^2); raise it for aggressive motions.
   joint_acceleration: [4.0, 4.0, 4.0, 6.0, 6.0, 6.0]            # rad/s^2
+  # Not a published UR figure either: a planning default (full acceleration in 0.1 s).
+  joint_jerk: [40.0, 40.0, 40.0, 60.0, 60.0, 60.0]              # rad/s^3
   # UR5 CB3 user manual: joint torque 150 N m (sizes 3: base, shoulder, elbow), 28 N m (size 1: wrists).
   joint_torque: [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]         # N m
   # Joint positions: URDF limits (UR5 spec +-360 deg) unless given here.
@@ -32,6 +34,9 @@ limits:
   base_v_dot: 1.0           # m/s^2
   base_omega_dot: 3.0       # rad/s^2
   wheel_speed: 21.87        # rad/s, 16 km/h = 4.444 m/s at r = 0.2032 m
+  # Planning defaults, not from a datasheet: full base acceleration in 0.1 s.
+  base_v_ddot: 10.0         # m/s^3
+  base_omega_ddot: 30.0     # rad/s^3
 
 poses:
   # Arm joint configurations used by `mmtrack generate`, in chain order.
