@@ -104,18 +104,22 @@ def test_closed_loop_recovers_from_an_offset(robot, controllers, reference):
     x[0] -= 0.02  # behind along the path
     x[8] += 0.02  # and off on the elbow
     u_prev = U[k0 - 1]
+    tool: list[float] = []
     for k in range(k0, k0 + 40):
         out = c.step(k, x, u_prev)
         assert out.ok, out.status
         u = plant.saturate(out.u)
         assert np.all(np.abs(u) <= plant.u_max + 1e-9)
         x = plant.advance(x, u, reference.dt)
+        tool.append(float(robot.tool_speeds(x[None, :3], x[None, 5:11], x[None, 11:])[0]))
         u_prev = u
-    # a 0.1 s horizon weighs the EE over the base: the base is slow to catch up, the elbow
-    # faster (0.82 and 0.23 of the offsets left after 0.8 s, measured on the generated
-    # straight plan while its arm moves)
+    # a 0.1 s horizon weighs the EE over the base: the base is slow to catch up; the elbow
+    # recovers only as fast as the tool speed allows (the reference moves the tool at 97.5 %
+    # of its limit here): 0.68 of its offset is left after 0.8 s (0.23 without the row)
     assert abs(x[0] - X[k0 + 40][0]) < 0.9 * 0.02
-    assert abs(x[8] - X[k0 + 40][8]) < 0.3 * 0.02
+    assert abs(x[8] - X[k0 + 40][8]) < 0.8 * 0.02
+    # the first period ends at 109 % (the offset elbow moved the Jacobian): it brakes after
+    assert max(tool[1:]) <= robot.limits.tool_speed
 
 
 def test_clearance_rows_keep_the_closest_pairs_per_stage(robot, controllers, reference):

@@ -1,8 +1,8 @@
 """The multiple-shooting NLP of a tracking problem, for the NMPC solver.
 
-Decision variables ``X_1 … X_N`` (states), ``U_0 … U_{N−1}`` (inputs) and the two slacks of
-the soft constraints; the measured state, the reference window, the stage weights, the
-disturbance and the clearance rows are parameters, so the NLP is formulated once per
+Decision variables ``X_1 … X_N`` (states), ``U_0 … U_{N−1}`` (inputs) and the three slacks
+of the soft constraints; the measured state, the reference window, the stage weights, the
+disturbance, the clearance rows and the tool-speed rows are parameters, so the NLP is formulated once per
 (control period, payload in the model) and solved every step.
 """
 
@@ -18,6 +18,8 @@ from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.problem import TrackingProblem
 from mmtrack.errors import SolverError
 from mmtrack.sim.plant import Plant, rk4
+
+SLACKS = 3  # state bounds, clearance rows, tool-speed row
 
 
 class TrackingNLP:
@@ -52,7 +54,7 @@ class TrackingNLP:
         rows = self.config.clearance_rows_per_stage
         X1 = ca.SX.sym("X", L.nx, N)  # X_1 … X_N; X_0 is the measured state (a parameter)
         U = ca.SX.sym("U", L.nu, N)
-        eps = ca.SX.sym("eps", 2)  # slacks: state bounds, clearance
+        eps = ca.SX.sym("eps", SLACKS)  # slacks: state bounds, clearance, tool speed
         p = _Parameters(L.nx, L.nu, N, rows)
         J, g = self._objective_and_constraints(problem, X1, U, eps, p)
         w = ca.vertcat(ca.vec(X1), ca.vec(U), eps)
@@ -65,15 +67,15 @@ class TrackingNLP:
         except RuntimeError as exc:
             raise SolverError(f"cannot build the NMPC ({self.nmpc.solver}): {exc}") from exc
         u_max, nx = problem.u_max, L.nx
-        self.lbw = np.concatenate((np.full(nx * N, -np.inf), np.tile(-u_max, N), np.zeros(2)))
-        self.ubw = np.concatenate((np.full(nx * N, np.inf), np.tile(u_max, N), [np.inf] * 2))
+        self.lbw = np.concatenate((np.full(nx * N, -np.inf), np.tile(-u_max, N), np.zeros(SLACKS)))
+        self.ubw = np.concatenate((np.full(nx * N, np.inf), np.tile(u_max, N), [np.inf] * SLACKS))
         self._built_for = key
 
     def _objective_and_constraints(
         self, problem: TrackingProblem, X1: ca.SX, U: ca.SX, eps: ca.SX, p: _Parameters
     ) -> tuple[ca.SX, list[ca.SX]]:
-        """The stage costs and the shooting, state-bound and clearance constraints (their
-        bounds in ``lbg``, ``ubg``)."""
+        """The stage costs and the shooting, state-bound, clearance and tool-speed
+        constraints (their bounds in ``lbg``, ``ubg``)."""
         cfg, nx, N, rows = self.config, self.model.layout.nx, problem.horizon, p.rows
         F = self._discrete_model(problem.dt)
         R, R_rate, b = ca.DM(problem.R), ca.DM(problem.R_rate), problem.bounded
@@ -101,6 +103,10 @@ class TrackingNLP:
             g.append(ca.reshape(p.Cc[:, i], rows, nx) @ dx + eps[1] - p.Cl[:, i])
             lbg.append(np.zeros(rows))
             ubg.append(np.full(rows, np.inf))
+            # the tool-speed row (control/tool_speed.py), the same form (padding: 0 ≥ −1)
+            g.append(p.Tc[:, i].T @ dx + eps[2] - p.Tl[i])
+            lbg.append(np.zeros(1))
+            ubg.append(np.full(1, np.inf))
         J += cfg.slack_weight * ca.sumsqr(eps) + cfg.slack_linear * ca.sum1(eps)
         self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
         return J, g
@@ -172,6 +178,8 @@ class _Parameters:
         self.du_prev = ca.SX.sym("du_prev", nu)
         self.Cc = ca.SX.sym("Cc", nx * rows, N)
         self.Cl = ca.SX.sym("Cl", rows, N)
+        self.Tc = ca.SX.sym("Tc", nx, N)
+        self.Tl = ca.SX.sym("Tl", N)
         self.vector = ca.vertcat(
             self.x0,
             ca.vec(self.Xr),
@@ -182,4 +190,6 @@ class _Parameters:
             self.du_prev,
             ca.vec(self.Cc),
             ca.vec(self.Cl),
+            ca.vec(self.Tc),
+            self.Tl,
         )

@@ -30,7 +30,7 @@ from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.problem import TrackingProblem
 from mmtrack.control.qp import quiet_stdout
 from mmtrack.control.solvers.base import Solution
-from mmtrack.control.solvers.nlp import TrackingNLP
+from mmtrack.control.solvers.nlp import SLACKS, TrackingNLP
 from mmtrack.errors import SolverError
 from mmtrack.model.state import state_difference
 from mmtrack.sim.plant import Plant
@@ -112,11 +112,11 @@ class NMPCSolver:
             return {}
         nx, nu, N = self.model.layout.nx, self.model.layout.nu, self.config.horizon
         assert self._problem is not None
-        block = nx + 2 * self._problem.bounded.size + self.config.clearance_rows_per_stage
+        block = nx + 2 * self._problem.bounded.size + self.config.clearance_rows_per_stage + 1
         lam_x0 = np.concatenate(
             (
                 _shift(self._lam_x0[: nx * N], nx),
-                _shift(self._lam_x0[nx * N :], nu, tail=2),
+                _shift(self._lam_x0[nx * N :], nu, tail=SLACKS),
             )
         )
         return {"lam_x0": lam_x0, "lam_g0": _shift(self._lam_g0, block)}
@@ -135,6 +135,9 @@ class NMPCSolver:
         Xr, Ur = problem.X[k : k + N + 1], problem.U[k : k + N]
         X_guess, U_guess = self._guess(problem, k, x0)
         stage, coeff, lower, Cc, Cl = self._clearance_parameters(problem, k, X_guess[1:] - Xr[1:])
+        Tc, Tl = np.zeros((N, nx)), np.full(N, -1.0)  # padding: 0 ≥ −1
+        tool_stage, tool_coeff, tool_lower = problem.tool_rows(k, X_guess[1:] - Xr[1:])
+        Tc[tool_stage], Tl[tool_stage] = tool_coeff, tool_lower
         target = problem.target_window(k)
         p = np.concatenate(
             (
@@ -147,9 +150,11 @@ class NMPCSolver:
                 u_prev - problem.U[max(k - 1, 0)],
                 Cc.transpose(0, 2, 1).ravel(),
                 Cl.ravel(),
+                Tc.ravel(),
+                Tl,
             )
         )
-        w0 = np.concatenate((X_guess[1:].ravel(), U_guess.ravel(), np.zeros(2)))
+        w0 = np.concatenate((X_guess[1:].ravel(), U_guess.ravel(), np.zeros(SLACKS)))
         nlp = self.nlp
         args = {"x0": w0, "p": p, "lbx": nlp.lbw, "ubx": nlp.ubw, "lbg": nlp.lbg, "ubg": nlp.ubg}
         args |= self._warm_start()
