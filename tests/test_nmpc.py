@@ -10,6 +10,7 @@ from mmtrack.cli.app import app
 from mmtrack.control.casadi_dynamics import CasadiArmDynamics
 from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.factory import ltv_mpc, nmpc
+from mmtrack.control.solvers.nmpc import clearance_parameters
 from mmtrack.model.collision import Obstacle
 from mmtrack.model.state import reference_trajectory
 from mmtrack.sim.plant import Plant
@@ -129,9 +130,9 @@ def test_clearance_rows_keep_the_closest_pairs_per_stage(robot, controllers, ref
     centre = X[k + 2, :2] + [0.0, 0.55]  # beside the base, within the activation distance
     c.add_obstacle(Obstacle(shape="sphere", position=(*centre, 0.4), radius=0.1))
     dX = np.zeros((N, c.model.layout.nx))
-    stage, coeff, lower, Cc, Cl = c.solver._clearance_parameters(c.problem, k, dX)
-    all_stage, _, all_lower = c.problem.clearance.rows(k, N, dX)
     rows = c.config.clearance_rows_per_stage
+    stage, coeff, lower, Cc, Cl = clearance_parameters(c.problem, k, dX, rows)
+    all_stage, _, all_lower = c.problem.clearance.rows(k, N, dX)
     assert len(all_stage) > len(stage) > 0  # some rows had to be dropped
     for i in range(N):
         mine = np.sort(all_lower[all_stage == i])[::-1][:rows]

@@ -24,7 +24,7 @@ from pydantic import Field, model_validator
 
 from mmtrack.config import ConfigModel, Positive, from_dict, load_yaml
 from mmtrack.errors import ConfigError, InputError
-from mmtrack.model.urdf import parse_urdf
+from mmtrack.model.urdf import whole_body_model
 
 SHIPPED_ROBOTS = ("smb_ur5",)
 DEFAULT_ROBOT = "smb_ur5"
@@ -146,38 +146,6 @@ def load_robot(robot: str | Path | None = None) -> RobotModel:
     return RobotModel(config, urdf)
 
 
-def _build_model(config: RobotConfig, urdf: Path, text: str | None) -> pin.Model:
-    arm = parse_urdf(urdf, text)
-    if arm.nq != arm.nv:
-        raise InputError(
-            f"{urdf}: only revolute/prismatic arm joints are supported "
-            "(continuous joints have 2 coordinates); give them limits"
-        )
-    b = config.base
-    model = pin.Model()
-    base_joint = model.addJoint(0, pin.JointModelPlanar(), pin.SE3.Identity(), "base_joint")
-    lx, ly, lz = b.size
-    inertia = pin.Inertia(
-        b.mass,
-        np.array(b.com),
-        np.diag(
-            [
-                b.mass * (ly**2 + lz**2) / 12,
-                b.mass * (lx**2 + lz**2) / 12,
-                b.mass * (lx**2 + ly**2) / 12,
-            ]
-        ),
-    )
-    model.appendBodyToJoint(base_joint, inertia, pin.SE3.Identity())
-    body = model.addBodyFrame("base_footprint", base_joint, pin.SE3.Identity(), 0)
-    rotation = pin.rpy.rpyToMatrix(*b.mount.rpy)
-    mount = pin.SE3(rotation, np.array(b.mount.xyz))
-    mount_frame = model.addFrame(
-        pin.Frame("arm_mount", base_joint, body, mount, pin.FrameType.OP_FRAME)
-    )
-    return pin.appendModel(model, arm, mount_frame, pin.SE3.Identity())
-
-
 class _LimitArray:
     """A per-joint limit of :attr:`RobotModel.limits` as a read-only array, made when the
     limits are set (the MPC step and the loop read them every period)."""
@@ -266,7 +234,7 @@ class RobotModel:
         self.config = config
         self.urdf = urdf or Path(f"<{config.name} URDF from the reference file>")
         self._urdf_text = urdf_text
-        self.model = _build_model(config, self.urdf, urdf_text)
+        self.model = whole_body_model(config.base, self.urdf, urdf_text)
         self.data = self.model.createData()
         self.n_arm = self.model.nv - 3
         self.joint_names: tuple[str, ...] = tuple(self.model.names[2:])

@@ -1,4 +1,5 @@
-"""Reading a URDF into a pinocchio model, urdfdom's messages turned into ours."""
+"""Reading a URDF into a pinocchio model (urdfdom's messages turned into ours), and the
+whole-body model of the mobile manipulator built on it."""
 
 from __future__ import annotations
 
@@ -6,10 +7,15 @@ import os
 import sys
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+import numpy as np
 import pinocchio as pin
 
 from mmtrack.errors import InputError
+
+if TYPE_CHECKING:
+    from mmtrack.model.robot import BaseParams
 
 
 def parse_urdf(urdf: Path, text: str | None = None) -> pin.Model:
@@ -34,3 +40,37 @@ def parse_urdf(urdf: Path, text: str | None = None) -> pin.Model:
         reason = said[0] if said else "not a valid URDF model"
         raise InputError(f"{urdf}: cannot build a model from this URDF ({reason})") from failure
     return arm
+
+
+def whole_body_model(base: BaseParams, urdf: Path, text: str | None = None) -> pin.Model:
+    """The mobile manipulator: a planar base joint (a box of ``base``'s mass and size) with
+    the arm of ``urdf`` (or its ``text``) on the mount pose."""
+    arm = parse_urdf(urdf, text)
+    if arm.nq != arm.nv:
+        raise InputError(
+            f"{urdf}: only revolute/prismatic arm joints are supported "
+            "(continuous joints have 2 coordinates); give them limits"
+        )
+    b = base
+    model = pin.Model()
+    base_joint = model.addJoint(0, pin.JointModelPlanar(), pin.SE3.Identity(), "base_joint")
+    lx, ly, lz = b.size
+    inertia = pin.Inertia(
+        b.mass,
+        np.array(b.com),
+        np.diag(
+            [
+                b.mass * (ly**2 + lz**2) / 12,
+                b.mass * (lx**2 + lz**2) / 12,
+                b.mass * (lx**2 + ly**2) / 12,
+            ]
+        ),
+    )
+    model.appendBodyToJoint(base_joint, inertia, pin.SE3.Identity())
+    body = model.addBodyFrame("base_footprint", base_joint, pin.SE3.Identity(), 0)
+    rotation = pin.rpy.rpyToMatrix(*b.mount.rpy)
+    mount = pin.SE3(rotation, np.array(b.mount.xyz))
+    mount_frame = model.addFrame(
+        pin.Frame("arm_mount", base_joint, body, mount, pin.FrameType.OP_FRAME)
+    )
+    return pin.appendModel(model, arm, mount_frame, pin.SE3.Identity())

@@ -79,21 +79,6 @@ class NMPCSolver:
         """Nothing to do: the next solve warm-starts from its own solution."""
 
     # -- the step ----------------------------------------------------------
-    def _clearance_parameters(
-        self, problem: TrackingProblem, k: int, dX: np.ndarray
-    ) -> tuple[np.ndarray, ...]:
-        """Clearance rows about the previous prediction, the closest ``rows`` per stage.
-
-        Returns the kept ``(stage, coefficient, lower)`` and the padded parameter blocks."""
-        N, nx, rows = problem.horizon, self.model.layout.nx, self.config.clearance_rows_per_stage
-        Cc, Cl = np.zeros((N, rows, nx)), np.full((N, rows), -1.0)
-        if not problem.obstacles:
-            return np.zeros(0, dtype=int), np.zeros((0, nx)), np.zeros(0), Cc, Cl
-        stage, coeff, lower = problem.clearance_rows(k, dX)
-        slot = np.arange(stage.size) - np.searchsorted(stage, stage)  # rank within its stage
-        Cc[stage, slot], Cl[stage, slot] = coeff, lower
-        return stage, coeff, lower, Cc, Cl
-
     def _guess(self, problem: TrackingProblem, k: int, x0: np.ndarray) -> tuple[np.ndarray, ...]:
         """The previous solution one stage on (the reference on the first step), from ``x0``."""
         N = problem.horizon
@@ -132,27 +117,10 @@ class NMPCSolver:
         L, N = self.model.layout, problem.horizon
         nx, nu = L.nx, L.nu
         x0 = problem.X[k] + state_difference(x, problem.X[k])
-        Xr, Ur = problem.X[k : k + N + 1], problem.U[k : k + N]
+        Xr = problem.X[k : k + N + 1]
         X_guess, U_guess = self._guess(problem, k, x0)
-        stage, coeff, lower, Cc, Cl = self._clearance_parameters(problem, k, X_guess[1:] - Xr[1:])
-        Tc, Tl = np.zeros((N, nx)), np.full(N, -1.0)  # padding: 0 ≥ −1
-        tool_stage, tool_coeff, tool_lower = problem.tool_rows(k, X_guess[1:] - Xr[1:])
-        Tc[tool_stage], Tl[tool_stage] = tool_coeff, tool_lower
-        target = problem.target_window(k)
-        p = np.concatenate(
-            (
-                x0,
-                Xr.ravel(),
-                Ur.ravel(),
-                (np.zeros((N, nx)) if target is None else target).ravel(),
-                problem.Q[k + 1 : k + N + 1].reshape(N, -1).ravel(),
-                disturbance,
-                u_prev - problem.U[max(k - 1, 0)],
-                Cc.transpose(0, 2, 1).ravel(),
-                Cl.ravel(),
-                Tc.ravel(),
-                Tl,
-            )
+        rows, p = _parameters(
+            problem, k, x0, X_guess, u_prev, disturbance, self.config.clearance_rows_per_stage
         )
         w0 = np.concatenate((X_guess[1:].ravel(), U_guess.ravel(), np.zeros(SLACKS)))
         nlp = self.nlp
@@ -183,9 +151,60 @@ class NMPCSolver:
         self._solution = X_sol, U_sol
         dX = X_sol[1:] - Xr[1:] if ok else None
         iterations = int(stats.get("iter_count", 0))
-        return Solution(
-            U_sol[0], X_sol[1], dX, (stage, coeff, lower), seconds, iterations, status, ok
+        return Solution(U_sol[0], X_sol[1], dX, rows, seconds, iterations, status, ok)
+
+
+def _parameters(
+    problem: TrackingProblem,
+    k: int,
+    x0: np.ndarray,
+    X_guess: np.ndarray,
+    u_prev: np.ndarray,
+    disturbance: np.ndarray,
+    rows: int,
+) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+    """The NLP's parameter vector for the horizon from ``k``, and the clearance rows
+    ``(stage, coefficient, lower)`` in it."""
+    N, nx = problem.horizon, problem.layout.nx
+    Xr, Ur = problem.X[k : k + N + 1], problem.U[k : k + N]
+    dX_guess = X_guess[1:] - Xr[1:]
+    stage, coeff, lower, Cc, Cl = clearance_parameters(problem, k, dX_guess, rows)
+    Tc, Tl = np.zeros((N, nx)), np.full(N, -1.0)  # padding: 0 ≥ −1
+    tool_stage, tool_coeff, tool_lower = problem.tool_rows(k, dX_guess)
+    Tc[tool_stage], Tl[tool_stage] = tool_coeff, tool_lower
+    target = problem.target_window(k)
+    p = np.concatenate(
+        (
+            x0,
+            Xr.ravel(),
+            Ur.ravel(),
+            (np.zeros((N, nx)) if target is None else target).ravel(),
+            problem.Q[k + 1 : k + N + 1].reshape(N, -1).ravel(),
+            disturbance,
+            u_prev - problem.U[max(k - 1, 0)],
+            Cc.transpose(0, 2, 1).ravel(),
+            Cl.ravel(),
+            Tc.ravel(),
+            Tl,
         )
+    )
+    return (stage, coeff, lower), p
+
+
+def clearance_parameters(
+    problem: TrackingProblem, k: int, dX: np.ndarray, rows: int
+) -> tuple[np.ndarray, ...]:
+    """Clearance rows about the previous prediction, the closest ``rows`` per stage.
+
+    Returns the kept ``(stage, coefficient, lower)`` and the padded parameter blocks."""
+    N, nx = problem.horizon, problem.layout.nx
+    Cc, Cl = np.zeros((N, rows, nx)), np.full((N, rows), -1.0)
+    if not problem.obstacles:
+        return np.zeros(0, dtype=int), np.zeros((0, nx)), np.zeros(0), Cc, Cl
+    stage, coeff, lower = problem.clearance_rows(k, dX)
+    slot = np.arange(stage.size) - np.searchsorted(stage, stage)  # rank within its stage
+    Cc[stage, slot], Cl[stage, slot] = coeff, lower
+    return stage, coeff, lower, Cc, Cl
 
 
 def _shift(values: np.ndarray, block: int, tail: int = 0) -> np.ndarray:
