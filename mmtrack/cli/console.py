@@ -44,6 +44,10 @@ def print_plan_summary(summary: dict[str, Any]) -> None:
     for name in sorted(usage, key=lambda k: -usage[k]):
         table.add_row(name, f"{usage[name]:.1f}")
     stderr.print(table)
+    jerk = {k: v for k, v in summary["peak_usage_pct"].items() if "jerk" in k or "ddot" in k}
+    if jerk:
+        shown = ", ".join(f"{k} {v:.0f} %" for k, v in sorted(jerk.items(), key=lambda i: -i[1]))
+        stderr.print(f"jerk over a control period (planning limits, not enforced): {shown}")
     active = summary["active_limits"]
     if active:
         stderr.print("active limits (≥ 98 %):")
@@ -139,7 +143,7 @@ def print_run_summary(stats: RunStatistics) -> None:
         return ", ".join(f"{n} {stats.limits[n].peak_pct:.1f} %" for n in names) or "none"
 
     stderr.print(
-        f"limits over 100 % (plant rate): hardware {listed(stats.violations)}; "
+        f"limits over 100 %: hardware (1 kHz) {listed(stats.violations)}; "
         f"planning {listed(stats.planning_exceeded)}",
         soft_wrap=True,
     )
