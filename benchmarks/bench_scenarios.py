@@ -4,7 +4,7 @@ Usage: python benchmarks/bench_scenarios.py [--json] [--seed N]
 
 Per run: EE RMS/max [mm] (vs the reference), grasp error to the true part [mm] and
 success (<= 5 mm over the window), min clearance [m], collisions, controlled stop,
-limits exceeded, controller time per step (median / p95, and the median over the
+hardware limits exceeded at the 1 kHz plant rate (named below the table), controller time per step (median / p95, and the median over the
 steps with an obstacle present) [ms].
 """
 
@@ -70,6 +70,7 @@ def main() -> None:
                     "collisions": s.scenario.collision_count,
                     "controlled_stop_s": s.scenario.controlled_stop_s,
                     "limits_over_100pct": len(s.violations),
+                    "violations": {n: s.limits[n].peak_pct for n in s.violations},
                     "ctrl_median_ms": float(np.median(ms)),
                     "ctrl_p95_ms": float(np.percentile(ms, 95)),
                     "error": None,
@@ -95,6 +96,10 @@ def main() -> None:
             f"{r['collisions']:5d}{stop:>7}{r['limits_over_100pct']:6d}{r['ctrl_median_ms']:7.2f}"
             f"{r['ctrl_p95_ms']:7.2f}{obs:>7}"
         )
+    for r in rows:
+        if r.get("violations"):
+            shown = ", ".join(f"{n} {p:.1f} %" for n, p in r["violations"].items())
+            print(f"hardware limits exceeded at 1 kHz, {r['plan']} {r['scenario']}: {shown}")
     if args.json:
         print(json.dumps({"seed": args.seed, "rows": rows}))
 
