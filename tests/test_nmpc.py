@@ -99,6 +99,7 @@ def test_exact_and_gauss_newton_hessians_reach_the_same_optimum(controllers, ref
 def test_closed_loop_recovers_from_an_offset(robot, controllers, reference):
     c = _fresh(controllers["ipopt_gn"], reference)
     plant = Plant(robot)
+    L = plant.layout
     X, U = reference_trajectory(reference)
     k0 = len(X) // 4
     x = X[k0].copy()
@@ -112,7 +113,7 @@ def test_closed_loop_recovers_from_an_offset(robot, controllers, reference):
         u = plant.saturate(out.u)
         assert np.all(np.abs(u) <= plant.u_max + 1e-9)
         x = plant.advance(x, u, reference.dt)
-        tool.append(float(robot.tool_speeds(x[None, :3], x[None, 5:11], x[None, 11:])[0]))
+        tool.append(float(robot.tool_speeds(x[None, L.pose], x[None, L.q], x[None, L.qd])[0]))
         u_prev = u
     # a 0.1 s horizon weighs the EE over the base: the base is slow to catch up; the elbow
     # recovers only as fast as the tool speed allows (the reference moves the tool at 97.5 %

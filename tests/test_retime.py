@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from mmtrack.errors import InfeasibleError
+from mmtrack.model.limits import is_jerk_limit
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import PHASES
 from mmtrack.plan.generator import GeneratorConfig, generate_plan
@@ -51,7 +52,7 @@ def test_every_limit_respected_at_1khz(robot, dense):
         assert inside.any()
         assert np.all(np.abs(ref.v[inside]) <= 0.3 * (1 + TOL))
     # every limit the retiming enforces (jerk is reported, not yet enforced)
-    assert max(u for n, u in ref.usage.items() if "jerk" not in n and "ddot" not in n) <= 1 + TOL
+    assert max(u for n, u in ref.usage.items() if not is_jerk_limit(n)) <= 1 + TOL
 
 
 def test_reference_is_self_consistent(robot, dense):

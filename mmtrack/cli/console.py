@@ -44,7 +44,9 @@ def print_plan_summary(summary: dict[str, Any]) -> None:
     for name in sorted(usage, key=lambda k: -usage[k]):
         table.add_row(name, f"{usage[name]:.1f}")
     stderr.print(table)
-    jerk = {k: v for k, v in summary["peak_usage_pct"].items() if "jerk" in k or "ddot" in k}
+    from mmtrack.model.limits import is_jerk_limit  # lazily: --help needs no pinocchio
+
+    jerk = {k: v for k, v in summary["peak_usage_pct"].items() if is_jerk_limit(k)}
     if jerk:
         shown = ", ".join(f"{k} {v:.0f} %" for k, v in sorted(jerk.items(), key=lambda i: -i[1]))
         stderr.print(f"jerk over a control period (planning limits, not enforced): {shown}")

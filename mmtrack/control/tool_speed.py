@@ -17,7 +17,6 @@ uses at least ``screen`` of its limit.
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout
@@ -35,13 +34,10 @@ class ToolSpeedRows:
     def _rows(self, about: np.ndarray, qd_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Rows about the states ``about`` (m, nx) for reference joint speeds ``qd_ref``;
         lower bound −inf where the tool is slow (no row)."""
-        L, robot = self.layout, self.robot
-        q_full = robot.configurations(about[:, L.pose], about[:, L.q])
+        L = self.layout
         coeff, lower = np.zeros((len(about), L.nx)), np.full(len(about), -np.inf)
         for k in range(len(about)):
-            J = pin.computeFrameJacobian(
-                robot.model, robot.data, q_full[k], robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED
-            )[:3, 3:]
+            J = self.robot.ee_jacobian(about[k, L.pose], about[k, L.q])[:3, 3:]
             w = J @ about[k, L.qd]
             speed = float(np.linalg.norm(w))
             if speed >= self.screen:

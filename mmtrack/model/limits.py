@@ -28,10 +28,17 @@ from pydantic import model_validator
 from mmtrack.config import ConfigModel
 from mmtrack.model.robot import Limits
 
-PLANNING_LIMITS = ("joint_acceleration", "joint_jerk", "base_v_ddot", "base_omega_ddot")
+JERK_LIMITS = ("joint_jerk", "base_v_ddot", "base_omega_ddot")
+"""Jerk limit kinds: reported over a control period, not yet enforced."""
+PLANNING_LIMITS = ("joint_acceleration", *JERK_LIMITS)
 """Limit kinds (the part of a usage name before ``:``) that bound the plan, not the
 hardware: a UR arm has no joint acceleration or jerk limit of its own (its motion is
 bounded by the torques and speeds), and the base jerk bounds are smoothness defaults."""
+
+
+def is_jerk_limit(name: str) -> bool:
+    """Whether the usage ``name`` (``joint_jerk:elbow_joint``, ``base_v_ddot``) is a jerk limit."""
+    return name.split(":", 1)[0] in JERK_LIMITS
 
 
 def is_planning_limit(name: str) -> bool:

@@ -347,13 +347,9 @@ class RobotModel:
 
     def tool_speeds(self, base: np.ndarray, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Flange speed relative to the arm base [m/s], row-wise (arm joint motion only)."""
-        q_full = self.configurations(base, q)
-        model, data, frame = self.model, self.data, self.ee_frame_id
-        out = np.empty(len(q))
-        for k in range(len(q)):
-            J = pin.computeFrameJacobian(model, data, q_full[k], frame, pin.LOCAL_WORLD_ALIGNED)
-            out[k] = np.linalg.norm(J[:3, 3:] @ qd[k])
-        return out
+        return np.array(
+            [np.linalg.norm(self.ee_jacobian(base[k], q[k])[:3, 3:] @ qd[k]) for k in range(len(q))]
+        )
 
     def mass_matrix(self, base: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Symmetric whole-body joint-space inertia matrix (3 + n square)."""

@@ -145,11 +145,17 @@ def limit_usage(run: RunData) -> dict[str, np.ndarray]:
     From the plant's substeps (the period's peak, :mod:`mmtrack.sim.usage`) when the file
     has them; else (files written before 0.3) from the control samples: measured twist and
     joint speeds, applied base accelerations and torques, commanded wheel speeds."""
-    d, L = run.data, StateLayout(len(run.joints))
-    names = run.meta.get("limit_usage_columns")
+    names, d = run.meta.get("limit_usage_columns"), run.data
     if "limit_usage" in d and names:
         usage = {name: d["limit_usage"][:, j] for j, name in enumerate(names)}
-        return {**usage, **_jerk_usage(run)}
+    else:
+        usage = _sampled_usage(run)
+    return {**usage, **_jerk_usage(run)}
+
+
+def _sampled_usage(run: RunData) -> dict[str, np.ndarray]:
+    """Usage at the control samples (files without ``run/limit_usage``)."""
+    d, L = run.data, StateLayout(len(run.joints))
     twist, base_input = d["state"][:, L.twist], d["command"][:, L.base_input]
     samples = MotionSamples(
         v=twist[:, 0],
@@ -161,7 +167,7 @@ def limit_usage(run: RunData) -> dict[str, np.ndarray]:
         wheel_speed=d["wheel_speed_cmd"],
         q=d["state"][:, L.q],
     )
-    return {**usage_series(run.limits, run.joints, samples, WindowLimits()), **_jerk_usage(run)}
+    return usage_series(run.limits, run.joints, samples, WindowLimits())
 
 
 def _jerk_usage(run: RunData) -> dict[str, np.ndarray]:
