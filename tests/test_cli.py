@@ -27,7 +27,8 @@ def test_plan_writes_reference_and_json(tmp_path):
     summary = json.loads(result.stdout)
     assert summary["output"] == str(out)
     assert max(summary["peak_usage_check_pct"].values()) <= 100.0 + 1e-6
-    assert summary["margin_overhead_pct"] <= 3.0
+    assert summary["margin_overhead_pct"] <= 15.0  # dense check, feedback margin, jerk
+    assert 0.1 < summary["jerk_window_s"] < 0.5
     ref, meta = read_reference(out)
     assert meta["schema"] == "mmtrack/2" and meta["kind"] == "reference"
     assert ref.duration == pytest.approx(summary["duration_s"] + summary["settle_s"], abs=ref.dt)

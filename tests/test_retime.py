@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from mmtrack.errors import InfeasibleError
-from mmtrack.model.limits import is_jerk_limit
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import PHASES
 from mmtrack.plan.generator import GeneratorConfig, generate_plan
@@ -51,8 +50,12 @@ def test_every_limit_respected_at_1khz(robot, dense):
         inside = (ref.t >= ref.grasp_window[0] + 1e-3) & (ref.t <= ref.grasp_window[1] - 1e-3)
         assert inside.any()
         assert np.all(np.abs(ref.v[inside]) <= 0.3 * (1 + TOL))
-    # every limit the retiming enforces (jerk is reported, not yet enforced)
-    assert max(u for n, u in ref.usage.items() if not is_jerk_limit(n)) <= 1 + TOL
+    # jerk, recomputed here: the change of every acceleration from one sample to the next
+    dt = np.diff(ref.t)[:, None]
+    assert np.all(np.abs(np.diff(ref.qdd, axis=0)) / dt <= np.array(lim.joint_jerk) * (1 + TOL))
+    assert np.all(np.abs(np.diff(ref.v_dot)) / dt[:, 0] <= lim.base_v_ddot * (1 + TOL))
+    assert np.all(np.abs(np.diff(ref.omega_dot)) / dt[:, 0] <= lim.base_omega_ddot * (1 + TOL))
+    assert max(ref.usage.values()) <= 1 + TOL  # every limit, the jerk ones too
 
 
 def test_reference_is_self_consistent(robot, dense):
@@ -85,9 +88,15 @@ def test_grasp_window_keeps_ee_on_part(robot, dense):
     assert err.max() < 1e-3  # m: the spline keeps the flange on the part while the base drives
 
 
-def test_margin_overhead_small(dense):
-    _, result = dense
-    assert result.duration <= 1.03 * result.duration_plain
+def test_what_the_margin_and_the_jerk_limits_cost(robot, dense):
+    """Without the jerk limits the dense check and the feedback margin cost at most 3 % over
+    plain TOPP-RA; the jerk limits (the shipped defaults) at most 15 % more (measured 9–12 %
+    on the generated plans), of which the smoothing window itself is ~0.2 s."""
+    plan, result = dense
+    unlimited = retime(robot, plan, RetimeConfig(dt=0.001, limit_jerk=False))
+    assert unlimited.jerk_window == 0.0 and unlimited.duration <= 1.03 * result.duration_plain
+    assert 0.1 < result.jerk_window < 0.5
+    assert unlimited.duration < result.duration <= 1.15 * unlimited.duration
 
 
 def test_slower_limits_give_longer_motion(robot, straight_plan):
@@ -157,15 +166,20 @@ def test_the_reference_settles_at_rest(robot, straight_plan):
 
 def test_dense_generated_plans_retime_like_coarse_ones(robot):
     """The generator joins its joint-space moves to the Cartesian phase with its velocity
-    (C1) and solves IK to 1e-10: the path's curvature does not grow as rows get denser, and
-    a 22 501-row plan retimes within 4 % of the 226-row one (measured 9.46 s for 9.18 s;
-    it took 13.5 s before)."""
-    durations, curvature = [], []
+    and curvature (C2) and solves IK to 1e-10: the path's curvature does not grow as rows
+    get denser, nor jumps where the phases join, and a 22 501-row plan retimes (jerk not
+    limited) within 4 % of the 226-row one (measured 9.46 s for 9.18 s; 13.5 s before).
+    With the jerk limits the dense plan is slower (12.8 s for 10.2 s): the descent's own
+    ``q‴`` jumps where it starts, which the coarse plan's spline rounds off."""
+    durations, curvature, joins = [], [], []
     for spacing in (0.02, 0.0002):
         plan = generate_plan(robot, GeneratorConfig(row_spacing=spacing))
-        curvature.append(np.abs(np.diff(plan.q, 2, axis=0)).max() / spacing**2)
-        durations.append(retime(robot, plan).duration)
+        second = np.diff(plan.q, 2, axis=0) / spacing**2
+        curvature.append(np.abs(second).max())
+        joins.append(np.abs(np.diff(second, axis=0)).max())  # curvature step between rows
+        durations.append(retime(robot, plan, RetimeConfig(limit_jerk=False)).duration)
     assert curvature[1] < 1.1 * curvature[0]
+    assert joins[1] < 0.2 * joins[0]  # C2: the steps shrink with the spacing
     assert durations[1] < 1.04 * durations[0]
 
 

@@ -34,8 +34,13 @@ def print_plan_summary(summary: dict[str, Any]) -> None:
         f"duration {'untimed' if before is None else f'{before:.2f} s'} → "
         f"{summary['duration_s']:.3f} s + {summary['settle_s']:.2f} s settling "
         f"(plain TOPP-RA {summary['duration_plain_s']:.3f} s, "
-        f"+{summary['margin_overhead_pct']:.2f}% for the dense limit check, "
-        f"{summary['solves']} solves)",
+        f"+{summary['margin_overhead_pct']:.2f}% for the dense limit check"
+        + (
+            f" and the jerk limits (smoothed over {summary['jerk_window_s']:.2f} s)"
+            if summary["jerk_window_s"]
+            else ""
+        )
+        + f", {summary['solves']} solves)",
     )
     table = Table(title="peak limit usage (1 kHz check)", title_justify="left")
     table.add_column("limit")
@@ -49,7 +54,7 @@ def print_plan_summary(summary: dict[str, Any]) -> None:
     jerk = {k: v for k, v in summary["peak_usage_pct"].items() if is_jerk_limit(k)}
     if jerk:
         shown = ", ".join(f"{k} {v:.0f} %" for k, v in sorted(jerk.items(), key=lambda i: -i[1]))
-        stderr.print(f"jerk over a control period (planning limits, not enforced): {shown}")
+        stderr.print(f"jerk over a control period (planning limits): {shown}")
     active = summary["active_limits"]
     if active:
         stderr.print("active limits (≥ 98 %):")

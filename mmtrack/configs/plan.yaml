@@ -14,7 +14,7 @@ retime:
   gridpoints: 1000            # TOPP-RA gridpoints along the path, at least
   grid_step: 0.01             # largest gridpoint spacing (path parameter, m): more for long paths
   check_rate: 1000.0          # Hz, dense re-check of every limit on the result
-  max_iterations: 8           # solves allowed to remove overshoot between gridpoints
+  max_iterations: 12          # dense checks allowed (overshoot between gridpoints, jerk)
   lateral_tolerance: 0.05     # sideways/total base speed of the interpolated path
   angle_weight: 0.05          # m per rad of joint/heading motion in the chord-length parameter
   headroom: 0.0               # fraction of every rate limit left to the feedback (0: time-optimal;

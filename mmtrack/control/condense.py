@@ -8,9 +8,10 @@ measured ``δx_0``, with ``δU = Φ θ``. Stage ``i`` costs, scaled by ``w_i``
 
 with ``δu_{−1}`` the deviation of the input applied last. Inputs are bounded
 hard (``du_lb ≤ δu_i ≤ du_ub``); selected state entries are bounded softly
-with a slack ``ε ≥ 0`` costing ``ρ ε² + ρ₁ ε``, and linear clearance rows with a
-second slack of the same cost (so a clearance violation never relaxes a state
-bound). Decision vector ``z = (θ, ε_state, ε_clearance)``.
+with a slack ``ε ≥ 0`` costing ``ρ ε² + ρ₁ ε``, and linear clearance rows, tool-speed
+rows and two-sided input-rate rows (:mod:`mmtrack.control.input_rate`) each with a slack
+of the same cost (so a clearance violation never relaxes a state bound). Decision vector
+``z = (θ, ε_state, ε_clearance, ε_tool, ε_rate)``.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import numpy as np
 
 from mmtrack.control.qp import QP
 
-SLACKS = 3  # decision vector z = (θ, ε_state, ε_clearance, ε_tool)
+SLACKS = 4  # decision vector z = (θ, ε_state, ε_clearance, ε_tool, ε_rate)
 
 
 @dataclass(frozen=True)
@@ -45,6 +46,8 @@ class LTVProblem:
     lin_stage, lin_coeff, lin_lower : (k,), (k, nx), (k,) soft one-sided rows
         ``lin_coeff_r · δx_{lin_stage_r + 1} ≥ lin_lower_r`` (obstacle clearance), sharing the slack
     tool_stage, tool_coeff, tool_lower : the same for the tool speed (its own slack)
+    rate : ``(coefficient (k, ntheta), lower (k,), upper (k,))`` soft two-sided rows on θ
+        (the input rates, their own slack), or None
     """
 
     A: np.ndarray
@@ -71,6 +74,7 @@ class LTVProblem:
     tool_stage: np.ndarray | None = None
     tool_coeff: np.ndarray | None = None
     tool_lower: np.ndarray | None = None
+    rate: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     @property
     def clearance(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -108,7 +112,7 @@ def predict(prob: LTVProblem) -> Prediction:
 
 
 def condense(prob: LTVProblem, prediction: Prediction | None = None) -> QP:
-    """Build the dense QP in ``z = (θ, ε_state, ε_clearance, ε_tool)``."""
+    """Build the dense QP in ``z = (θ, ε_state, ε_clearance, ε_tool, ε_rate)``."""
     pred = prediction or predict(prob)
     N, nx, nu = prob.B.shape
     ntheta = prob.Phi.shape[1]
@@ -132,22 +136,16 @@ def condense(prob: LTVProblem, prediction: Prediction | None = None) -> QP:
     H[ntheta:, ntheta:] = 2.0 * prob.slack_weight * np.eye(SLACKS)
     H = 0.5 * (H + H.T)
     f = np.concatenate((2.0 * f_theta, [prob.slack_linear] * SLACKS))
-    # hard input bounds on every stage; soft state bounds as two one-sided rows each
-    # (slack column ntheta); soft one-sided rows: clearance (slack ntheta + 1), tool speed
-    # (slack ntheta + 2)
+    # hard input bounds on every stage; soft two-sided rows: state bounds (slack column
+    # ntheta), input rates (ntheta + 3); soft one-sided rows: clearance (ntheta + 1), tool
+    # speed (ntheta + 2)
+    inputs = np.zeros((N * nu, nz))
+    inputs[:, :ntheta] = prob.Phi
     stage, index = prob.state_rows[:, 0], prob.state_rows[:, 1]
-    k = stage.size
-    bounds = np.zeros((N * nu + 2 * k, nz))
-    bounds[: N * nu, :ntheta] = prob.Phi
-    rows = pred.Psi[stage, index, :]
-    bounds[N * nu : N * nu + k, :ntheta] = rows
-    bounds[N * nu : N * nu + k, ntheta] = -1.0
-    bounds[N * nu + k :, :ntheta] = rows
-    bounds[N * nu + k :, ntheta] = 1.0
     offset = pred.psi[stage, index]
-    blocks = [bounds]
-    lb = [prob.du_lb.ravel(), np.full(k, -np.inf), prob.state_lb - offset]
-    ub = [prob.du_ub.ravel(), prob.state_ub - offset, np.full(k, np.inf)]
+    rows = (pred.Psi[stage, index, :], prob.state_lb - offset, prob.state_ub - offset)
+    blocks, lb, ub = [inputs], [prob.du_lb.ravel()], [prob.du_ub.ravel()]
+    _add_two_sided(blocks, lb, ub, rows, ntheta, ntheta)
     soft = (
         (prob.lin_stage, prob.lin_coeff, prob.lin_lower),
         (prob.tool_stage, prob.tool_coeff, prob.tool_lower),
@@ -161,7 +159,29 @@ def condense(prob: LTVProblem, prediction: Prediction | None = None) -> QP:
         blocks.append(block)
         lb.append(lower - np.einsum("rx,rx->r", coeff, pred.psi[row_stage]))
         ub.append(np.full(len(row_stage), np.inf))
-    A = np.vstack(blocks) if len(blocks) > 1 else bounds
+    if prob.rate is not None:
+        _add_two_sided(blocks, lb, ub, prob.rate, ntheta, ntheta + 3)
+    A = np.vstack(blocks)
     z_lb = np.concatenate((np.full(ntheta, -np.inf), np.zeros(SLACKS)))
     z_ub = np.full(nz, np.inf)
     return QP(H, f, A, np.concatenate(lb), np.concatenate(ub), z_lb, z_ub)
+
+
+def _add_two_sided(
+    blocks: list[np.ndarray],
+    lb: list[np.ndarray],
+    ub: list[np.ndarray],
+    rows: tuple[np.ndarray, np.ndarray, np.ndarray],
+    ntheta: int,
+    slack: int,
+) -> None:
+    """Append ``lower ≤ coeff θ ≤ upper``, softened by slack column ``slack``, as two
+    one-sided rows each: ``coeff θ − ε ≤ upper`` and ``coeff θ + ε ≥ lower``."""
+    coeff, lower, upper = rows
+    block = np.zeros((2 * len(lower), ntheta + SLACKS))
+    block[:, :ntheta] = np.vstack((coeff, coeff))
+    block[: len(lower), slack] = -1.0
+    block[len(lower) :, slack] = 1.0
+    blocks.append(block)
+    lb += [np.full(len(lower), -np.inf), lower]
+    ub += [upper, np.full(len(lower), np.inf)]

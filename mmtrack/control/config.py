@@ -32,6 +32,10 @@ class MPCWeights(ConfigModel):
     torque_rate: float = 1e-3
 
 
+JERK_ROWS = ("none", "base", "all")
+"""Which input channels the LTV-MPC's rate rows bound by the robot's jerk limits
+(:mod:`mmtrack.control.input_rate`)."""
+
 MAX_HORIZON = 500
 """Longest horizon [periods] (10 s at 50 Hz): the condensed QP is O(horizon²) in memory."""
 
@@ -59,6 +63,7 @@ class MPCConfig(ConfigModel):
     avoid_about_prediction: bool = False
     speed_governor: bool = True
     avoid_speed_fraction: float = 0.8
+    jerk_rows: str = "base"
     estimate_payload: bool = True
     payload_tolerance: float = 0.1
     weights: MPCWeights = Field(default_factory=MPCWeights)
@@ -89,6 +94,8 @@ class MPCConfig(ConfigModel):
             raise ValueError("clearance_rows_per_stage must be in 1..100")
         if not 0.0 < self.avoid_speed_fraction <= 1.0:
             raise ValueError("avoid_speed_fraction must be in (0, 1]")
+        if self.jerk_rows not in JERK_ROWS:
+            raise ValueError(f"jerk_rows must be one of {', '.join(JERK_ROWS)}")
         if self.payload_tolerance <= 0:
             raise ValueError("payload_tolerance must be positive")
         return self

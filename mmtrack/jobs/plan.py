@@ -81,6 +81,7 @@ class PlanJob:
             "settle_s": self.config.retime.settle_time,
             "margin_overhead_pct": 100.0 * (duration / self.result.duration_plain - 1.0),
             "solves": self.result.iterations,
+            "jerk_window_s": self.result.jerk_window,
             "samples": int(ref.t.size),
             "dt_s": ref.dt,
             "grasp_window_s": ref.grasp_window,

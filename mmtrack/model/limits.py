@@ -114,15 +114,21 @@ def usage_series(
 
 
 def jerk_usage(
-    lim: Limits, joints: tuple[str, ...], dt: float, base_acceleration: np.ndarray, qdd: np.ndarray
+    lim: Limits,
+    joints: tuple[str, ...],
+    dt: float,
+    base_acceleration: np.ndarray,
+    qdd: np.ndarray,
+    lag: int = 1,
 ) -> dict[str, np.ndarray]:
     """Usage of the jerk limits over each period ``dt`` [s] of samples of the base
     accelerations ``(v̇, ω̇)`` (K, 2) and joint accelerations (K, n): the change from one
-    sample to the next over ``dt`` (K values, the first 0). Only the jerk limits ``lim``
-    has (they are optional)."""
+    sample to the one ``lag`` samples later (``dt`` apart) over ``dt`` (K values, the first
+    ``lag`` 0). Only the jerk limits ``lim`` has (they are optional)."""
 
     def rate(x: np.ndarray) -> np.ndarray:
-        return np.concatenate((np.zeros((1, *x.shape[1:])), np.abs(np.diff(x, axis=0)) / dt))
+        change = np.abs(x[lag:] - x[:-lag]) / dt
+        return np.concatenate((np.zeros((min(lag, len(x)), *x.shape[1:])), change))
 
     out = {}
     base = rate(base_acceleration)

@@ -44,9 +44,14 @@ class StateLayout:
 
 
 def reference_trajectory(reference: Reference) -> tuple[np.ndarray, np.ndarray]:
-    """Reference states ``(K, 5 + 2n)`` and inputs ``(K, 2 + n)`` in the shared layout."""
+    """Reference states ``(K, 5 + 2n)`` at the samples and inputs ``(K, 2 + n)`` over each
+    period in the shared layout. The jerk-limited reference's accelerations ramp within a
+    period: the input held over period ``k`` is the mean of its two ends (exact for a
+    ramp), not the value at its start (which lags the ramp by half a period: 9 mm of base
+    drift in 1 s of open loop)."""
     X = np.column_stack((reference.base, reference.v, reference.omega, reference.q, reference.qd))
     U = np.column_stack((reference.v_dot, reference.omega_dot, reference.tau))
+    U[:-1] = 0.5 * (U[:-1] + U[1:])
     return X, U
 
 

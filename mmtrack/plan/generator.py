@@ -24,6 +24,7 @@ from mmtrack.config import ConfigModel
 from mmtrack.errors import InputError
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import Part, Plan, Pose, Station
+from mmtrack.plan.blends import ends_curved, ends_with, smoothstep, starts_curved, starts_with
 from mmtrack.plan.ik import solve_ik
 
 SHAPES = ("straight", "curved", "pick_place")
@@ -112,11 +113,6 @@ class BasePath:
             if remaining <= 0:
                 break
         return np.array([x, y, theta])
-
-
-def _smoothstep(u: np.ndarray | float) -> np.ndarray:
-    u = np.clip(u, 0.0, 1.0)
-    return u * u * u * (10 - 15 * u + 6 * u * u)  # quintic: zero velocity and acceleration at ends
 
 
 @dataclass
@@ -289,46 +285,70 @@ def _arm_motion(
     for i in cartesian:
         s = sigma[i]
         if s <= task.sigma_start:
-            height = 1.0 - float(_smoothstep((s - s_pre) / (task.sigma_start - s_pre)))
+            height = 1.0 - float(smoothstep((s - s_pre) / (task.sigma_start - s_pre)))
         elif s <= task.sigma_end:
             height = 0.0
         else:
-            height = float(_smoothstep((s - task.sigma_end) / (s_lift - task.sigma_end)))
+            height = float(smoothstep((s - task.sigma_end) / (s_lift - task.sigma_end)))
         q[i] = solve_ik(robot, base[i], above(height), q_prev, tol=IK_TOLERANCE)
         if i != cartesian[0] and np.abs(q[i] - q_prev).max() > 0.5:
             raise InputError(
                 f"generate: arm changes branch at base pose {np.round(base[i], 3).tolist()}"
             )
         q_prev = q[i]
-    # joint-space moves from the transport pose and back to it, joined to the Cartesian
-    # phase with its joint velocity (C1: a velocity jump would be an infinite acceleration
-    # at any base speed, and a dense plan keeps the kink the spline of a coarse one smooths)
+    _join_moves(robot, cfg, sigma, base, q, q_transport, cartesian, (s_pre, s_lift))
+    return s_lift
+
+
+def _join_moves(
+    robot: RobotModel,
+    cfg: GeneratorConfig,
+    sigma: np.ndarray,
+    base: np.ndarray,
+    q: np.ndarray,
+    q_transport: np.ndarray,
+    cartesian: np.ndarray,
+    ends: tuple[float, float],
+) -> None:
+    """Fill ``q`` for the joint-space moves from the transport pose to the Cartesian rows
+    ``cartesian`` (σ from ``ends[0]`` to ``ends[1]``) and back."""
+    s_pre, s_lift = ends
+    # joined with the Cartesian phase's joint velocity and curvature (C2: a velocity jump
+    # would be an infinite acceleration at any base speed, a curvature jump an infinite
+    # jerk, and a dense plan keeps the kink the spline of a coarse one smooths)
     first, last = cartesian[0], cartesian[-1]
     s_move = s_pre - cfg.arm_travel
     move = (sigma >= s_move) & (sigma < s_pre)
     span = sigma[first] - s_move
     u = ((sigma[move] - s_move) / span)[:, None]
     rate = _arm_rate(robot, sigma, base, q[first], first)
-    q[move] = q_transport + (q[first] - q_transport) * _smoothstep(u) + span * rate * _ends_with(u)
+    curve = _curvature(sigma, q, cartesian[:4])
+    q[move] = (
+        q_transport
+        + (q[first] - q_transport) * smoothstep(u)
+        + span * rate * ends_with(u)
+        + span**2 * curve * ends_curved(u)
+    )
     back = (sigma > s_lift) & (sigma <= s_lift + cfg.arm_travel)
     span = s_lift + cfg.arm_travel - sigma[last]
     u = ((sigma[back] - sigma[last]) / span)[:, None]
     rate = _arm_rate(robot, sigma, base, q[last], last)
-    q[back] = q[last] + (q_transport - q[last]) * _smoothstep(u) + span * rate * _starts_with(u)
-    return s_lift
+    curve = _curvature(sigma, q, cartesian[-1:-5:-1])
+    q[back] = (
+        q[last]
+        + (q_transport - q[last]) * smoothstep(u)
+        + span * rate * starts_with(u)
+        + span**2 * curve * starts_curved(u)
+    )
 
 
-def _starts_with(u: np.ndarray) -> np.ndarray:
-    """Quintic Hermite basis of a unit start velocity (zero at both ends, as is its slope at
-    the end and its curvature at both ends)."""
-    u = np.clip(u, 0.0, 1.0)
-    return u - 6 * u**3 + 8 * u**4 - 3 * u**5
-
-
-def _ends_with(u: np.ndarray) -> np.ndarray:
-    """Quintic Hermite basis of a unit end velocity."""
-    u = np.clip(u, 0.0, 1.0)
-    return -4 * u**3 + 7 * u**4 - 3 * u**5
+def _curvature(sigma: np.ndarray, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """``d²q/dσ²`` [rad/m²] at ``rows[0]`` from it and the next three rows (one-sided,
+    second order: ``(2 q₀ − 5 q₁ + 4 q₂ − q₃) / h²``, rows evenly spaced)."""
+    h = sigma[rows[1]] - sigma[rows[0]]
+    if rows.size < 4:
+        return np.zeros(q.shape[1])
+    return (2 * q[rows[0]] - 5 * q[rows[1]] + 4 * q[rows[2]] - q[rows[3]]) / h**2
 
 
 def _arm_rate(

@@ -1,9 +1,13 @@
-"""Time-optimal retiming of a plan under every limit of the robot (TOPP-RA, :mod:`.topp`).
+"""Retiming of a plan under every limit of the robot: time-optimal (TOPP-RA, :mod:`.topp`),
+then jerk-limited (:mod:`.timing`).
 
-TOPP-RA enforces them at its gridpoints only; between gridpoints the delivered
-motion (constant ``s̈`` per segment) can overshoot by a few percent. The retimer
-therefore samples the result at ``check_rate``, and while any limit is
-exceeded it shrinks every limit by the measured overshoot and solves again.
+TOPP-RA enforces the limits at its gridpoints only; between gridpoints the delivered
+motion (constant ``s̈`` per segment) can overshoot by a few percent, and its path
+acceleration switches between its bounds from one gridpoint to the next (unbounded jerk).
+The retimer therefore samples the result at ``check_rate`` and, while any limit is
+exceeded, lowers it where it is and solves again (:mod:`.refine`); with jerk limits the
+time law is smoothed over a sliding window and, where the jerk is still exceeded, the path
+speed and the acceleration the jerk is the rate of are lowered there.
 """
 
 from __future__ import annotations
@@ -12,23 +16,16 @@ from dataclasses import dataclass
 from typing import Self
 
 import numpy as np
-import pinocchio as pin
 from pydantic import Field, model_validator
 
 from mmtrack.config import ConfigModel
-from mmtrack.errors import InfeasibleError, InputError
-from mmtrack.model.limits import (
-    MotionSamples,
-    WindowLimits,
-    active_limits,
-    jerk_usage,
-    peak_usage,
-    usage_series,
-)
+from mmtrack.errors import InputError
+from mmtrack.model.limits import WindowLimits, active_limits, jerk_usage, peak_usage, usage_series
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import PHASES, Plan, Reference
 from mmtrack.plan.path import PlanPath, lateral_ratio, path_rates
-from mmtrack.plan.topp import Coefficients, Timing, solve, window_mask
+from mmtrack.plan.refine import check_law, refine, sample, sample_times
+from mmtrack.plan.timing import SmoothedTiming, TimeLaw
 
 MAX_GRIDPOINTS = 200_000  # TOPP-RA's memory and time are linear in them
 
@@ -44,7 +41,8 @@ class RetimeConfig(ConfigModel):
         a long path gets more gridpoints, so a limit is resolved as finely on a 600 m plan
         as on a 5 m one (1000 gridpoints on a 150 m plan are 16 cm apart)
     check_rate : rate of the dense limit check of the result [Hz]
-    max_iterations : solves allowed to remove overshoot between gridpoints
+    max_iterations : dense checks allowed to remove overshoot between gridpoints and to
+        find the jerk-limiting window
     lateral_tolerance : largest sideways/total base speed ratio of the spline path
     angle_weight : length one radian counts for in the chord-length parameter [m/rad]
     window : slower bounds inside the grasp and place windows
@@ -54,6 +52,10 @@ class RetimeConfig(ConfigModel):
     settle_time : the reference holds its final state, at rest, this long [s] after the
         motion (phase ``settle``): the run ends with the robot at rest, not while it still
         catches up (the base was still at 0.08 m/s at the last sample)
+    limit_jerk : respect the robot's jerk limits (``joint_jerk``, ``base_v_ddot``,
+        ``base_omega_ddot``, when its file has them) by smoothing the time-optimal law over
+        the shortest sliding window that does (:mod:`mmtrack.plan.timing`; costs that window
+        in duration, ~0.2 s); false: time-optimal, the jerk only reported
     feedback_margin : fraction of the limits the controller bounds as *states*
         (:data:`FEEDBACK_LIMITS`: base speed and turn rate, joint and tool speeds) the
         reference leaves to the feedback on top of ``headroom``. A reference riding such a
@@ -65,7 +67,8 @@ class RetimeConfig(ConfigModel):
     gridpoints: int = 1000
     grid_step: float = 0.01
     check_rate: float = 1000.0
-    max_iterations: int = 8
+    max_iterations: int = 12
+    limit_jerk: bool = True
     lateral_tolerance: float = 0.05
     angle_weight: float = 0.05
     window: WindowLimits = Field(default_factory=WindowLimits)
@@ -104,67 +107,10 @@ class RetimeResult:
     reference: Reference
     duration_plain: float  # duration of the first TOPP-RA solve (no shrinking) [s]
     duration: float  # duration of the delivered motion, the settle phase excluded [s]
-    iterations: int
-    check_usage: dict[str, float]  # peak usage on the check_rate resampling
+    jerk_window: float  # window of the jerk-limiting smoothing (0: none) [s]
+    iterations: int  # TOPP-RA solves
+    check_usage: dict[str, float]  # peak usage on the check_rate resampling, jerk included
     active: list[tuple[float, float, str]]  # (t_start, t_end, limit) where a limit is ≥ 98 %
-
-
-def sample(
-    robot: RobotModel,
-    path: PlanPath,
-    plan: Plan,
-    timing: Timing,
-    t: np.ndarray,
-    window: WindowLimits,
-    with_ee: bool = True,
-) -> tuple[dict[str, np.ndarray], MotionSamples]:
-    """Evaluate the timed motion at times ``t``: reference arrays and limit samples. From the
-    motion's end on (``t ≥ duration``) the robot is at rest: no speed, no acceleration."""
-    s, sd, sdd = timing.at(t)
-    rest = t >= timing.duration
-    sd, sdd = np.where(rest, 0.0, sd), np.where(rest, 0.0, sdd)
-    rates = path_rates(path, s)
-    vel = rates.u * sd[:, None]
-    acc = rates.u * sdd[:, None] + rates.du * (sd**2)[:, None]
-    tau = robot.inverse_dynamics_batch(rates.pose, rates.q, vel, acc)[:, 3:]
-    tool = robot.tool_speeds(rates.pose, rates.q, vel[:, 3:])
-    ee = np.full((t.size, 7), np.nan)
-    if with_ee:
-        for k in range(t.size):
-            m = robot.ee_pose(rates.pose[k], rates.q[k])
-            ee[k, :3] = m.translation
-            ee[k, 3:] = pin.Quaternion(m.rotation).coeffs()  # (x, y, z, w)
-    rows = path.row_at(s)
-    in_window = window_mask(plan, rows)
-    arrays = {
-        "s": s,
-        "base": rates.pose,
-        "v": vel[:, 0],
-        "omega": vel[:, 2],
-        "v_dot": acc[:, 0],
-        "omega_dot": acc[:, 2],
-        "q": rates.q,
-        "qd": vel[:, 3:],
-        "qdd": acc[:, 3:],
-        "tau": tau,
-        "ee": ee,
-        "gripper": plan.gripper[rows],
-        "phase": np.array([PHASES.index(plan.phase[r]) for r in rows], dtype=np.int8),
-    }
-    wheels = np.column_stack(robot.wheel_speeds(vel[:, 0], vel[:, 2]))
-    samples = MotionSamples(
-        vel[:, 0],
-        vel[:, 2],
-        acc[:, 0],
-        acc[:, 2],
-        vel[:, 3:],
-        tau,
-        wheels,
-        acc[:, 3:],
-        tool,
-        in_window,
-    )
-    return arrays, samples
 
 
 def _check_admissible(plan: Plan, path: PlanPath, grid: np.ndarray, cfg: RetimeConfig) -> None:
@@ -186,17 +132,6 @@ def _check_admissible(plan: Plan, path: PlanPath, grid: np.ndarray, cfg: RetimeC
         )
 
 
-@dataclass
-class _Checked:
-    """The last dense check of a timing: its times, samples, usage series and peaks."""
-
-    t: np.ndarray
-    samples: MotionSamples
-    series: dict[str, np.ndarray]
-    usage: dict[str, float]
-    iteration: int
-
-
 def grid_size(length: float, cfg: RetimeConfig, plan: Plan) -> int:
     """``gridpoints``, or more for a long path: spacing at most ``grid_step``."""
     needed = max(cfg.gridpoints, int(np.ceil(length / cfg.grid_step)) + 1)
@@ -208,68 +143,13 @@ def grid_size(length: float, cfg: RetimeConfig, plan: Plan) -> int:
     return needed
 
 
-def _check_times(duration: float, cfg: RetimeConfig) -> np.ndarray:
-    """Times [s] of the dense check: ``check_rate`` over the motion and every sample of the
-    delivered reference (so what is delivered is what was checked)."""
-    dense = np.linspace(0.0, duration, int(np.ceil(duration * cfg.check_rate)) + 1)
-    return np.union1d(dense, np.minimum(_sample_times(duration, cfg.dt), duration))
-
-
-def _sample_times(duration: float, dt: float) -> np.ndarray:
-    """The reference's uniform time grid [s]: the last sample, up to one period after the
-    motion ends, holds its final state (the controller and the plant step whole periods)."""
-    return np.arange(int(np.ceil(duration / dt - 1e-9)) + 1) * dt
-
-
-def _refine(
-    robot: RobotModel,
-    limited: RobotModel,
-    path: PlanPath,
-    plan: Plan,
-    grid: np.ndarray,
-    cfg: RetimeConfig,
-) -> tuple[Timing, Timing, _Checked]:
-    """Solve, check densely against ``limited``'s limits, shrink the limits where the motion
-    overshoots, solve again. Returns the first and the final timing and the final check."""
-    coeffs = Coefficients(limited, path, plan, grid, cfg.window)
-    first = timing = solve(path, coeffs, grid, plan)
-    for iteration in range(1, cfg.max_iterations + 1):
-        t_check = _check_times(timing.duration, cfg)
-        _, checked = sample(robot, path, plan, timing, t_check, cfg.window, with_ee=False)
-        series = usage_series(limited.limits, robot.joint_names, checked, cfg.window)
-        usage = peak_usage(series)
-        worst = max(usage.values())
-        if worst <= 1.0:
-            break
-        if iteration == cfg.max_iterations:
-            name = max(usage, key=usage.get)  # type: ignore[arg-type]
-            raise InfeasibleError(
-                f"{plan.source}: retimed motion still exceeds {name} by "
-                f"{100 * (worst - 1):.2f}% after {iteration} solves; raise retime.gridpoints"
-            )
-        s_check = timing.at(t_check)[0]
-        for name, values in series.items():
-            over = values > 1.0
-            if not over.any():
-                continue
-            near = np.unique(np.clip(np.searchsorted(grid, s_check[over]) - 1, 0, grid.size - 1))
-            coeffs.shrink(
-                near,
-                name.split(":")[0] if name.startswith("window") else name,
-                0.995 / float(values[over].max()),
-            )
-        timing = solve(path, coeffs, grid, plan)
-    return first, timing, _Checked(t_check, checked, series, usage, iteration)
-
-
 def _window_times(
-    path: PlanPath, timing: Timing, window: tuple[int, int] | None
+    path: PlanPath, law: TimeLaw, window: tuple[int, int] | None
 ) -> tuple[float, float] | None:
     """The times [s] of a window of plan rows on the retimed motion."""
     if window is None:
         return None
-    s_lo, s_hi = path.row_s[window[0]], path.row_s[window[1]]
-    return float(np.interp(s_lo, timing.s, timing.t)), float(np.interp(s_hi, timing.s, timing.t))
+    return float(law.time_at(path.row_s[window[0]])), float(law.time_at(path.row_s[window[1]]))
 
 
 def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> RetimeResult:
@@ -290,10 +170,10 @@ def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> Re
     if cfg.headroom or cfg.feedback_margin:
         limits = robot.limits.scaled(1.0 - cfg.headroom)
         limited = robot.with_limits(limits.scaled(1.0 - cfg.feedback_margin, FEEDBACK_LIMITS))
-    first, timing, check = _refine(robot, limited, path, plan, grid, cfg)
-    t = _sample_times(timing.duration + cfg.settle_time, cfg.dt)
-    arrays, samples = sample(robot, path, plan, timing, np.minimum(t, timing.duration), cfg.window)
-    arrays["phase"][t > timing.duration] = PHASES.index("settle")  # held at rest
+    first, law, check, solves = refine(robot, limited, path, plan, grid, cfg)
+    t = sample_times(law.duration + cfg.settle_time, cfg.dt)
+    arrays, samples = sample(robot, path, plan, law, np.minimum(t, law.duration), cfg.window)
+    arrays["phase"][t > law.duration] = PHASES.index("settle")  # held at rest
     right, left = robot.wheel_speeds(arrays["v"], arrays["omega"])
     base_acceleration = np.column_stack((arrays["v_dot"], arrays["omega_dot"]))
     jerk = jerk_usage(robot.limits, robot.joint_names, cfg.dt, base_acceleration, arrays["qdd"])
@@ -302,22 +182,22 @@ def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> Re
         t=t,
         wheel_speed=np.column_stack((right, left)),
         joint_names=robot.joint_names,
-        grasp_window=_window_times(path, timing, plan.grasp_window),
-        place_window=_window_times(path, timing, plan.place_window),
+        grasp_window=_window_times(path, law, plan.grasp_window),
+        place_window=_window_times(path, law, plan.place_window),
         usage={
             **peak_usage(usage_series(robot.limits, robot.joint_names, samples, cfg.window)),
-            **peak_usage(jerk),  # over a control period: reported, not yet enforced
+            **peak_usage(jerk),  # over a control period
         },
         **arrays,
     )
-    usage = check.usage
     if limited is not robot:  # report against the full limits
-        usage = peak_usage(usage_series(robot.limits, robot.joint_names, check.samples, cfg.window))
+        check = check_law(robot, robot.limits, path, plan, law, cfg)
     return RetimeResult(
         reference,
         first.duration,
-        timing.duration,
-        check.iteration,
-        usage,
+        law.duration,
+        law.window if isinstance(law, SmoothedTiming) else 0.0,
+        solves,
+        check.peaks(),
         active_limits(check.t, check.series),
     )

@@ -26,6 +26,7 @@ from mmtrack.model.limits import MotionSamples, WindowLimits, usage_series
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import Plan
 from mmtrack.plan.path import PlanPath, path_rates
+from mmtrack.plan.timing import Timing
 
 logging.getLogger("toppra").setLevel(logging.ERROR)
 
@@ -174,27 +175,6 @@ def window_mask(plan: Plan, rows: np.ndarray) -> np.ndarray:
         if window is not None:
             mask |= (rows >= window[0]) & (rows <= window[1])
     return mask
-
-
-class Timing:
-    """Piecewise-constant s̈ between gridpoints: ``s(t)``, ``ṡ(t)``, ``s̈(t)``."""
-
-    def __init__(self, s: np.ndarray, sd: np.ndarray) -> None:
-        ds = np.diff(s)
-        self.s, self.sd = s, sd
-        self.sdd = (sd[1:] ** 2 - sd[:-1] ** 2) / (2 * ds)
-        dt = 2 * ds / np.maximum(sd[1:] + sd[:-1], 1e-12)
-        self.t = np.concatenate(([0.0], np.cumsum(dt)))
-
-    @property
-    def duration(self) -> float:
-        return float(self.t[-1])
-
-    def at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        k = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, self.sdd.size - 1)
-        tau = t - self.t[k]
-        sdd = self.sdd[k]
-        return self.s[k] + self.sd[k] * tau + 0.5 * sdd * tau**2, self.sd[k] + sdd * tau, sdd
 
 
 def solve(path: PlanPath, coeffs: Coefficients, grid: np.ndarray, plan: Plan) -> Timing:

@@ -21,6 +21,7 @@ mpc:
   clearance_rows_per_stage: 6 # of those, the closest per stage (past the post: 366 rows -> at most 240)
   stop_horizon: 0.3           # s, a collision predicted this soon whatever we do -> controlled stop
   avoid_about_prediction: false  # relinearize about the prediction while avoiding (safer, ~8 ms/step)
+  jerk_rows: base             # none | base | all: soft rate rows keep these commands within the jerk limits
   speed_governor: true        # check each command with the nonlinear model; land an overspeeding joint on its limit
   avoid_speed_fraction: 0.8   # while an obstacle is present, predicted joint speeds kept under 80 % of the limits
   estimate_payload: true      # estimate an untold payload (mass, inertia) while the gripper holds it

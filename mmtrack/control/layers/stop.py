@@ -36,7 +36,7 @@ def controlled_stop(
 class ControlledStop:
     """The stop decision and the stop itself: when the solution still violates a clearance
     row within ``horizon`` [s] (no input keeps the robot clear within its limits), the robot
-    stops in place from then on, holding the posture the arm had when it began."""
+    stops in place from then on, holding the posture the arm brakes to."""
 
     def __init__(self, model: Plant, robot: RobotModel, horizon: float, margin: float) -> None:
         self.model, self.robot = model, robot
@@ -60,5 +60,14 @@ class ControlledStop:
     def command(self, x: np.ndarray, dt: float) -> ControlOutput:
         """One period of the stop from state ``x``."""
         if self._hold is None:
-            self._hold = x[self.model.layout.q].copy()
+            self._hold = braking_posture(
+                self.robot, x[self.model.layout.q], x[self.model.layout.qd]
+            )
         return controlled_stop(self.model, self.robot, x, self._hold, dt)
+
+
+def braking_posture(robot: RobotModel, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """Where each joint comes to rest braking at its acceleration limit from ``q, q̇``
+    [rad, rad/s]: the posture to hold. (Holding the posture the stop began in pulled a joint
+    caught at 2.2 rad/s back through it: it overshot and still moved 1.5 s later.)"""
+    return q + qd * np.abs(qd) / (2.0 * robot.qdd_max)

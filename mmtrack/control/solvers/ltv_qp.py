@@ -16,9 +16,10 @@ import dataclasses
 
 import numpy as np
 
-from mmtrack.control.basis import input_basis
+from mmtrack.control.basis import scalar_basis
 from mmtrack.control.condense import SLACKS, LTVProblem, condense, predict
 from mmtrack.control.config import MPCConfig
+from mmtrack.control.input_rate import InputRateRows, input_rate_rows
 from mmtrack.control.linearize import linearize_along, rk4_step_jacobians
 from mmtrack.control.problem import TrackingProblem
 from mmtrack.control.qp import QPSolver
@@ -37,9 +38,11 @@ class LTVQPSolver:
         self.model, self.config = model, config
         L = model.layout
         p = config.horizon if config.basis == "identity" else config.basis_size
-        self.Phi = input_basis(
-            config.basis, config.horizon, p, L.nu, config.laguerre_pole, config.knot_growth
+        self.scalar = scalar_basis(
+            config.basis, config.horizon, p, config.laguerre_pole, config.knot_growth
         )
+        self.Phi = np.kron(self.scalar, np.eye(L.nu))  # input_basis: Φ_scalar ⊗ I
+        self.rate: InputRateRows | None = None
         self.qp = QPSolver(config.solver)
         self.name = "ltv_mpc" if config.basis != "identity" else "ltv_mpc_full"
 
@@ -51,6 +54,7 @@ class LTVQPSolver:
         self._r = np.empty((K, L.nx))
         self._linearized = np.zeros(K, dtype=bool)
         self.S = np.array([input_map(problem.robot, L, x) for x in problem.X])
+        self.rate = input_rate_rows(problem, self.scalar, self.config)
         self._dX = np.zeros((N, L.nx))  # last predicted deviations
         self._dU = np.zeros((N, L.nu))  # last planned input deviations
 
@@ -77,20 +81,9 @@ class LTVQPSolver:
         if cfg.linearize_about == "prediction" or (
             bool(problem.obstacles) and cfg.avoid_about_prediction
         ):
-            try:
-                with np.errstate(all="ignore"):
-                    A, B, r = linearize_along(
-                        self.model,
-                        problem.X[k : k + N + 1],
-                        problem.U[k : k + N],
-                        dx0,
-                        np.vstack((self._dU[1:], self._dU[-1:])),  # the last plan, one stage on
-                        problem.dt,
-                    )
-            except np.linalg.LinAlgError:  # the rollout left the model's domain
-                A = np.full(1, np.nan)
-            if np.isfinite(A).all() and np.isfinite(B).all() and np.isfinite(r).all():
-                return A, B, r
+            model = _about_prediction(self.model, problem, k, dx0, self._dU)
+            if model is not None:
+                return model
         for j in np.flatnonzero(~self._linearized[k : k + N]) + k:
             self._linearize(problem, int(j))
         return self._A[k : k + N], self._B[k : k + N], self._r[k : k + N]
@@ -110,6 +103,8 @@ class LTVQPSolver:
         state_rows, state_lb, state_ub = problem.state_rows(k, shifted)
         tool_stage, tool_coeff, tool_lower = problem.tool_rows(k, shifted)
         U = problem.U[k : k + N]
+        j = max(k - 1, 0)
+        du_prev = u_prev - problem.U[j]  # the last applied input's deviation
         ntheta = self.Phi.shape[1]
         Phi = np.matmul(self.S[k : k + N], self.Phi.reshape(N, L.nu, ntheta)).reshape(-1, ntheta)
         qp_problem = LTVProblem(
@@ -122,7 +117,7 @@ class LTVQPSolver:
             w=problem.w,
             Phi=Phi,
             dx0=dx0,
-            du_prev=u_prev - problem.U[max(k - 1, 0)],
+            du_prev=du_prev,
             du_lb=-problem.u_max - U,
             du_ub=problem.u_max - U,
             state_rows=state_rows,
@@ -134,6 +129,7 @@ class LTVQPSolver:
             tool_stage=tool_stage,
             tool_coeff=tool_coeff,
             tool_lower=tool_lower,
+            rate=None if self.rate is None else self.rate.rows(k, du_prev, self.S[j]),
         )
         if problem.obstacles:
             stage, coeff, lower = problem.clearance_rows(k, shifted)
@@ -178,3 +174,25 @@ class LTVQPSolver:
             result.ok,
             first,
         )
+
+
+def _about_prediction(
+    model: Plant, problem: TrackingProblem, k: int, dx0: np.ndarray, dU: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """``(A, B, r)`` of the horizon from ``k`` about the rollout of the last plan ``dU``
+    (one stage on) from ``dx0``; None where the rollout leaves the model's domain."""
+    N = problem.horizon
+    try:
+        with np.errstate(all="ignore"):
+            A, B, r = linearize_along(
+                model,
+                problem.X[k : k + N + 1],
+                problem.U[k : k + N],
+                dx0,
+                np.vstack((dU[1:], dU[-1:])),
+                problem.dt,
+            )
+    except np.linalg.LinAlgError:
+        return None
+    finite = np.isfinite(A).all() and np.isfinite(B).all() and np.isfinite(r).all()
+    return (A, B, r) if finite else None
