@@ -76,9 +76,10 @@ JSON_ATTRIBUTES = (
 )
 INTERPOLATION = (
     "samples exact at t (uniform, period dt; the settle samples hold the final state at "
-    "rest); between "
-    "samples the retimed motion has piecewise-constant path acceleration (TOPP-RA); "
-    "interpolate linearly or hold, not with a spline (it overshoots the limits)"
+    "rest); between samples the retimed motion follows TOPP-RA's law smoothed for the jerk "
+    "limits (piecewise-linear path acceleration); the input over a period is the mean of "
+    "its two end samples; interpolate linearly or hold, not with a spline (it overshoots "
+    "the limits)"
 )
 ROBOT_RECORD = ("config", "urdf")  # group robot/: the robot YAML (JSON) and the URDF text
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"

@@ -20,6 +20,12 @@ while the gripper is open, frozen while it holds). The controller's model carrie
 radius of gyration ρ ≤ 0.2 m) while the filter itself stays unconstrained (clipping
 inside the filter stalls it when a transient estimate leaves the box). Gravity alone
 excites ``m``.
+
+The controller's model takes the mass only (:class:`GraspedPayload`): ``J`` is estimated so
+that rotational residuals do not bias ``m``, but with a model that is wrong elsewhere
+(``mismatch``: links 10 % heavier) its estimate is the mismatch seen on the light wrist,
+and carrying it made wrist 3 oscillate at up to 25× its speed limit; carrying the mass
+alone tracks the shipped 3 kg part as well (EE RMS 3.07 → 3.09 mm on the straight plan).
 """
 
 from __future__ import annotations
@@ -140,9 +146,9 @@ class GraspedPayload:
     The plan says when the gripper holds it: from the end of the grasp window (the
     station carries the part until then) to the end of the place window. A payload
     the controller was told about (:meth:`tell`) is used as is; otherwise it is
-    estimated online and handed to the model whenever the estimate has moved by more
-    than ``tolerance`` [kg] (or the same inertia at 10 cm) from what the model
-    carries, since every change costs a relinearization of the horizon.
+    estimated online and its mass handed to the model whenever the estimate has moved by
+    more than ``tolerance`` [kg] from what the model carries, since every change costs a
+    relinearization of the horizon.
     """
 
     def __init__(
@@ -185,11 +191,10 @@ class GraspedPayload:
             return self.carried if self.opens(t) else None
         if start <= t_prev:  # the transition already carried the part
             self.estimator.update(x_prev, u_prev, x)
-        m, J = self.estimator.mass, self.estimator.rotational
-        moved = max(abs(m - self.carried[0]), abs(J - self.carried[1]) / 0.1**2)
-        if moved <= self.tolerance:
+        m = self.estimator.mass  # the mass only: see the module docstring
+        if abs(m - self.carried[0]) <= self.tolerance:
             return None
-        self.carried = (m, J)
+        self.carried = (m, 0.0)
         self.updates += 1
         return self.carried
 
