@@ -11,8 +11,8 @@ from mmtrack.cli.app import app
 from mmtrack.control.config import MPCConfig
 from mmtrack.control.factory import ltv_mpc
 from mmtrack.io.hdf5 import read_run
-from mmtrack.model.limits import PLANNING_LIMITS, is_planning_limit
-from mmtrack.model.state import StateLayout
+from mmtrack.model.limits import is_planning_limit
+from mmtrack.model.state import StateLayout, reference_trajectory
 from mmtrack.model.trajectory import Reference
 from mmtrack.report.statistics import summarize
 from mmtrack.sim.loop import InitialOffset, simulate
@@ -37,18 +37,22 @@ def test_nominal_tracking_targets(robot, shipped_reference, name):
     ref = shipped_reference(name)
     run = simulate(robot, Plant(robot), ref, ltv_mpc(robot))
     stats = summarize(robot, ref, run)
-    assert stats.errors.ee_pos_rms_mm <= 2.0
-    assert stats.errors.ee_pos_max_mm <= 5.0
-    assert stats.grasp is not None and stats.grasp.ee_pos_max_mm <= 2.0
+    assert stats.errors.ee_pos_rms_mm <= 0.1  # measured 0.02 mm on the jerk-limited plans
+    assert stats.errors.ee_pos_max_mm <= 0.5
+    assert stats.grasp is not None and stats.grasp.ee_pos_max_mm <= 0.1
     assert stats.solver.failures == 0
     assert stats.violations == []  # every hardware limit, from the 1 kHz states
     hardware = [u.peak_pct for n, u in stats.limits.items() if not is_planning_limit(n)]
     assert max(hardware) <= 100.0 + 1e-9
     assert stats.limits["tool_speed"].peak_pct <= 99.5  # the reference leaves 2 %
-    # the planning limits the feedback exceeds (joint accelerations on top of a reference at
-    # 100 % of them; jerk, which the time-optimal reference does not bound yet)
-    assert {n.split(":")[0] for n in stats.planning_exceeded} <= set(PLANNING_LIMITS)
-    assert "base_v_ddot" in stats.limits and "joint_jerk:elbow_joint" in stats.limits
+    # the planning limits the feedback exceeds: joint accelerations on top of a reference at
+    # 100 % of them; the jerk stays within its limits (jerk-limited reference, rate rows)
+    assert {n.split(":")[0] for n in stats.planning_exceeded} <= {"joint_acceleration"}
+    assert stats.limits["base_v_ddot"].peak_pct <= 100.0
+    # the commands are as smooth as the reference's feed-forward (no chatter)
+    _, U = reference_trajectory(ref)
+    feed_forward = np.sqrt(np.mean((np.diff(U[:, 0]) / ref.dt) ** 2))
+    assert stats.command_rate_rms["base_v_dot"] == pytest.approx(feed_forward, rel=0.1)
     accel = [u.peak_pct for n, u in stats.limits.items() if n.startswith("joint_accel")]
     assert max(accel) <= 125.0
     # the run ends with the robot at rest on the target (the settle phase)

@@ -145,6 +145,13 @@ def print_run_summary(stats: RunStatistics) -> None:
         f"real-time factor {stats.real_time_factor:.1f}",
         soft_wrap=True,
     )
+    rates = stats.command_rate_rms
+    torque = max(v for n, v in rates.items() if n.startswith("torque:"))
+    stderr.print(
+        f"command rate RMS: v̇ {rates['base_v_dot']:.2f} m/s³, ω̇ {rates['base_omega_dot']:.2f} "
+        f"rad/s³, torques up to {torque:.1f} N m/s",
+        soft_wrap=True,
+    )
 
     def listed(names: list[str]) -> str:
         return ", ".join(f"{n} {stats.limits[n].peak_pct:.1f} %" for n in names) or "none"

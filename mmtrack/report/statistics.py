@@ -121,6 +121,7 @@ class RunStatistics:
     planning_exceeded: list[str]  # planning limits exceeded (model.limits.PLANNING_LIMITS)
     scenario: ScenarioOutcome
     solver: SolverStats
+    command_rate_rms: dict[str, float]  # per input channel: m/s³, rad/s³, N m/s
     wall_s: float
     real_time_factor: float
     schema: str = field(default=STATISTICS_SCHEMA)
@@ -243,9 +244,21 @@ def run_statistics(run: RunData) -> RunStatistics:
             int((~d["solver_ok"].astype(bool)).sum()),
             float(np.median(d["iterations"])),
         ),
+        command_rate_rms=command_rate_rms(run),
         wall_s=wall,
         real_time_factor=duration / wall if wall > 0 else 0.0,
     )
+
+
+def command_rate_rms(run: RunData) -> dict[str, float]:
+    """Smoothness of the applied commands: the RMS over the run of each input's change from
+    one control period to the next, per second (``base_v_dot`` [m/s³], ``base_omega_dot``
+    [rad/s³], ``torque:<joint>`` [N m/s]). Chatter a drive would not follow shows here."""
+    u, dt = run.data["command"], float(run.reference.dt)
+    rate = np.diff(u, axis=0) / dt if len(u) > 1 else np.zeros((1, u.shape[1]))
+    rms = np.sqrt(np.mean(rate**2, axis=0))
+    names = ["base_v_dot", "base_omega_dot", *(f"torque:{j}" for j in run.joints)]
+    return {name: float(v) for name, v in zip(names, rms, strict=True)}
 
 
 def summarize(robot: RobotModel, reference: Reference, run: Run) -> RunStatistics:
