@@ -16,6 +16,7 @@ from typer.testing import CliRunner
 
 from mmtrack.cli.app import app
 from mmtrack.jobs.export import load_run
+from mmtrack.model.trajectory import PHASES
 from mmtrack.report.tables import command_table, resample
 
 from .conftest import TRAJECTORIES
@@ -81,11 +82,11 @@ def test_csv_commands(run_file):
     result = runner.invoke(app, ["export", str(run_file), "--what", "commands", "--format", "csv"])
     assert result.exit_code == 0
     lines = result.stdout.splitlines()
-    assert lines[0].startswith("# units: t [s], v [m/s]")
-    rows = list(csv.DictReader(io.StringIO("\n".join(lines[1:]))))
+    assert lines[0].startswith("t [s],v [m/s]")  # the header carries the units
+    rows = list(csv.DictReader(io.StringIO(result.stdout)))
     run = load_run(str(run_file))
     assert len(rows) == run.data["t"].size
-    assert float(rows[10]["tau_elbow_joint"]) == pytest.approx(run.data["torque_cmd"][10, 2])
+    assert float(rows[10]["tau_elbow_joint [N m]"]) == pytest.approx(run.data["torque_cmd"][10, 2])
     result = runner.invoke(app, ["export", str(run_file), "--what", "all", "--format", "csv"])
     assert result.exit_code == 2 and "one table" in result.stderr
 
@@ -192,6 +193,11 @@ def test_export_rejects_files_that_are_not_runs(tmp_path):
     assert result.exit_code == 2
 
 
+def _default_signal_handlers() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize(("signum", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_during_simulate_leaves_no_file(tmp_path, signum, code):
     out = tmp_path / "run.h5"
@@ -213,6 +219,9 @@ def test_signal_during_simulate_leaves_no_file(tmp_path, signum, code):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        # a suite started in the background from a shell ignores SIGINT, and its children
+        # inherit that: give the child the default handlers, whoever started the tests
+        preexec_fn=_default_signal_handlers,
     )
     assert proc.stderr is not None
     started = proc.stderr.readline()  # the first progress line: the loop is running
@@ -290,3 +299,21 @@ def test_every_dataset_has_one_unit_per_column(run_file):
         state = json.loads(f["run/state"].attrs["column_units"])
         assert state[:5] == ["m", "m", "rad", "m/s", "rad/s"] and state[-1] == "rad/s"
         assert f["run/torque_cmd"].attrs["units"] == "N m"
+
+
+@pytest.mark.parametrize("what", ["commands", "errors"])
+def test_csv_reads_as_numbers_with_plain_pandas(run_file, what):
+    """``pandas.read_csv(f)`` with no options: every column numeric, but the phase, which
+    is named (MATLAB's ``readtable`` reads the same header)."""
+    import pandas as pd
+
+    result = runner.invoke(app, ["export", str(run_file), "--what", what, "--format", "csv"])
+    assert result.exit_code == 0
+    frame = pd.read_csv(io.StringIO(result.stdout))
+    run = load_run(str(run_file))
+    assert len(frame) == run.data["t"].size and "t [s]" in frame.columns
+    numeric = [c for c in frame.columns if c != "phase"]
+    assert all(pd.api.types.is_float_dtype(frame[c]) for c in numeric), frame.dtypes
+    if what == "errors":
+        assert set(frame["phase"]) <= set(PHASES) and "grasp" in set(frame["phase"])
+        assert frame["ee_position [m]"].to_numpy() == pytest.approx(run.data["errors"][:, 0])

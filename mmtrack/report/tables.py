@@ -15,12 +15,13 @@ The run's statistics (errors, limits, scenario outcome, solver) are
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from mmtrack.errors import UsageError
+from mmtrack.model.trajectory import PHASES
 from mmtrack.report.run import RunData
 from mmtrack.sim.metrics import ERROR_NAMES, ERROR_UNITS
 
@@ -30,10 +31,12 @@ MAX_ROWS = 10_000_000  # a resampled table longer than this is a mistake (~1 GB 
 
 @dataclass(frozen=True)
 class Table:
-    """Named columns of equal length, with units."""
+    """Named columns of equal length, with units; a categorical column holds indices into
+    its ``categories`` (``phase``: :data:`mmtrack.model.trajectory.PHASES`)."""
 
     columns: dict[str, np.ndarray]
     units: dict[str, str]
+    categories: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     @property
     def length(self) -> int:
@@ -64,12 +67,13 @@ def command_table(run: RunData) -> Table:
 
 def error_table(run: RunData) -> Table:
     """Per-step tracking errors at the controller rate (SI units) with the phase of each step."""
-    units = {"t": "s", **dict(zip(ERROR_NAMES, ERROR_UNITS)), "phase": "index into phases"}
+    legend = ", ".join(f"{k} {name}" for k, name in enumerate(PHASES))
+    units = {"t": "s", **dict(zip(ERROR_NAMES, ERROR_UNITS)), "phase": f"index ({legend})"}
     cols = {"t": run.data["t"]}
     for k, name in enumerate(ERROR_NAMES):
         cols[name] = run.data["errors"][:, k]
     cols["phase"] = run.reference.phase.astype(np.int64)
-    return Table(cols, units)
+    return Table(cols, units, {"phase": PHASES})
 
 
 def resample(table: Table, rate: float) -> Table:
@@ -92,7 +96,7 @@ def resample(table: Table, rate: float) -> Table:
             cols[name] = values[held]
         else:
             cols[name] = np.interp(t_new, t, values)
-    return Table(cols, table.units)
+    return Table(cols, table.units, table.categories)
 
 
 def ros_trajectory(table: Table, joints: tuple[str, ...]) -> dict[str, Any]:

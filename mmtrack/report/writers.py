@@ -14,28 +14,41 @@ from mmtrack.report.tables import Table
 
 
 def table_csv(table: Table) -> str:
-    """CSV with a ``# units:`` comment line, then the header, then one row per time stamp."""
+    """CSV a plain ``pandas.read_csv`` or MATLAB ``readtable`` reads as numbers: the header
+    names each column with its unit (``t [s]``, ``v [m/s]``), one row per time stamp, and a
+    categorical column (``phase``) by name."""
     out = io.StringIO()
     names = list(table.columns)
-    out.write("# units: " + ", ".join(f"{n} [{table.units.get(n, '')}]" for n in names) + "\n")
     writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(names)
-    columns = [table.columns[n] for n in names]
+    writer.writerow([_header(n, table.units.get(n, ""), n in table.categories) for n in names])
+    columns = [
+        np.asarray(table.categories[n], dtype=object)[table.columns[n]]
+        if n in table.categories
+        else table.columns[n]
+        for n in names
+    ]
     for k in range(table.length):
         writer.writerow([_cell(c[k]) for c in columns])
     return out.getvalue()
 
 
+def _header(name: str, unit: str, categorical: bool) -> str:
+    return name if categorical or not unit else f"{name} [{unit}]"
+
+
 def _cell(value: Any) -> str:
+    if isinstance(value, str):
+        return value
     if isinstance(value, np.integer | int):
         return str(int(value))
     return repr(float(value))
 
 
 def table_dict(table: Table) -> dict[str, Any]:
-    """JSON-ready form: ``{"units": {...}, "columns": {name: [...]}}``."""
+    """JSON-ready form: ``{"units": {...}, "categories": {...}, "columns": {name: [...]}}``."""
     return {
         "units": dict(table.units),
+        "categories": {k: list(v) for k, v in table.categories.items()},
         "columns": {k: np.asarray(v).tolist() for k, v in table.columns.items()},
     }
 
