@@ -74,7 +74,7 @@ def test_refuses_to_overwrite(tmp_path):
         (["plan", PLAN, "-o", "-", "--json"], 2, "choose one"),
         (["plan", PLAN, "--set", "retime.window.base_speed=-1"], 3, "base_speed"),
         (["plan", PLAN, "--set", "robot=smb_ur5", "--set", "retime.dt=abc"], 3, "retime.dt"),
-        (["generate", "--shape", "zigzag"], 3, "shape"),
+        (["generate", "--shape", "zigzag"], 2, "shape"),
     ],
 )
 def test_errors_have_codes_and_no_traceback(args, code, message):
@@ -124,6 +124,18 @@ def test_generate_to_file_round_trips(tmp_path):
 def test_generate_refuses_unreachable_part():
     result = run("generate", "--set", "part_offset=1.5")
     assert result.exit_code == 3 and "not reachable" in result.stderr
+
+
+def test_an_unknown_choice_is_a_usage_error_listing_the_choices():
+    result = run("generate", "--shape", "zigzag")
+    assert result.exit_code == 2
+    assert "straight, curved, pick_place" in result.stderr and "zigzag" in result.stderr
+
+
+@pytest.mark.parametrize("command", ["plan", "simulate", "export", "compare", "report", "generate"])
+def test_short_help_on_every_command(command):
+    result = run(command, "-h")
+    assert result.exit_code == 0 and "Usage:" in result.stdout
 
 
 def test_version():

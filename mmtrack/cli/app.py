@@ -20,6 +20,7 @@ from mmtrack.errors import EXIT_CODES
 
 app = typer.Typer(
     add_completion=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,  # help texts say "[m]" for units: never markup

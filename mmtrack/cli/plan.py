@@ -90,8 +90,10 @@ def generate(
     def job() -> None:
         from mmtrack.model.robot import load_robot
         from mmtrack.plan.files import FORMATS, format_plan
-        from mmtrack.plan.generator import GeneratorConfig, generate_plan
+        from mmtrack.plan.generator import SHAPES, GeneratorConfig, generate_plan
 
+        if shape not in SHAPES:
+            raise UsageError(f"--shape must be one of {', '.join(SHAPES)}, got {shape!r}")
         chosen = output_format(output, fmt, _PLAN_SUFFIXES, "yaml")
         if chosen not in FORMATS:
             raise UsageError(f"--format must be one of {', '.join(FORMATS)}, got {chosen!r}")
