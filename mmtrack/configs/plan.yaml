@@ -15,6 +15,7 @@ retime:
   grid_step: 0.01             # largest gridpoint spacing (path parameter, m): more for long paths
   check_rate: 1000.0          # Hz, dense re-check of every limit on the result
   max_iterations: 12          # dense checks allowed (overshoot between gridpoints, jerk)
+  limit_jerk: true            # respect the robot's jerk limits (smoothed TOPP-RA); false: time-optimal
   lateral_tolerance: 0.05     # sideways/total base speed of the interpolated path
   angle_weight: 0.05          # m per rad of joint/heading motion in the chord-length parameter
   headroom: 0.0               # fraction of every rate limit left to the feedback (0: time-optimal;

@@ -53,9 +53,10 @@ class RetimeConfig(ConfigModel):
         motion (phase ``settle``): the run ends with the robot at rest, not while it still
         catches up (the base was still at 0.08 m/s at the last sample)
     limit_jerk : respect the robot's jerk limits (``joint_jerk``, ``base_v_ddot``,
-        ``base_omega_ddot``, when its file has them) by smoothing the time-optimal law over
-        the shortest sliding window that does (:mod:`mmtrack.plan.timing`; costs that window
-        in duration, ~0.2 s); false: time-optimal, the jerk only reported
+        ``base_omega_ddot``, when its file has them): the time-optimal law smoothed over a
+        sliding window (:mod:`mmtrack.plan.timing`, 0.22 s with the shipped limits) and
+        slowed where the path's own jerk still exceeds them (:mod:`mmtrack.plan.refine`;
+        9–11 % longer on the shipped plans); false: time-optimal, the jerk only reported
     feedback_margin : fraction of the limits the controller bounds as *states*
         (:data:`FEEDBACK_LIMITS`: base speed and turn rate, joint and tool speeds) the
         reference leaves to the feedback on top of ``headroom``. A reference riding such a
