@@ -15,10 +15,10 @@ of the limit and share one slack (the reference itself is jerk-limited, so zero
 correction satisfies them; a recovery may have to exceed them).
 
 By default (``mpc.jerk_rows: base``) only the base's ``v̇, ω̇`` commands are bounded. The
-joint rows (``all``) hold the arm's jerk in a recovery from 4× to 2× its limit, but with
-measurement noise they fight corrections the noise forces (on the straight plan with
-``noise_delay``: grasp max 2.2 → 3.8 mm and a tool-speed overshoot); that needs a state
-estimator first.
+joint rows (``all``) hold the arm's jerk in a 5 cm / 5° recovery at 1.25× its limit
+instead of 4.5×, but with measurement noise they fight the corrections the noise forces
+(``noise_delay``: grasp max 1.8 → 7.1 mm on the straight plan, the tool speed exceeded on
+two plans; ``benchmarks/bench_jerk.py``); that needs a state estimator first.
 """
 
 from __future__ import annotations

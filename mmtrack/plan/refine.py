@@ -141,10 +141,12 @@ def _shrink(
     coeffs: Coefficients, grid: np.ndarray, law: TimeLaw, check: Checked, window: float
 ) -> bool:
     """Lower every limit the check finds exceeded around the gridpoints where it is, by the
-    overshoot (and 0.5 %). Where the jerk is exceeded the path speed is lowered instead, over
-    every gridpoint the smoothing window averages there: the path's own jerk
-    ``q‴ ṡ³ + 3 q″ ṡ s̈`` (a cubic spline's ``q‴`` jumps at every plan row) falls with
-    ``ṡ³``, whatever the smoothing. Returns whether any limit was lowered."""
+    overshoot (and 0.5 %). Where a jerk limit is exceeded, over every gridpoint the
+    smoothing window averages there, the path speed is lowered by the cube root of the
+    overshoot (the path's own jerk ``q‴ ṡ³ + 3 q″ ṡ s̈`` falls with ``ṡ³``, whatever the
+    smoothing; a cubic spline's ``q‴`` jumps at every plan row) and the acceleration the
+    jerk is the rate of by the overshoot (a switch of it across a smaller range is gentler).
+    Returns whether any limit was lowered."""
     shrunk = False
     for name, values in check.series.items():
         over = values > 1.0
@@ -159,10 +161,9 @@ def _shrink(
         if over.any():
             near = _covered(grid, law, check.jerk_t[over], window)
             factor = 0.99 / float(values[over].max())
-            coeffs.shrink(near, "path_speed", factor ** (1 / 3))
-            coeffs.shrink(
-                near, JERK_OF[name.split(":")[0]] + name[len(name.split(":")[0]) :], factor
-            )
+            coeffs.shrink(near, "path_speed", factor ** (1 / 3))  # not a row: the speed bound
+            kind, _, joint = name.partition(":")
+            coeffs.shrink(near, JERK_OF[kind] + (f":{joint}" if joint else ""), factor)
             shrunk = True
     return shrunk
 
@@ -207,9 +208,10 @@ def refine(
     grid: np.ndarray,
     cfg: RetimeConfig,
 ) -> tuple[Timing, TimeLaw, Checked, int]:
-    """Solve, check densely against ``limited``'s limits, shrink the limits where the motion
-    overshoots, smooth the time law until the jerk is within its limits, solve again.
-    Returns the first solve, the final law, its check and the number of solves."""
+    """Solve, smooth the law over the jerk window (with jerk limits), check it densely against
+    ``limited``'s limits, lower them where the motion exceeds them (:func:`_shrink`), solve
+    again, until none is exceeded. Returns the first solve, the final law, its check and
+    the number of solves."""
     coeffs = Coefficients(limited, path, plan, grid, cfg.window)
     first = plain = solve(path, coeffs, grid, plan)
     window = jerk_window(limited.limits) if cfg.limit_jerk else 0.0
