@@ -42,6 +42,7 @@ import numpy as np
 
 from mmtrack import __version__
 from mmtrack.errors import IOFailure
+from mmtrack.io.hdf5_guard import check_file
 from mmtrack.model.trajectory import PHASES, Plan, Reference
 
 SCHEMA = "mmtrack/2"
@@ -250,6 +251,11 @@ def _open(path: Path | bytes, name: str | None = None) -> h5py.File:
     if schema not in READABLE:
         f.close()
         raise IOFailure(f"{label}: schema {schema!r}, this mmtrack reads {', '.join(READABLE)}")
+    try:
+        check_file(f, label)
+    except IOFailure:
+        f.close()
+        raise
     return f
 
 
