@@ -297,3 +297,53 @@ def test_joint_jerk_limits_have_one_value_per_joint(tmp_path):
     assert (
         result.exit_code == 3 and "limits.joint_jerk: expected 6 positive values" in result.stderr
     )
+
+
+@given(st.text(min_size=1, max_size=40))
+def test_printable_escapes_every_control_character(text):
+    import unicodedata
+
+    from mmtrack.cli.console import printable
+
+    shown = printable(text)
+    assert all(c in "\n\t" or unicodedata.category(c) != "Cc" for c in shown)
+    if not any(unicodedata.category(c) == "Cc" for c in text):
+        assert shown == text
+
+
+def test_an_escape_sequence_in_a_file_name_never_reaches_the_terminal(tmp_path):
+    name = str(tmp_path / "a\x1b[31mred\x07.yaml")
+    result = runner.invoke(app, ["plan", name, "-o", str(tmp_path / "r.h5")])
+    assert result.exit_code == 5
+    assert "\x1b" not in result.stderr and "\x07" not in result.stderr
+    assert "a\\x1b[31mred\\x07.yaml" in result.stderr
+
+
+@pytest.mark.parametrize(
+    ("suffix", "text", "message"),
+    [
+        # "billion laughs": nine lines that expand into 10^9 strings
+        (
+            ".yaml",
+            "a: &a [x, x, x, x, x, x, x, x, x, x]\n"
+            + "".join(
+                f"{chr(98 + k)}: &{chr(98 + k)} [{', '.join([f'*{chr(97 + k)}'] * 10)}]\n"
+                for k in range(8)
+            ),
+            "aliases",
+        ),
+        (".yaml", "[" * 100_000 + "]" * 100_000, "nested deeper"),
+        (".json", "[" * 100_000 + "]" * 100_000, "nested deeper"),
+    ],
+)
+def test_inputs_that_expand_or_nest_without_bound_are_refused(tmp_path, suffix, text, message):
+    """An alias bomb or 100 000 nested sequences, as a plan and as a config: exit 3 at
+    once (they exhausted memory or the recursion before)."""
+    plan = tmp_path / f"plan{suffix}"
+    plan.write_text(text)
+    result = runner.invoke(app, ["plan", str(plan), "-o", str(tmp_path / "r.h5")])
+    assert result.exit_code == 3 and message in result.stderr, result.output
+    if suffix == ".yaml":
+        result = runner.invoke(app, ["plan", PLAN, "--config", str(plan), "-o", "-"])
+        assert result.exit_code == 3 and message in result.stderr, result.output
+    assert not (tmp_path / "r.h5").exists()

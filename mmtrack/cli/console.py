@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import sys
+import unicodedata
 from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Any
 
@@ -17,10 +18,34 @@ if TYPE_CHECKING:  # the CLI starts without the numerical stack
     from mmtrack.report.statistics import RunStatistics
 
 
-def plain_console(**options: Any) -> Console:
+def printable(text: str) -> str:
+    """``text`` with every control character but newline and tab escaped (``\x1b``): a file
+    name or a value from a file never sends a terminal escape sequence."""
+    return "".join(
+        c if c in "\n\t" or unicodedata.category(c) != "Cc" else c.encode("unicode_escape").decode()
+        for c in text
+    )
+
+
+class PlainConsole(Console):
     """A console that never reads user text as markup, emoji codes or highlighting (a path
-    ``exp[a]/p.csv`` prints as written); styles are set with :class:`rich.text.Text`."""
-    return Console(markup=False, emoji=False, highlight=False, **options)
+    ``exp[a]/p.csv`` prints as written) and escapes the control characters of every string
+    and text it prints (:func:`printable`); styles are set with :class:`rich.text.Text`."""
+
+    def print(self, *objects: Any, **options: Any) -> None:
+        def clean(obj: Any) -> Any:
+            if isinstance(obj, str):
+                return printable(obj)
+            if isinstance(obj, Text):
+                return Text(printable(obj.plain), style=obj.style)
+            return obj
+
+        super().print(*(clean(o) for o in objects), **options)
+
+
+def plain_console(**options: Any) -> Console:
+    """A :class:`PlainConsole`."""
+    return PlainConsole(markup=False, emoji=False, highlight=False, **options)
 
 
 stderr = plain_console(stderr=True)

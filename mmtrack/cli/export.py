@@ -21,7 +21,7 @@ from mmtrack.cli.common import (
     read_binary_input,
     write_text,
 )
-from mmtrack.cli.console import plain_console, stderr
+from mmtrack.cli.console import plain_console, printable, stderr
 from mmtrack.errors import UsageError
 
 
@@ -104,7 +104,10 @@ def compare(
                 table.add_column(f"{name} [{unit}]" if unit else name)
             for row in rows:
                 table.add_row(
-                    *(f"{v:.3f}" if isinstance(v, float) else str(v) for v in row.values())
+                    *(
+                        f"{v:.3f}" if isinstance(v, float) else printable(str(v))
+                        for v in row.values()
+                    )
                 )
             plain_console().print(table)
         else:

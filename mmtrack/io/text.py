@@ -5,7 +5,8 @@ loader of mmtrack).
   read them as strings; only ``1.0e+5`` parsed);
 * a key given twice in one mapping is an error, in YAML and in JSON (the last one silently
   won), with its line;
-* YAML never constructs objects (safe loading only);
+* YAML never constructs objects (safe loading only), has no aliases, and neither YAML nor
+  JSON nests deeper than :data:`MAX_DEPTH` (bounded work for any input);
 * files are UTF-8, with or without the byte-order mark spreadsheet programs write.
 """
 
@@ -24,8 +25,29 @@ from mmtrack.errors import InputError, IOFailure
 _FLOAT_12 = re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$")
 
 
+MAX_DEPTH = 64  # nesting of YAML and JSON collections: plans and configs need 4
+
+
 class _StrictLoader(yaml.SafeLoader):
-    """Safe loading with YAML 1.2 exponent floats and duplicate keys refused."""
+    """Safe loading with YAML 1.2 exponent floats and duplicate keys refused; no aliases
+    (``*name``: a "billion laughs" file expands a few lines into gigabytes) and at most
+    :data:`MAX_DEPTH` levels of nesting (deeper ones exhaust the recursion)."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.events.AliasEvent):
+            raise yaml.composer.ComposerError(
+                None, None, "aliases (*name) are not allowed", self.peek_event().start_mark
+            )
+        depth = getattr(self, "_depth", 0)
+        if depth >= MAX_DEPTH:
+            raise yaml.composer.ComposerError(
+                None, None, f"nested deeper than {MAX_DEPTH} levels", self.peek_event().start_mark
+            )
+        self._depth = depth + 1
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth = depth
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         seen: set[Any] = set()
@@ -76,5 +98,16 @@ def _unique(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
 
 
 def load_json_text(text: str) -> Any:
-    """The data of JSON ``text``; raises :class:`ValueError` on bad JSON or a duplicate key."""
+    """The data of JSON ``text``; raises :class:`ValueError` on bad JSON, a duplicate key or
+    nesting deeper than :data:`MAX_DEPTH`."""
+    depth = level = 0
+    for match in re.finditer(r'"(?:[^"\\]|\\.)*"|[\[\]{}]', text):  # strings skipped
+        token = match.group()
+        if token in "[{":
+            level += 1
+            depth = max(depth, level)
+        elif token in "]}":
+            level -= 1
+        if depth > MAX_DEPTH:
+            raise ValueError(f"nested deeper than {MAX_DEPTH} levels (offset {match.start()})")
     return json.loads(text, object_pairs_hook=_unique)
