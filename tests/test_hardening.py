@@ -347,3 +347,18 @@ def test_inputs_that_expand_or_nest_without_bound_are_refused(tmp_path, suffix, 
         result = runner.invoke(app, ["plan", PLAN, "--config", str(plan), "-o", "-"])
         assert result.exit_code == 3 and message in result.stderr, result.output
     assert not (tmp_path / "r.h5").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["simulate", PLAN, "--set", "plant.dt=1e-7"], "plant.dt"),
+        (["generate", "--set", "row_spacing=1e-6"], "at most 1,000,000"),
+    ],
+)
+def test_config_values_that_imply_unbounded_work_are_refused(tmp_path, args, message):
+    """Both ran for hours (plant.dt 1e-7: 10^7 RK4 steps a second of motion; 4.5 M plan rows
+    with IK at each)."""
+    result = runner.invoke(app, [*args, "-o", str(tmp_path / "out")])
+    assert result.exit_code == 3 and message in result.stderr, result.output
+    assert not (tmp_path / "out").exists()

@@ -25,9 +25,10 @@ from mmtrack.errors import InputError
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import Part, Plan, Pose, Station
 from mmtrack.plan.blends import ends_curved, ends_with, smoothstep, starts_curved, starts_with
-from mmtrack.plan.ik import solve_ik
+from mmtrack.plan.ik import first_solution, solve_ik
 
 SHAPES = ("straight", "curved", "pick_place")
+MAX_ROWS = 1_000_000  # a plan of more rows is a mistake (IK at every row)
 IK_TOLERANCE = 1e-10  # SE(3) log error: rows 0.2 mm apart must not differ by IK noise
 
 
@@ -190,7 +191,7 @@ def generate_plan(robot: RobotModel, cfg: GeneratorConfig) -> Plan:
     if q_transport.shape != (robot.n_arm,):
         raise InputError(f"generate: transport pose needs {robot.n_arm} joint values")
     path, tasks = _layout(cfg, robot.config.base.mount.xyz[0])
-    sigma = np.linspace(0.0, path.length, max(2, round(path.length / cfg.row_spacing) + 1))
+    sigma = _row_positions(path, cfg)
     base = np.array([path.pose(s) for s in sigma])
     q = np.tile(q_transport, (sigma.size, 1))
     gripper = np.zeros(sigma.size, dtype=np.int8)
@@ -232,6 +233,17 @@ def generate_plan(robot: RobotModel, cfg: GeneratorConfig) -> Plan:
         notes=notes,
         source="<generated>",
     )
+
+
+def _row_positions(path: BasePath, cfg: GeneratorConfig) -> np.ndarray:
+    """Base arc length σ [m] of every row, ``row_spacing`` apart."""
+    n_rows = max(2, round(path.length / cfg.row_spacing) + 1)
+    if n_rows > MAX_ROWS:
+        raise InputError(
+            f"generate: row_spacing {cfg.row_spacing:g} m over {path.length:.1f} m makes "
+            f"{n_rows:,} rows (at most {MAX_ROWS:,})"
+        )
+    return np.linspace(0.0, path.length, n_rows)
 
 
 STATION_SIDE = 0.4  # m, the square table each part stands on
@@ -281,7 +293,7 @@ def _arm_motion(
 
     # descent, hold and lift: the flange follows the part's vertical line in the world
     cartesian = np.flatnonzero((sigma >= s_pre) & (sigma <= s_lift))
-    q_prev = _first_solution(robot, base[cartesian[0]], above(1.0), q_transport)
+    q_prev = first_solution(robot, base[cartesian[0]], above(1.0), q_transport, IK_TOLERANCE)
     for i in cartesian:
         s = sigma[i]
         if s <= task.sigma_start:
@@ -361,31 +373,6 @@ def _arm_rate(
     J = robot.ee_jacobian(base[row], q)  # least squares: the minimum-norm rate of a 7-DOF arm
     flange = J[:, :3] @ np.array([1.0, 0.0, curvature])
     return -np.linalg.lstsq(J[:, 3:], flange, rcond=None)[0]
-
-
-def _first_solution(
-    robot: RobotModel, base: np.ndarray, target: pin.SE3, q_transport: np.ndarray
-) -> np.ndarray:
-    """IK from seeds around the shoulder; keep the solution closest to the transport pose."""
-    best, best_cost, last_error = None, math.inf, None
-    for pan in np.linspace(-math.pi, math.pi, 12, endpoint=False):
-        seed = q_transport.copy()
-        seed[0] = pan
-        try:
-            q = solve_ik(robot, base, target, seed, tol=IK_TOLERANCE)
-        except InputError as exc:
-            last_error = exc
-            continue
-        cost = float(
-            np.sum((q[1:] - q_transport[1:]) ** 2)
-            + 0.1 * math.remainder(q[0] - q_transport[0], 2 * math.pi) ** 2
-        )
-        if cost < best_cost:
-            best, best_cost = q, cost
-    if best is None:
-        assert last_error is not None
-        raise InputError(f"generate: {last_error}")
-    return best
 
 
 def _check_limits(robot: RobotModel, q: np.ndarray, sigma: np.ndarray) -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -51,3 +53,29 @@ def solve_ik(
         f"base pose {np.round(base, 3).tolist()} within the joint limits "
         f"(residual {position_error * 1000:.1f} mm)"
     )
+
+
+def first_solution(
+    robot: RobotModel, base: np.ndarray, target: pin.SE3, q_transport: np.ndarray, tol: float
+) -> np.ndarray:
+    """IK (to ``tol``) from seeds around the shoulder; keep the solution closest to the
+    transport pose."""
+    best, best_cost, last_error = None, math.inf, None
+    for pan in np.linspace(-math.pi, math.pi, 12, endpoint=False):
+        seed = q_transport.copy()
+        seed[0] = pan
+        try:
+            q = solve_ik(robot, base, target, seed, tol=tol)
+        except InputError as exc:
+            last_error = exc
+            continue
+        cost = float(
+            np.sum((q[1:] - q_transport[1:]) ** 2)
+            + 0.1 * math.remainder(q[0] - q_transport[0], 2 * math.pi) ** 2
+        )
+        if cost < best_cost:
+            best, best_cost = q, cost
+    if best is None:
+        assert last_error is not None
+        raise InputError(f"generate: {last_error}")
+    return best

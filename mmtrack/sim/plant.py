@@ -18,13 +18,14 @@ actuator limits before they act.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Protocol, TypeVar
+from typing import Annotated, Protocol, TypeVar
 
 import numpy as np
 import pinocchio as pin
+from pydantic import Field
 from scipy.linalg.lapack import dpotrf, dpotrs
 
-from mmtrack.config import ConfigModel, Positive
+from mmtrack.config import ConfigModel
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout
 
@@ -34,11 +35,12 @@ class PlantConfig(ConfigModel):
 
     Attributes
     ----------
-    dt : integration step [s] (1 kHz default)
+    dt : integration step [s] (1 kHz default; at least 10 µs: finer steps only add work,
+        the RK4 error at 1 kHz is already far below the tracking errors)
     saturate : clip torques and base accelerations at their limits
     """
 
-    dt: Positive = 0.001
+    dt: Annotated[float, Field(ge=1e-5)] = 0.001
     saturate: bool = True
 
 
