@@ -362,3 +362,11 @@ def test_config_values_that_imply_unbounded_work_are_refused(tmp_path, args, mes
     result = runner.invoke(app, [*args, "-o", str(tmp_path / "out")])
     assert result.exit_code == 3 and message in result.stderr, result.output
     assert not (tmp_path / "out").exists()
+
+
+def test_a_long_value_is_named_not_echoed():
+    """A 3000-character ``--set`` value: the message quotes 57 characters and the length."""
+    result = runner.invoke(app, ["simulate", PLAN, "--set", "mpc.solver=" + "B" * 3000, "-o", "-"])
+    assert result.exit_code in (2, 3)
+    assert "B" * 58 not in result.stderr and "(3000 characters)" in result.stderr
+    assert len(result.stderr) < 300

@@ -13,7 +13,7 @@ from typing import Annotated
 import typer
 from rich.text import Text
 
-from mmtrack.cli.console import stderr
+from mmtrack.cli.console import shorten_quoted, stderr
 from mmtrack.errors import IOFailure, MmtrackError, UsageError
 
 SetOption = Annotated[
@@ -47,7 +47,9 @@ def guarded(job: Callable[[], None]) -> None:
         stderr.print("terminated")
         raise typer.Exit(143) from None
     except MmtrackError as exc:
-        stderr.print(Text("error: ", style="bold red"), str(exc), sep="", soft_wrap=True)
+        stderr.print(
+            Text("error: ", style="bold red"), shorten_quoted(str(exc)), sep="", soft_wrap=True
+        )
         raise typer.Exit(exc.exit_code) from None
     except KeyboardInterrupt:
         stderr.print("interrupted")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import re
 import sys
 import unicodedata
 from collections.abc import Callable, Iterator
@@ -25,6 +26,21 @@ def printable(text: str) -> str:
         c if c in "\n\t" or unicodedata.category(c) != "Cc" else c.encode("unicode_escape").decode()
         for c in text
     )
+
+
+QUOTED_MAX = 60  # characters of a quoted value an error message shows
+
+
+def shorten_quoted(message: str) -> str:
+    """``message`` with every quoted value longer than :data:`QUOTED_MAX` characters cut
+    (a 5000-character cell or ``--set`` value is named, not echoed)."""
+
+    def cut(match: re.Match[str]) -> str:
+        quote, value = match.group(1), match.group(2)
+        return f"{quote}{value[: QUOTED_MAX - 3]}…{quote} ({len(value)} characters)"
+
+    pattern = r"(['\"])([^'\"\n]{" + str(QUOTED_MAX + 1) + r",})\1"
+    return re.sub(pattern, cut, message)
 
 
 class PlainConsole(Console):
