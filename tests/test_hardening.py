@@ -370,3 +370,31 @@ def test_a_long_value_is_named_not_echoed():
     assert result.exit_code in (2, 3)
     assert "B" * 58 not in result.stderr and "(3000 characters)" in result.stderr
     assert len(result.stderr) < 300
+
+
+@pytest.mark.parametrize("option", ["plan", "--config", "--robot"])
+def test_an_endless_input_stops_at_the_read_bound(tmp_path, option):
+    """``/dev/zero`` as a plan, a config or a robot's URDF: exit 5 after 256 MiB (it read
+    without end; urdfdom read the URDF itself)."""
+    if option == "--robot":
+        robot = tmp_path / "robot.yaml"
+        shipped = (TRAJECTORIES.parent / "mmtrack/configs/robots/smb_ur5.yaml").read_text()
+        robot.write_text(shipped.replace("urdf: ur5.urdf", "urdf: /dev/zero"))
+        args = ["plan", PLAN, "--robot", str(robot)]
+    else:
+        args = (
+            ["plan", "/dev/zero"] if option == "plan" else ["plan", PLAN, "--config", "/dev/zero"]
+        )
+    result = runner.invoke(app, [*args, "-o", str(tmp_path / "r.h5")])
+    assert result.exit_code == 5 and "larger than 256 MiB" in result.stderr, result.output
+    assert not (tmp_path / "r.h5").exists()
+
+
+def test_stdin_fed_forever_stops_at_the_read_bound():
+    done = subprocess.run(
+        ["bash", "-c", f"yes | '{sys.executable}' -m mmtrack simulate - -o - -q > /dev/null"],
+        capture_output=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 5 and b"larger than 256 MiB" in done.stderr

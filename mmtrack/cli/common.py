@@ -15,6 +15,7 @@ from rich.text import Text
 
 from mmtrack.cli.console import shorten_quoted, stderr
 from mmtrack.errors import IOFailure, MmtrackError, UsageError
+from mmtrack.io.text import read_stream
 
 SetOption = Annotated[
     list[str] | None, typer.Option("--set", help="Override a config key: key.path=value")
@@ -114,7 +115,7 @@ def command_line() -> str:
 
 def read_binary_input(name: str) -> tuple[str, bytes | None]:
     if name == "-":
-        return "<stdin>", sys.stdin.buffer.read()
+        return "<stdin>", read_stream(sys.stdin.buffer, "input")
     return name, None
 
 

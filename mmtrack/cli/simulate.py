@@ -24,6 +24,7 @@ from mmtrack.cli.console import print_run_summary
 from mmtrack.cli.console import progress as progress_bar
 from mmtrack.configs import shipped
 from mmtrack.errors import UsageError
+from mmtrack.io.text import read_stream
 
 if TYPE_CHECKING:
     from mmtrack.jobs.simulate import SimulateJob
@@ -102,7 +103,7 @@ def simulate(
         check_output(output, json_output, force)
         offset = _parse_offset(initial_offset)
         cfg = load_simulate_config(config, controller, set_ or [], robot)
-        data = sys.stdin.buffer.read() if input_file == "-" else None
+        data = read_stream(sys.stdin.buffer, "input") if input_file == "-" else None
         source = "<stdin>" if input_file == "-" else input_file
         with progress_bar("off" if quiet and progress == "auto" else progress) as update:
             result = run_simulate(

@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import re
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import yaml
 
@@ -64,12 +64,32 @@ class _StrictLoader(yaml.SafeLoader):
 _StrictLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12, list("-+0123456789."))
 
 
+MAX_INPUT_BYTES = 256 << 20
+"""Largest input mmtrack reads into memory (a 100 000-row plan is ~15 MB): ``/dev/zero``,
+an endless FIFO or stdin fed forever stop here."""
+
+
 def read_bytes(path: Path, what: str) -> bytes:
-    """The bytes of the file at ``path``; :class:`IOFailure` names ``what`` it is."""
+    """The bytes of the file at ``path``, at most :data:`MAX_INPUT_BYTES`; :class:`IOFailure`
+    names ``what`` it is."""
     try:
-        return Path(path).read_bytes()
+        with Path(path).open("rb") as f:
+            return bounded(f.read(MAX_INPUT_BYTES + 1), str(path), what)
     except OSError as exc:
         raise IOFailure(f"{path}: cannot read {what} ({exc.strerror})") from exc
+
+
+def read_stream(stream: BinaryIO, what: str) -> bytes:
+    """The bytes of standard input (or another ``stream``), at most :data:`MAX_INPUT_BYTES`."""
+    return bounded(stream.read(MAX_INPUT_BYTES + 1), "<stdin>", what)
+
+
+def bounded(data: bytes, source: str, what: str) -> bytes:
+    if len(data) > MAX_INPUT_BYTES:
+        raise IOFailure(
+            f"{source}: {what} larger than {MAX_INPUT_BYTES >> 20} MiB (mmtrack reads at most that)"
+        )
+    return data
 
 
 def decode_text(raw: bytes, source: str) -> str:

@@ -24,6 +24,7 @@ from pydantic import Field, model_validator
 
 from mmtrack.config import ConfigModel, Positive, from_dict, load_yaml
 from mmtrack.errors import ConfigError, InputError
+from mmtrack.io.text import decode_text, read_bytes
 from mmtrack.model.urdf import whole_body_model
 
 SHIPPED_ROBOTS = ("smb_ur5",)
@@ -261,7 +262,9 @@ class RobotModel:
     @property
     def urdf_text(self) -> str:
         """The arm URDF's text (read from :attr:`urdf` unless the model was built from text)."""
-        return self._urdf_text if self._urdf_text is not None else self.urdf.read_text()
+        if self._urdf_text is not None:
+            return self._urdf_text
+        return decode_text(read_bytes(self.urdf, "URDF"), str(self.urdf))
 
     @property
     def u_max(self) -> np.ndarray:

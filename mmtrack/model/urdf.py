@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from mmtrack.errors import InputError
+from mmtrack.io.text import decode_text, read_bytes
 
 if TYPE_CHECKING:
     from mmtrack.model.robot import BaseParams
@@ -20,13 +21,16 @@ if TYPE_CHECKING:
 
 def parse_urdf(urdf: Path, text: str | None = None) -> pin.Model:
     """The arm model of the URDF file ``urdf`` (or of its ``text``, ``urdf`` then naming it
-    in messages); urdfdom's own stderr lines go into our message instead."""
+    in messages); urdfdom's own stderr lines go into our message instead. The file is read
+    here, bounded (:func:`mmtrack.io.text.read_bytes`), never by urdfdom."""
+    if text is None:
+        text = decode_text(read_bytes(urdf, "URDF"), str(urdf))
     with tempfile.TemporaryFile() as captured:
         sys.stderr.flush()
         saved = os.dup(2)
         os.dup2(captured.fileno(), 2)
         try:
-            arm = pin.buildModelFromUrdf(str(urdf)) if text is None else pin.buildModelFromXML(text)
+            arm = pin.buildModelFromXML(text)
             failure = None
         except (RuntimeError, ValueError, OSError) as exc:
             failure = exc
