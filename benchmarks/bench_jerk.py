@@ -14,12 +14,11 @@ period (base ``v̈``/``ω̈`` from the applied accelerations, joints from the me
 from __future__ import annotations
 
 import argparse
-import json
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _rows import grasp_cell, print_rows, run_cases, violations_cell
 
 from mmtrack.jobs.simulate import load_simulate_config, make_controller, scenario_path
 from mmtrack.model.robot import load_robot
@@ -89,25 +88,26 @@ def main() -> None:
     parser.add_argument("--json", action="store_true", help="print JSON rows")
     args = parser.parse_args()
     cases = [(p, c, s) for p in PLANS for c in range(len(CONFIGS)) for s in STARTS]
-    with ProcessPoolExecutor(2) as pool:
-        rows = list(pool.map(run, cases))
-    if args.json:
-        print(json.dumps(rows, indent=1))
-        return
-    print(
-        "| plan | reference, rows | start | duration [s] | ref jerk base / joints [%] "
-        "| EE RMS / max [mm] | grasp max [mm] | run jerk base / joints [%] | hardware violations |"
+    header = [
+        "plan", "reference, rows", "start", "duration [s]", "ref jerk base / joints [%]",
+        "EE RMS / max [mm]", "grasp max [mm]", "run jerk base / joints [%]", "hardware violations",
+    ]  # fmt: skip
+    print_rows(
+        run_cases(run, cases),
+        args.json,
+        header,
+        lambda r: [
+            r["plan"],
+            r["config"],
+            r["start"],
+            f"{r['duration_s']:.2f}",
+            f"{r['ref_base_jerk_pct']:.0f} / {r['ref_joint_jerk_pct']:.0f}",
+            f"{r['ee_rms_mm']:.2f} / {r['ee_max_mm']:.2f}",
+            grasp_cell(r),
+            f"{r['base_jerk_pct']:.0f} / {r['joint_jerk_pct']:.0f}",
+            violations_cell(r),
+        ],
     )
-    print("|---|---|---|---|---|---|---|---|---|")
-    for r in rows:
-        grasp = "–" if r["grasp_max_mm"] is None else f"{r['grasp_max_mm']:.2f}"
-        print(
-            f"| {r['plan']} | {r['config']} | {r['start']} | {r['duration_s']:.2f} "
-            f"| {r['ref_base_jerk_pct']:.0f} / {r['ref_joint_jerk_pct']:.0f} "
-            f"| {r['ee_rms_mm']:.2f} / {r['ee_max_mm']:.2f} | {grasp} "
-            f"| {r['base_jerk_pct']:.0f} / {r['joint_jerk_pct']:.0f} "
-            f"| {', '.join(r['violations']) or 'none'} |"
-        )
 
 
 if __name__ == "__main__":

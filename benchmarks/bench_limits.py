@@ -11,12 +11,11 @@ the hardware limits exceeded (``violations``) and the planning limits exceeded.
 from __future__ import annotations
 
 import argparse
-import json
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _rows import grasp_cell, print_rows, run_cases, violations_cell
 
 from mmtrack.control.factory import ltv_mpc
 from mmtrack.model.robot import load_robot
@@ -63,24 +62,27 @@ def main() -> None:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     cases = [(p, m, r) for p in PLANS for m in (0.0, 0.02) for r in (False, True)]
-    with ProcessPoolExecutor(2) as pool:
-        rows = list(pool.map(run, cases))
-    if args.json:
-        print(json.dumps(rows, indent=1))
-        return
-    print(
-        "| plan | margin | start | duration [s] | EE RMS / max [mm] | grasp max [mm] | "
-        "tool speed [%] | base v [%] | max joint accel [%] | hardware violations |"
+    header = [
+        "plan", "margin", "start", "duration [s]", "EE RMS / max [mm]", "grasp max [mm]",
+        "tool speed [%]", "base v [%]", "max joint accel [%]", "hardware violations",
+    ]  # fmt: skip
+    print_rows(
+        run_cases(run, cases),
+        args.json,
+        header,
+        lambda r: [
+            r["plan"],
+            f"{r['feedback_margin']:.2f}",
+            r["start"],
+            f"{r['duration_s']:.2f}",
+            f"{r['ee_rms_mm']:.2f} / {r['ee_max_mm']:.2f}",
+            grasp_cell(r),
+            f"{r['tool_speed_pct']:.2f}",
+            f"{r['base_v_pct']:.2f}",
+            f"{r['joint_acceleration_pct']:.0f}",
+            violations_cell(r),
+        ],
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    for r in rows:
-        grasp = "–" if r["grasp_max_mm"] is None else f"{r['grasp_max_mm']:.2f}"
-        print(
-            f"| {r['plan']} | {r['feedback_margin']:.2f} | {r['start']} | {r['duration_s']:.2f} "
-            f"| {r['ee_rms_mm']:.2f} / {r['ee_max_mm']:.2f} | {grasp} "
-            f"| {r['tool_speed_pct']:.2f} | {r['base_v_pct']:.2f} "
-            f"| {r['joint_acceleration_pct']:.0f} | {', '.join(r['violations']) or 'none'} |"
-        )
 
 
 if __name__ == "__main__":

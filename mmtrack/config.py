@@ -17,7 +17,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from mmtrack.errors import ConfigError
-from mmtrack.io.text import MAX_INPUT_BYTES, bounded, decode_text, load_yaml_text
+from mmtrack.io.text import decode_text, load_yaml_text, read_at_most
 
 M = TypeVar("M", bound=BaseModel)
 Positive = Annotated[float, Field(gt=0.0)]
@@ -27,8 +27,7 @@ NonNegative = Annotated[float, Field(ge=0.0)]
 def load_yaml(path: Path) -> Any:
     """Read a YAML file, turning parse and read failures into :class:`ConfigError`."""
     try:
-        with Path(path).open("rb") as f:
-            text = decode_text(bounded(f.read(MAX_INPUT_BYTES + 1), str(path), "config"), str(path))
+        text = decode_text(read_at_most(Path(path), "config"), str(path))
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read ({exc.strerror})") from exc
     try:

@@ -73,10 +73,16 @@ def read_bytes(path: Path, what: str) -> bytes:
     """The bytes of the file at ``path``, at most :data:`MAX_INPUT_BYTES`; :class:`IOFailure`
     names ``what`` it is."""
     try:
-        with Path(path).open("rb") as f:
-            return bounded(f.read(MAX_INPUT_BYTES + 1), str(path), what)
+        return read_at_most(path, what)
     except OSError as exc:
         raise IOFailure(f"{path}: cannot read {what} ({exc.strerror})") from exc
+
+
+def read_at_most(path: Path, what: str) -> bytes:
+    """The bytes of ``path``, at most :data:`MAX_INPUT_BYTES` (:class:`IOFailure` beyond);
+    an ``OSError`` is the caller's to name."""
+    with Path(path).open("rb") as f:
+        return bounded(f.read(MAX_INPUT_BYTES + 1), str(path), what)
 
 
 def read_stream(stream: BinaryIO, what: str) -> bytes:

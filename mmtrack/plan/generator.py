@@ -357,9 +357,9 @@ def _join_moves(
 def _curvature(sigma: np.ndarray, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
     """``d²q/dσ²`` [rad/m²] at ``rows[0]`` from it and the next three rows (one-sided,
     second order: ``(2 q₀ − 5 q₁ + 4 q₂ − q₃) / h²``, rows evenly spaced)."""
-    h = sigma[rows[1]] - sigma[rows[0]]
     if rows.size < 4:
         return np.zeros(q.shape[1])
+    h = sigma[rows[1]] - sigma[rows[0]]
     return (2 * q[rows[0]] - 5 * q[rows[1]] + 4 * q[rows[2]] - q[rows[3]]) / h**2
 
 

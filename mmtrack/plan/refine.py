@@ -126,14 +126,20 @@ def check_law(
     """Sample ``law`` at ``check_rate`` (and at the delivered samples) against ``limits``."""
     dense, t = check_times(law.duration, cfg)
     _, samples = sample(robot, path, plan, law, t, cfg.window, with_ee=False)
-    series = usage_series(limits, robot.joint_names, samples, cfg.window)
+    return rescore(Checked(t, samples, {}, {}, dense), robot.joint_names, limits, cfg)
+
+
+def rescore(check: Checked, joints: tuple[str, ...], limits: Limits, cfg: RetimeConfig) -> Checked:
+    """The usage series of ``check``'s samples against ``limits`` (no new sampling)."""
+    samples, t, dense = check.samples, check.t, check.jerk_t
+    series = usage_series(limits, joints, samples, cfg.window)
     jerk: dict[str, np.ndarray] = {}
     if cfg.limit_jerk and dense.size > 1 and samples.qdd is not None:
         k = np.searchsorted(t, dense)  # jerk over one control period, at every phase of it
         lag = max(1, round(cfg.dt / (dense[1] - dense[0])))
         base = np.column_stack((samples.v_dot[k], samples.omega_dot[k]))
         period = lag * (dense[1] - dense[0])
-        jerk = jerk_usage(limits, robot.joint_names, period, base, samples.qdd[k], lag)
+        jerk = jerk_usage(limits, joints, period, base, samples.qdd[k], lag)
     return Checked(t, samples, series, jerk, dense)
 
 

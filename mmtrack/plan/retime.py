@@ -24,7 +24,7 @@ from mmtrack.model.limits import WindowLimits, active_limits, jerk_usage, peak_u
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import PHASES, Plan, Reference
 from mmtrack.plan.path import PlanPath, lateral_ratio, path_rates
-from mmtrack.plan.refine import check_law, refine, sample, sample_times
+from mmtrack.plan.refine import refine, rescore, sample, sample_times
 from mmtrack.plan.timing import SmoothedTiming, TimeLaw
 
 MAX_GRIDPOINTS = 200_000  # TOPP-RA's memory and time are linear in them
@@ -192,7 +192,7 @@ def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> Re
         **arrays,
     )
     if limited is not robot:  # report against the full limits
-        check = check_law(robot, robot.limits, path, plan, law, cfg)
+        check = rescore(check, robot.joint_names, robot.limits, cfg)
     return RetimeResult(
         reference,
         first.duration,

@@ -17,6 +17,7 @@ faster or accelerates harder than the average of the law it filters, bounds the 
 
 from __future__ import annotations
 
+import functools
 from typing import Protocol
 
 import numpy as np
@@ -88,8 +89,6 @@ class SmoothedTiming:
         if window <= 0.0:
             raise ValueError("the smoothing window must be positive")
         self.law, self.window = law, window
-        t = np.linspace(0.0, self.duration, max(int(np.ceil(self.duration * 1e3)) + 1, 2))
-        self._t, self._s = t, self.at(t)[0]  # for time_at: s_T is monotone
 
     @property
     def duration(self) -> float:
@@ -102,5 +101,11 @@ class SmoothedTiming:
         mean = (self.law.integral_at(t) - self.law.integral_at(t - T)) / T
         return mean, (s - s_past) / T, (sd - sd_past) / T
 
+    @functools.cached_property
+    def _table(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(s_T, t)`` at 1 kHz: ``s_T`` is monotone, so it inverts by interpolation."""
+        t = np.linspace(0.0, self.duration, max(int(np.ceil(self.duration * 1e3)) + 1, 2))
+        return self.at(t)[0], t
+
     def time_at(self, s: np.ndarray | float) -> np.ndarray:
-        return np.asarray(np.interp(s, self._s, self._t))
+        return np.asarray(np.interp(s, *self._table))

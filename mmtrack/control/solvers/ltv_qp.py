@@ -16,7 +16,7 @@ import dataclasses
 
 import numpy as np
 
-from mmtrack.control.basis import scalar_basis
+from mmtrack.control.basis import input_basis, scalar_basis
 from mmtrack.control.condense import SLACKS, LTVProblem, condense, predict
 from mmtrack.control.config import MPCConfig
 from mmtrack.control.input_rate import InputRateRows, input_rate_rows
@@ -41,7 +41,9 @@ class LTVQPSolver:
         self.scalar = scalar_basis(
             config.basis, config.horizon, p, config.laguerre_pole, config.knot_growth
         )
-        self.Phi = np.kron(self.scalar, np.eye(L.nu))  # input_basis: Φ_scalar ⊗ I
+        self.Phi = input_basis(
+            config.basis, config.horizon, p, L.nu, config.laguerre_pole, config.knot_growth
+        )
         self.rate: InputRateRows | None = None
         self.qp = QPSolver(config.solver)
         self.name = "ltv_mpc" if config.basis != "identity" else "ltv_mpc_full"
