@@ -1,18 +1,25 @@
 """Where the controller's time goes: the step beside the QP solve alone, and the closed
-loop's real-time factor end to end (the issue-13 measurements).
+loop's real-time factor end to end, for each dynamics backend (the issue-13 measurements).
 
 Usage: python benchmarks/bench_step.py [--json] [--plan trajectories/pick_and_place.yaml]
+       [--backends compiled,casadi,pinocchio]
 
-For the default LTV-MPC (p = 4) and the unparametrized one (p = N): controller time per
-step and QP solve time per step, median / p95 / p99 / max [ms], the ratio step ÷ solve of
-the medians; then ``mmtrack plan PLAN && mmtrack simulate`` timed as processes (start-up
-included) and the loop alone (the run file's wall time), as real-time factors.
+First the kernels, timed in this process side by side: one plant period (20 RK4
+substeps), one RK4 step's Jacobians, a horizon of 40 linearizations, per backend [ms].
+Then for the default LTV-MPC (p = 4), the unparametrized one (p = N) and the default in
+the ``everything`` scenario (linearized about its prediction while avoiding), with every
+backend (``MMTRACK_BACKEND``): controller time per step and QP solve time per step,
+median / p95 / p99 / max [ms], the ratio step ÷ solve of the medians; ``mmtrack plan PLAN
+&& mmtrack simulate`` timed as processes (start-up included) and the loop alone (the run
+file's wall time), as real-time factors.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -24,14 +31,60 @@ import h5py
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-CASES = (("p = 4, N = 40 (default)", []), ("p = N = 40", ["--controller", "ltv_mpc_full"]))
+CASES = (
+    ("p = 4, N = 40 (default)", []),
+    ("p = N = 40", ["--controller", "ltv_mpc_full"]),
+    ("default, everything", ["--scenario", "everything", "--seed", "1"]),
+)
+BACKENDS = ("compiled", "casadi", "pinocchio")
 
 
-def _mmtrack(*args: str) -> float:
-    """Run ``mmtrack ARGS`` as a process; its wall time [s]."""
+def _mmtrack(*args: str, backend: str = "auto") -> float:
+    """Run ``mmtrack ARGS`` as a process with ``MMTRACK_BACKEND=backend``; its wall time [s]."""
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "mmtrack", *args], check=True, capture_output=True)
+    env = {**os.environ, "MMTRACK_BACKEND": backend}
+    command = [sys.executable, "-m", "mmtrack", *args]
+    subprocess.run(command, check=True, capture_output=True, env=env)
     return time.perf_counter() - start
+
+
+def kernels(backends: list[str], repeats: int = 200) -> list[dict[str, Any]]:
+    """Median time [ms] of one plant period, one step's Jacobians, 40 linearizations."""
+    from mmtrack.control.linearize import linearize_along, rk4_step_jacobians
+    from mmtrack.model.robot import load_robot
+    from mmtrack.sim.plant import Plant
+
+    robot = load_robot("smb_ur5")
+    rng = np.random.default_rng(0)
+    x = np.concatenate(([0.1, 0.2, 0.3, 0.4, 0.1], rng.uniform(-1, 1, 6), rng.uniform(-1, 1, 6)))
+    u = np.concatenate(([0.2, -0.1], rng.uniform(-5, 5, 6)))
+    U = np.repeat(u[None], 40, axis=0)
+    dU = np.zeros_like(U)
+    rows = []
+    for backend in backends:
+        os.environ["MMTRACK_BACKEND"] = backend
+        plant = Plant(robot)
+        rollout = [x]  # the states to expand about
+        for _ in range(40):
+            rollout.append(plant.advance(rollout[-1], u, 0.02))
+        X = np.array(rollout)
+        calls = {
+            "plant_period": lambda p=plant: p.advance_sampled(x, u, 0.02),
+            "step_jacobians": lambda p=plant: rk4_step_jacobians(p, x, u, 0.02),
+            "linearize_40": lambda p=plant, X=X: linearize_along(p, X, U, np.zeros(17), dU, 0.02),
+        }
+        row: dict[str, Any] = {"backend": backend}
+        for name, call in calls.items():
+            n = repeats // 10 if name == "linearize_40" else repeats
+            times = []
+            for _ in range(n):
+                start = time.perf_counter()
+                call()
+                times.append(time.perf_counter() - start)
+            row[name] = 1e3 * float(np.median(times))
+        rows.append(row)
+    os.environ.pop("MMTRACK_BACKEND")
+    return rows
 
 
 def _quantiles(ms: np.ndarray) -> dict[str, float]:
@@ -43,14 +96,27 @@ def _quantiles(ms: np.ndarray) -> dict[str, float]:
     }
 
 
-def measure(plan: Path) -> list[dict[str, Any]]:
+def measure(plan: Path, backends: list[str]) -> list[dict[str, Any]]:
     rows = []
     with tempfile.TemporaryDirectory() as folder:
         reference = Path(folder) / "ref.h5"
-        plan_s = _mmtrack("plan", str(plan), "-o", str(reference), "-q")
-        for index, (label, options) in enumerate(CASES):
-            run = Path(folder) / f"run{index}.h5"
-            sim_s = _mmtrack("simulate", str(reference), "-o", str(run), "-q", *options)
+        for backend in backends:  # compile (or find) the library before timing anything
+            _mmtrack("plan", str(plan), "-o", str(reference), "-q", "--force", backend=backend)
+        for (label, options), backend in itertools.product(CASES, backends):
+            run = Path(folder) / f"run-{backend}.h5"
+            plan_s = _mmtrack(
+                "plan", str(plan), "-o", str(reference), "-q", "--force", backend=backend
+            )
+            sim_s = _mmtrack(
+                "simulate",
+                str(reference),
+                "-o",
+                str(run),
+                "-q",
+                "--force",
+                *options,
+                backend=backend,
+            )
             with h5py.File(run) as f:
                 step = 1e3 * f["run/controller_time"][:]
                 solve = 1e3 * f["run/solve_time"][:]
@@ -60,6 +126,7 @@ def measure(plan: Path) -> list[dict[str, Any]]:
                 {
                     "plan": plan.name,
                     "controller": label,
+                    "backend": backend,
                     "step_ms": _quantiles(step),
                     "solve_ms": _quantiles(solve),
                     "step_over_solve": float(np.median(step) / np.median(solve)),
@@ -75,20 +142,32 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print JSON rows")
     parser.add_argument("--plan", type=Path, default=ROOT / "trajectories" / "pick_and_place.yaml")
+    parser.add_argument("--backends", default=",".join(BACKENDS))
+    parser.add_argument("--kernels-only", action="store_true", help="skip the closed-loop runs")
     args = parser.parse_args()
-    rows = measure(args.plan)
+    backends = args.backends.split(",")
+    kernel_rows = kernels(backends)
+    rows = [] if args.kernels_only else measure(args.plan, backends)
     if args.json:
-        print(json.dumps(rows, indent=1))
+        print(json.dumps({"kernels": kernel_rows, "runs": rows}, indent=1))
         return
+    print("| backend | plant period (20 RK4 substeps) | one step's A, B | 40 linearizations |")
+    print("|---|---|---|---|")
+    for k in kernel_rows:
+        print(
+            f"| {k['backend']} | {k['plant_period']:.3f} ms | {k['step_jacobians']:.3f} ms "
+            f"| {k['linearize_40']:.2f} ms |"
+        )
+    print()
     print(
-        "| plan | controller | step median / p95 / p99 / max [ms] | QP solve median / p95 / "
+        "| plan | controller | backend | step median / p95 / p99 / max [ms] | QP solve median / p95 / "
         "p99 / max [ms] | step ÷ solve | real-time factor loop / end to end |"
     )
-    print("|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|")
     for r in rows:
         step, solve = r["step_ms"], r["solve_ms"]
         print(
-            f"| {r['plan']} ({r['duration_s']:.1f} s) | {r['controller']} "
+            f"| {r['plan']} ({r['duration_s']:.1f} s) | {r['controller']} | {r['backend']} "
             f"| {step['median']:.3f} / {step['p95']:.3f} / {step['p99']:.3f} / {step['max']:.2f} "
             f"| {solve['median']:.3f} / {solve['p95']:.3f} / {solve['p99']:.3f} / "
             f"{solve['max']:.2f} | {r['step_over_solve']:.1f} "

@@ -7,12 +7,12 @@ import pytest
 from typer.testing import CliRunner
 
 from mmtrack.cli.app import app
-from mmtrack.control.casadi_dynamics import CasadiArmDynamics
 from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.factory import ltv_mpc, nmpc
 from mmtrack.control.solvers.nmpc import clearance_parameters
 from mmtrack.model.collision import Obstacle
 from mmtrack.model.state import reference_trajectory
+from mmtrack.model.symbolic import CasadiArmDynamics
 from mmtrack.sim.plant import Plant
 
 from .conftest import ROOT

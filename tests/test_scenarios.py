@@ -8,6 +8,7 @@ from mmtrack.cli.app import app
 from mmtrack.control.factory import ltv_mpc
 from mmtrack.jobs.simulate import load_simulate_config, make_controller, scenario_path
 from mmtrack.model.collision import Obstacle
+from mmtrack.model.trajectory import PHASES
 from mmtrack.report.statistics import summarize
 from mmtrack.sim.loop import simulate
 from mmtrack.sim.plant import PlantConfig
@@ -193,11 +194,18 @@ def test_everything_on_pick_and_place_swerves_around_the_post(robot, pick_and_pl
     """The hardest run: a 0.6 m swerve with an unknown 3 kg part, slip, noise and delay.
     The robot passes the post clear, grasps and goes on. Open (benchmarks/RESULTS.md): the
     light wrists overspeed while the arm dodges with the unknown part (wrist 3 at 1.06–1.52×
-    its limit over seeds 0–3, with or without the braking reserve), so no speed bound here."""
+    its limit over seeds 0–3, with or without the braking reserve), so no speed bound here;
+    and wrist 3 winds up to 2.6 rad off its reference, where the clearance rows about the
+    reference turn knife-edge: with the compiled dynamics this seed ends in a controlled stop
+    at 14.5 s, after the grasp, 96 mm clear (with pinocchio's rounding it drives on; 0 of 6
+    seeds stop with either before the grasp, none collides). So: clear, grasped, and a stop,
+    if any, only once the part is held."""
     run = run_scenario(robot, pick_and_place, shipped("everything"), seed=1)
     summary = summarize(robot, pick_and_place, run).scenario
     assert summary.collision_count == 0 and summary.grasp_success
-    assert summary.controlled_stop_s is None and summary.min_clearance_mm > 50.0
+    assert summary.min_clearance_mm > 50.0
+    grasp_end = pick_and_place.t[np.flatnonzero(pick_and_place.phase == PHASES.index("grasp"))[-1]]
+    assert summary.controlled_stop_s is None or summary.controlled_stop_s > grasp_end
     assert np.isfinite(run.state).all()
 
 
@@ -216,7 +224,8 @@ def pick_and_place(shipped_reference):
 def test_joint_speeds_while_swerving(robot, pick_and_place, options, within_limits):
     """pick_and_place + obstacle_path: the base swerves ~1 m off the reference, where the
     arm's linearization about the reference no longer holds. Alone, the MPC whips the arm
-    past its speed limits (7-14×); the governor keeps every joint inside them."""
+    past its speed limits (7-14×) and its run is chaotic (whether it ends in a controlled
+    stop depends on the dynamics' rounding); the governor keeps every joint inside them."""
     from mmtrack.control.config import MPCConfig
 
     scenario = shipped("obstacle_path")
@@ -225,7 +234,7 @@ def test_joint_speeds_while_swerving(robot, pick_and_place, options, within_limi
     run = simulate(robot, plant, pick_and_place, controller, scenario=scenario, seed=1)
     summary = summarize(robot, pick_and_place, run)
     assert summary.scenario.collision_count == 0 and summary.scenario.min_clearance_mm >= 90
-    assert summary.scenario.controlled_stop_s is None
+    assert summary.scenario.controlled_stop_s is None or not within_limits
     peak = np.abs(run.state[:, 5 + robot.n_arm :]).max(axis=0) / robot.qd_max
     if within_limits:
         assert peak.max() <= 1.0

@@ -106,7 +106,10 @@ def rk4_step_jacobians(
     plant: Plant, x: np.ndarray, u: np.ndarray, h: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One RK4 step ``x⁺ = F(x, u)`` of length ``h`` and its exact ``A = ∂F/∂x``, ``B = ∂F/∂u``
-    (the plant's :func:`~mmtrack.sim.plant.rk4` on the state and its sensitivities)."""
+    (the plant's :func:`~mmtrack.sim.plant.rk4` on the state and its sensitivities; the
+    same in compiled C when the plant has it)."""
+    if plant.generated is not None:
+        return plant.generated.jacobians(x, u, plant.parameters, h)
 
     def f(z: _Sensitive) -> _Sensitive:
         xdot, fx, fu = evaluate(plant, z.x, u)
@@ -125,6 +128,8 @@ def linearize_along(
     """``(A, B, r)`` of the deviation model ``δx⁺ = A δx + B δu + r`` about the rollout from
     ``X[0] + dx0`` under the inputs ``U + dU`` (N, nu), instead of about the reference ``X``
     (N + 1, nx): N linearizations, each at the rolled-out state."""
+    if plant.generated is not None:
+        return plant.generated.linearize_along(X, U, dx0, dU, plant.parameters, h)
     N = len(U)
     A = np.empty((N, X.shape[1], X.shape[1]))
     B = np.empty((N, X.shape[1], U.shape[1]))

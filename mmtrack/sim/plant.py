@@ -18,7 +18,7 @@ actuator limits before they act.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Annotated, Protocol, TypeVar
+from typing import Annotated
 
 import numpy as np
 import pinocchio as pin
@@ -26,8 +26,12 @@ from pydantic import Field
 from scipy.linalg.lapack import dpotrf, dpotrs
 
 from mmtrack.config import ConfigModel
+from mmtrack.model import compiled
+from mmtrack.model.rk4 import rk4
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout
+
+__all__ = ["Plant", "PlantConfig", "kinetic_energy", "pinocchio_rate", "rk4", "rk4_substeps"]
 
 
 class PlantConfig(ConfigModel):
@@ -42,28 +46,6 @@ class PlantConfig(ConfigModel):
 
     dt: Annotated[float, Field(ge=1e-5)] = 0.001
     saturate: bool = True
-
-
-class _Vector(Protocol):
-    """What RK4 does with a state: add two, scale by a number."""
-
-    def __add__(self: V, other: V, /) -> V: ...
-
-    def __rmul__(self: V, scale: float, /) -> V: ...
-
-
-V = TypeVar("V", bound=_Vector)
-
-
-def rk4(f: Callable[[V], V], x: V, h: float, k1: V | None = None) -> V:
-    """One classical Runge–Kutta step of length ``h`` of ``ẋ = f(x)``: the one integrator of
-    mmtrack, for numpy arrays (the plant) and CasADi expressions (the NMPC) alike. ``k1``:
-    ``f(x)`` when the caller has it already."""
-    k1 = f(x) if k1 is None else k1
-    k2 = f(x + 0.5 * h * k1)
-    k3 = f(x + 0.5 * h * k2)
-    k4 = f(x + h * k3)
-    return x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 def _scaled_arm(model: pin.Model, mass_scale: float, inertia_scale: float) -> pin.Model:
@@ -117,6 +99,17 @@ class Plant:
         self._q_full = np.zeros(robot.model.nq)
         self._v_full = np.zeros(nv)
         self._a_full = np.zeros(nv)
+        # the generated dynamics (compiled C or its CasADi twin; None: pinocchio) and their
+        # parameters
+        self.generated = compiled.load(robot)
+        self._parameters: np.ndarray | None = None
+
+    @property
+    def parameters(self) -> np.ndarray:
+        """Parameters of the generated dynamics: slip, link inertias (payload included)."""
+        if self._parameters is None:
+            self._parameters = compiled.parameters(self.pinocchio_model, self.slip)
+        return self._parameters
 
     def saturate(self, u: np.ndarray) -> np.ndarray:
         """Input clipped at the actuator limits (if enabled)."""
@@ -148,6 +141,7 @@ class Plant:
         """Attach a payload of ``mass`` [kg] centred at the end-effector frame with the
         isotropic rotational inertia ``rotational`` [kg m²] about its centre."""
         self.payload = (mass, rotational)
+        self._parameters = None
         frame = self.pinocchio_model.frames[self.robot.ee_frame_id]
         joint = frame.parentJoint
         self.pinocchio_model.inertias[joint] = pin.Inertia(self._nominal_inertias[joint])
@@ -185,22 +179,14 @@ class Plant:
 
     def derivative(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Continuous-time ``ẋ = f(x, u)`` (no saturation here)."""
-        L = self.layout
-        xdot = np.empty(L.nx)
-        theta, v, omega = x[2], x[3], x[4]
-        slip, gain = self.slip
-        ground, lateral = (1.0 - slip) * v, gain * v * omega
-        c, s = np.cos(theta), np.sin(theta)
-        xdot[0] = ground * c - lateral * s
-        xdot[1] = ground * s + lateral * c
-        xdot[2] = omega
-        xdot[3], xdot[4] = u[0], u[1]
-        xdot[L.q] = x[L.qd]
-        xdot[L.qd] = self.arm_acceleration(x, u)
-        return xdot
+        if self.generated is not None:
+            return self.generated.derivative(x, u, self.parameters)
+        return pinocchio_rate(self, x, u)
 
     def rk4(self, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
         """One classical Runge–Kutta step of length ``h`` [s] with ``u`` held."""
+        if self.generated is not None:
+            return self.generated.advance(x, u, self.parameters, h, 1)[0]
         return rk4(lambda z: self.derivative(z, u), x, h)
 
     def advance(self, x: np.ndarray, u: np.ndarray, duration: float) -> np.ndarray:
@@ -215,15 +201,39 @@ class Plant:
         u = self.saturate(np.asarray(u, dtype=float))
         steps = max(1, round(duration / self.config.dt))
         h = duration / steps
-        states, rates = np.empty((steps, x.size)), np.empty((steps, x.size))
+        if self.generated is not None:
+            return self.generated.advance(x, u, self.parameters, h, steps)
+        return rk4_substeps(lambda z: pinocchio_rate(self, z, u), x, h, steps)
 
-        def f(z: np.ndarray) -> np.ndarray:
-            return self.derivative(z, u)
 
-        for i in range(steps):
-            states[i], rates[i] = x, f(x)
-            x = rk4(f, x, h, rates[i])
-        return x, states, rates
+def rk4_substeps(
+    f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, h: float, steps: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``steps`` RK4 steps of ``ẋ = f(x)``: the final state, the state at the start of every
+    step and its rate there, (steps, nx) each."""
+    states, rates = np.empty((steps, x.size)), np.empty((steps, x.size))
+    for i in range(steps):
+        states[i], rates[i] = x, f(x)
+        x = rk4(f, x, h, rates[i])
+    return x, states, rates
+
+
+def pinocchio_rate(plant: Plant, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``ẋ = f(x, u)`` of ``plant`` through pinocchio (CRBA + RNEA): the independent
+    implementation the generated dynamics are tested against."""
+    L = plant.layout
+    xdot = np.empty(L.nx)
+    theta, v, omega = x[2], x[3], x[4]
+    slip, gain = plant.slip
+    ground, lateral = (1.0 - slip) * v, gain * v * omega
+    c, s = np.cos(theta), np.sin(theta)
+    xdot[0] = ground * c - lateral * s
+    xdot[1] = ground * s + lateral * c
+    xdot[2] = omega
+    xdot[3], xdot[4] = u[0], u[1]
+    xdot[L.q] = x[L.qd]
+    xdot[L.qd] = plant.arm_acceleration(x, u)
+    return xdot
 
 
 def kinetic_energy(plant: Plant, x: np.ndarray) -> float:

@@ -13,10 +13,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from mmtrack.control.casadi_dynamics import CasadiArmDynamics
 from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.problem import TrackingProblem
 from mmtrack.errors import SolverError
+from mmtrack.model.symbolic import CasadiArmDynamics
 from mmtrack.sim.plant import Plant, rk4
 
 SLACKS = 3  # state bounds, clearance rows, tool-speed row

@@ -8,7 +8,7 @@ basis) and the two slacks of the soft constraints, subject to
     X_{i+1} = F(X_i, U_i) + d,   X_0 = x̂ (the measured state),
 
 ``F`` one RK4 step of one control period of ``ẋ = f(x, u)`` with ``q̈`` from the
-CasADi articulated-body algorithm (:mod:`mmtrack.control.casadi_dynamics`) and ``d``
+CasADi articulated-body algorithm (:mod:`mmtrack.model.symbolic`) and ``d``
 the same offset-free disturbance estimate. Stage costs, weights ``w_i``, input bounds
 (hard), soft state bounds (one exact-penalty slack), the end-effector target shift and
 the linearized obstacle-clearance rows (second slack, at most

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from mmtrack.control.casadi_dynamics import CasadiArmDynamics
+from mmtrack.model.symbolic import CasadiArmDynamics
 from mmtrack.sim.plant import Plant
 
 

@@ -4,9 +4,11 @@ Recursive Newton–Euler (inverse dynamics) and the articulated-body algorithm
 (forward dynamics, O(n), no matrix inverse) over the pinocchio model's joint
 placements, joint axes and spatial inertias, written with CasADi SX, with the base
 motion imposed exactly as in :mod:`mmtrack.sim.plant`: the planar base has body velocity
-``(v, 0, ω)`` and joint acceleration ``(v̇, 0, ω̇)``; gravity enters as an upward
-acceleration of the base. Spatial vectors are (linear; angular), pinocchio's
-convention. The model of the NMPC (:mod:`mmtrack.control.solvers.nmpc`).
+``(v_x, v_y, ω)`` (``(v, 0, ω)`` without slip) and joint acceleration ``(v̇_x, v̇_y, ω̇)``;
+gravity enters as an upward acceleration of the base. Spatial vectors are (linear;
+angular), pinocchio's convention. The model of the NMPC (:mod:`mmtrack.control.solvers.nmpc`)
+and, with the link inertias and the slip as parameters, of the compiled plant
+(:mod:`mmtrack.model.compiled`).
 """
 
 from __future__ import annotations
@@ -16,6 +18,9 @@ import numpy as np
 import pinocchio as pin
 
 from mmtrack.model.robot import RobotModel
+
+Vec3 = tuple[ca.SX, ca.SX, ca.SX]
+Base = tuple[Vec3, Vec3]  # the root's body velocity and acceleration, planar
 
 
 def _skew(p: ca.SX | ca.DM) -> ca.SX:
@@ -32,6 +37,18 @@ def _motion_cross(v: ca.SX, m: ca.SX) -> ca.SX:
 def _force_cross(v: ca.SX, f: ca.SX) -> ca.SX:
     """``v ×* f`` for a spatial velocity and a spatial force (linear; angular)."""
     return ca.vertcat(_skew(v[3:]) @ f[:3], _skew(v[:3]) @ f[:3] + _skew(v[3:]) @ f[3:])
+
+
+def spatial_inertia(p: ca.SX) -> ca.SX:
+    """The 6×6 spatial inertia (linear; angular) ``[[m I, −[m c]ₓ], [[m c]ₓ, I_o]]`` of
+    pinocchio's 10 dynamic parameters ``p`` (``pin.Inertia.toDynamicParameters``)."""
+    mc = p[1:4]
+    rotational = ca.vertcat(
+        ca.horzcat(p[4], p[5], p[7]), ca.horzcat(p[5], p[6], p[8]), ca.horzcat(p[7], p[8], p[9])
+    )
+    return ca.vertcat(
+        ca.horzcat(p[0] * ca.DM.eye(3), -_skew(mc)), ca.horzcat(_skew(mc), rotational)
+    )
 
 
 def _axis_rotation(axis: np.ndarray, angle: ca.SX) -> ca.SX:
@@ -68,7 +85,9 @@ class CasadiArmDynamics:
         self.axes = [np.zeros(3)] * 2 + [
             _joint_axis(model.joints[j]) for j in range(2, model.njoints)
         ]
-        self.inertias = [np.array(model.inertias[j].matrix()) for j in range(model.njoints)]
+        self.inertias: list[ca.DM | ca.SX] = [
+            ca.DM(np.array(model.inertias[j].matrix())) for j in range(model.njoints)
+        ]
         self.gravity = float(-model.gravity.linear[2])
         self.njoints = model.njoints
         q, qd, qdd = (ca.SX.sym(name, self.n) for name in ("q", "qd", "qdd"))
@@ -77,8 +96,11 @@ class CasadiArmDynamics:
         self.rnea = ca.Function(
             "rnea", [q, qd, qdd, base], [self._rnea(q, qd, qdd, base, self.gravity)]
         )
+        zero = ca.SX(0)
         self.forward = ca.Function(
-            "arm_acceleration", [q, qd, base, torque], [self._aba(q, qd, base, torque)]
+            "arm_acceleration",
+            [q, qd, base, torque],
+            [self.aba(q, qd, (base[0], zero, base[1]), (base[2], zero, base[3]), torque)],
         )
 
     def _transform(self, j: int, angle: ca.SX) -> ca.SX:
@@ -89,16 +111,15 @@ class CasadiArmDynamics:
         RT = R.T
         return ca.vertcat(ca.horzcat(RT, -RT @ _skew(ca.DM(p0))), ca.horzcat(ca.DM.zeros(3, 3), RT))
 
-    def _root(self, base: ca.SX, gravity: float) -> tuple[ca.SX, ca.SX]:
-        """Body velocity ``(v, 0, 0; 0, 0, ω)`` and acceleration ``(v̇, 0, g; 0, 0, ω̇)`` of the
-        planar base (gravity as an upward acceleration of the root)."""
-        return (
-            ca.vertcat(base[0], 0, 0, 0, 0, base[1]),
-            ca.vertcat(base[2], 0, gravity, 0, 0, base[3]),
-        )
+    def use_inertias(self, parameters: ca.SX) -> None:
+        """Make the arm links' spatial inertias symbolic: ``parameters`` (10, n), per link
+        pinocchio's dynamic parameters ``(m, m c, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz)`` (the
+        rotational inertia about the joint frame's origin) [kg, kg m, kg m²]."""
+        for j in range(2, self.njoints):
+            self.inertias[j] = spatial_inertia(parameters[:, j - 2])
 
     def _outward(
-        self, q: ca.SX, qd: ca.SX, base: ca.SX, gravity: float
+        self, q: ca.SX, qd: ca.SX, base: Base, gravity: float
     ) -> tuple[list[ca.SX], list[ca.SX], list[ca.SX], list[ca.SX]]:
         """The outward velocity pass shared by RNEA and ABA: per joint the motion transform
         ``X``, the body velocity, the joint velocity ``S q̇``, and the accelerations list with
@@ -108,25 +129,28 @@ class CasadiArmDynamics:
         vel: list[ca.SX] = [ca.SX.zeros(6)] * nj
         vJ: list[ca.SX] = [ca.SX.zeros(6)] * nj
         acc: list[ca.SX] = [ca.SX.zeros(6)] * nj
-        vel[1], acc[1] = self._root(base, gravity)
+        (vx, vy, omega), (ax, ay, omega_dot) = base
+        vel[1] = ca.vertcat(vx, vy, 0, 0, 0, omega)  # the root's body velocity
+        acc[1] = ca.vertcat(ax, ay, gravity, 0, 0, omega_dot)  # gravity: the root accelerating up
         for j in range(2, nj):
             X[j] = self._transform(j, q[j - 2])
             vJ[j] = ca.vertcat(ca.DM.zeros(3), ca.DM(self.axes[j])) * qd[j - 2]
             vel[j] = X[j] @ vel[self.parents[j]] + vJ[j]
         return X, vel, vJ, acc
 
-    def _aba(self, q: ca.SX, qd: ca.SX, base: ca.SX, tau: ca.SX) -> ca.SX:
-        """Articulated-body algorithm (Featherstone) with the root motion prescribed: O(n),
-        no matrix inverse, so the expression stays small for the NMPC's derivatives."""
+    def aba(self, q: ca.SX, qd: ca.SX, velocity: Vec3, acceleration: Vec3, tau: ca.SX) -> ca.SX:
+        """Articulated-body algorithm (Featherstone) with the root's body velocity
+        ``(v_x, v_y, ω)`` and acceleration ``(v̇_x, v̇_y, ω̇)`` prescribed: O(n), no matrix
+        inverse, so the expression stays small for derivatives. Returns ``q̈``."""
         nj = self.njoints
-        X, vel, vJ, acc = self._outward(q, qd, base, self.gravity)
+        X, vel, vJ, acc = self._outward(q, qd, (velocity, acceleration), self.gravity)
         c: list[ca.SX] = [ca.SX.zeros(6)] * nj
         IA: list[ca.SX] = [ca.SX.zeros(6, 6)] * nj
         pA: list[ca.SX] = [ca.SX.zeros(6)] * nj
         for j in range(2, nj):
             c[j] = _motion_cross(vel[j], vJ[j])
-            IA[j] = ca.SX(ca.DM(self.inertias[j]))
-            pA[j] = _force_cross(vel[j], ca.DM(self.inertias[j]) @ vel[j])
+            IA[j] = ca.SX(self.inertias[j])
+            pA[j] = _force_cross(vel[j], self.inertias[j] @ vel[j])
         U: list[ca.SX] = [ca.SX.zeros(6)] * nj
         D: list[ca.SX] = [ca.SX(1)] * nj
         u: list[ca.SX] = [ca.SX(0)] * nj
@@ -150,14 +174,16 @@ class CasadiArmDynamics:
         return ca.vertcat(*qdd)
 
     def _rnea(self, q: ca.SX, qd: ca.SX, qdd: ca.SX, base: ca.SX, gravity: float) -> ca.SX:
-        """Recursive Newton–Euler: arm torques for accelerations ``qdd``."""
+        """Recursive Newton–Euler: arm torques for accelerations ``qdd`` (no slip)."""
         nj = self.njoints
-        X, vel, vJ, acc = self._outward(q, qd, base, gravity)
+        zero = ca.SX(0)
+        root = ((base[0], zero, base[1]), (base[2], zero, base[3]))
+        X, vel, vJ, acc = self._outward(q, qd, root, gravity)
         forces: list[ca.SX] = [ca.SX.zeros(6)] * nj
         for j in range(2, nj):
             S = ca.vertcat(ca.DM.zeros(3), ca.DM(self.axes[j]))
             acc[j] = X[j] @ acc[self.parents[j]] + S * qdd[j - 2] + _motion_cross(vel[j], vJ[j])
-            inertia = ca.DM(self.inertias[j])
+            inertia = self.inertias[j]
             forces[j] = inertia @ acc[j] + _force_cross(vel[j], inertia @ vel[j])
         tau = [ca.SX(0)] * self.n
         for j in range(nj - 1, 1, -1):
