@@ -13,7 +13,7 @@ from typing import Annotated
 import typer
 
 from mmtrack import __version__
-from mmtrack.cli import export, plan, simulate
+from mmtrack.cli import export, plan, simulate, sweep
 from mmtrack.cli.common import Terminated, handle_sigterm
 from mmtrack.cli.console import stderr
 from mmtrack.errors import EXIT_CODES
@@ -37,6 +37,8 @@ for command in (
     plan.generate,
 ):
     app.command()(command)
+app.command()(sweep.sweep)
+app.command(name="sweep-report")(sweep.sweep_report)
 
 
 def _version(value: bool) -> None:

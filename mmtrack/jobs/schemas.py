@@ -22,6 +22,7 @@ from mmtrack.jobs.simulate import SimulateConfig
 from mmtrack.model.robot import RobotConfig
 from mmtrack.plan.generator import GeneratorConfig
 from mmtrack.sim.scenario import Scenario
+from mmtrack.sweep.cases import SweepConfig
 
 SCHEMAS: dict[str, tuple[type[BaseModel], str]] = {
     "plan": (PlanJobConfig, "mmtrack plan config (configs/plan.yaml, --config)"),
@@ -29,6 +30,7 @@ SCHEMAS: dict[str, tuple[type[BaseModel], str]] = {
     "scenario": (Scenario, "mmtrack scenario (configs/scenarios/*.yaml, --scenario)"),
     "robot": (RobotConfig, "mmtrack robot (configs/robots/*.yaml, --robot)"),
     "generate": (GeneratorConfig, "mmtrack generate options (--set)"),
+    "sweep": (SweepConfig, "mmtrack sweep definition (configs/sweeps/*.yaml)"),
 }
 
 

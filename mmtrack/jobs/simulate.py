@@ -170,14 +170,27 @@ def run_simulate(
         robot, reference, plan = job.robot, job.result.reference, job.plan
         plan_source = plan.source
     scenario = load_scenarios([scenario_path(n) for n in scenarios]) if scenarios else Scenario()
+    run = track(robot, reference, cfg, scenario, seed, offset, progress)
+    return SimulateJob(robot, reference, plan, run, digest, cfg, scenario, plan_source)
+
+
+def track(
+    robot: RobotModel,
+    reference: Reference,
+    cfg: SimulateConfig,
+    scenario: Scenario,
+    seed: int = 0,
+    offset: InitialOffset | None = None,
+    progress: Any = None,
+) -> Run:
+    """Track ``reference`` in closed loop under ``scenario`` with the controller of ``cfg``."""
     if cfg.plant.dt > reference.dt + 1e-12:
         raise ConfigError(
             f"plant.dt {cfg.plant.dt} s is longer than the control period {reference.dt} s"
         )
     plant = scenario_plant(robot, scenario, cfg.plant)
     controller = make_controller(robot, cfg, scenario)
-    run = simulate(robot, plant, reference, controller, offset, progress, scenario, seed)
-    return SimulateJob(robot, reference, plan, run, digest, cfg, scenario, plan_source)
+    return simulate(robot, plant, reference, controller, offset, progress, scenario, seed)
 
 
 def _reference_robot(

@@ -1,0 +1,1 @@
+"""Many closed-loop runs: cases, executors (process pool, dask.distributed), results, intervals."""

@@ -1,0 +1,169 @@
+"""``mmtrack sweep``: cases, the Wilson interval, the process pool and a real Dask
+``LocalCluster`` giving the same rows, resume, failing cases, Ctrl-C, the report."""
+
+import json
+import math
+
+import pandas as pd
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+from mmtrack.cli.app import app
+from mmtrack.errors import ConfigError
+from mmtrack.jobs import sweep as sweep_job
+from mmtrack.jobs.sweep import grid_config, run_sweep, sweep_report
+from mmtrack.sweep.cases import expand
+from mmtrack.sweep.report import wilson
+from mmtrack.sweep.results import read_results
+
+from .conftest import TRAJECTORIES
+
+runner = CliRunner()
+PLAN = str(TRAJECTORIES / "straight_pass.yaml")
+TIMING = ("wall_s", "step_median_ms", "step_p95_ms")
+
+
+def test_wilson_interval_known_values():
+    low, high = wilson(5, 10)
+    assert low == pytest.approx(0.2366, abs=1e-4) and high == pytest.approx(0.7634, abs=1e-4)
+    low, high = wilson(120, 120)  # the published >99 % of 120 trials: at best 97 % assured
+    assert high == 1.0 and low == pytest.approx(0.9690, abs=1e-4)
+    assert wilson(0, 0) == (0.0, 1.0)
+
+
+@given(st.integers(1, 10_000).flatmap(lambda n: st.tuples(st.integers(0, n), st.just(n))))
+def test_wilson_interval_contains_the_rate(case):
+    successes, n = case
+    low, high = wilson(successes, n)
+    assert 0.0 <= low <= successes / n <= high <= 1.0
+    assert (low == 0.0) == (successes == 0) and (high == 1.0) == (successes == n)
+
+
+def test_grid_and_case_ids(tmp_path):
+    plan = tmp_path / "p.yaml"
+    plan.write_bytes((TRAJECTORIES / "straight_pass.yaml").read_bytes())
+    cfg = grid_config(
+        [str(plan)],
+        ["nominal", "payload"],
+        ["ltv_mpc", "classical"],
+        "3:6",
+        ["mpc.horizon=20,40"],
+        None,
+    )
+    cases = expand(cfg, tmp_path)
+    assert len(cases) == 2 * 2 * 2 * 3
+    ids = {c.case_id for c in cases}
+    assert len(ids) == len(cases)  # every case its own id
+    assert ids == {c.case_id for c in expand(cfg, tmp_path)}  # the same on every expansion
+    plan.write_text(plan.read_text() + "\n# another plan\n")
+    assert not ids & {c.case_id for c in expand(cfg, tmp_path)}  # the plan's content counts
+    with pytest.raises(ConfigError, match="--seeds"):
+        grid_config([str(plan)], [], [], "10", [], None)
+    with pytest.raises(ConfigError, match="seeds"):
+        grid_config([str(plan)], [], [], "5:5", [], None)
+
+
+def _rows(path):
+    return pd.read_parquet(path).drop(columns=list(TIMING))
+
+
+def test_pool_and_dask_local_cluster_give_the_same_rows(tmp_path):
+    cfg = grid_config([PLAN], ["nominal", "part_offset"], ["ltv_mpc"], "0:2", [], None)
+    pool = run_sweep(cfg, tmp_path, tmp_path / "pool.parquet", jobs=2)
+    dask = run_sweep(cfg, tmp_path, tmp_path / "dask.parquet", jobs=2, scheduler="local")
+    assert pool.ran == dask.ran == 4 and dask.workers == 2
+    pd.testing.assert_frame_equal(
+        _rows(tmp_path / "pool.parquet"), _rows(tmp_path / "dask.parquet")
+    )
+    frame = pd.read_parquet(tmp_path / "pool.parquet")  # readable by pandas in one line
+    assert list(frame["status"]) == ["ok"] * 4 and frame["success"].all()
+    nominal = frame[frame["scenario"] == "nominal"]
+    assert (nominal["ee_rms_mm"] < 0.1).all() and frame["grasp_error_mm"].notna().all()
+    # the part offset is drawn from the seed: the seeds differ there, not nominally
+    offset = frame[frame["scenario"] == "part_offset"]["grasp_error_mm"]
+    assert offset.iloc[0] != offset.iloc[1]
+
+
+def test_resume_skips_done_cases_and_failures_are_rows(tmp_path):
+    out = tmp_path / "r.parquet"
+    settings = ["plant.dt=0.001,0.5"]  # 0.5 s: longer than the control period, refused
+    cfg = grid_config([PLAN], [], [], "0:1", settings, None)
+    first = run_sweep(cfg, tmp_path, out, jobs=2)
+    assert first.ran == 2
+    statuses = {r["setting"]: (r["status"], r["message"]) for r in read_results(out)}
+    assert statuses["plant.dt=0.001"][0] == "ok"
+    status, message = statuses["plant.dt=0.5"]
+    assert status == "error" and "longer than the control period" in message
+    again = run_sweep(cfg, tmp_path, out, jobs=1)
+    assert again.ran == 0 and again.skipped == 2 and len(again.rows) == 2
+    more = run_sweep(grid_config([PLAN], [], [], "0:2", settings, None), tmp_path, out, jobs=1)
+    assert more.ran == 2 and more.skipped == 2 and len(read_results(out)) == 4
+
+
+def test_interrupt_keeps_every_finished_row(tmp_path, monkeypatch):
+    class Interrupted:
+        workers = 1
+
+        def run(self, function, cases):
+            yield {**function(cases[0])}
+            raise KeyboardInterrupt
+
+        def close(self, cancel=False):
+            self.cancelled = cancel
+
+    monkeypatch.setattr(sweep_job, "executor", lambda jobs, scheduler: Interrupted())
+    out = tmp_path / "r.parquet"
+    cfg = grid_config([PLAN], [], [], "0:3", [], None)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(cfg, tmp_path, out)
+    rows = read_results(out)
+    assert len(rows) == 1 and rows[0]["status"] == "ok"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".mmtrack-")]
+
+
+def test_report_groups_rates_and_tails(tmp_path):
+    out = tmp_path / "r.parquet"
+    run_sweep(grid_config([PLAN], ["nominal"], [], "0:2", [], None), tmp_path, out, jobs=2)
+    (group,) = sweep_report(out)
+    assert group["cases"] == 2 and group["success_rate"] == 1.0
+    assert group["interval_95"] == pytest.approx(wilson(2, 2))
+    assert group["grasp_error_mm"]["max"] < 0.1 and group["failures"] == {}
+    assert math.isfinite(group["ee_rms_mm"]["p99"])
+
+
+def test_sweep_cli(tmp_path):
+    out = tmp_path / "r.parquet"
+    args = ["sweep", PLAN, "--seeds", "0:1", "-o", str(out), "--json", "-q", "--jobs", "1"]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.stdout)["ran"] == 1
+    report = runner.invoke(app, ["sweep-report", str(out), "--json"])
+    assert report.exit_code == 0, report.output
+    assert json.loads(report.stdout)["groups"][0]["successes"] == 1
+    assert "Wilson" in report.stderr
+    # a file that is not a results file is never overwritten: exit 3, untouched
+    other = tmp_path / "notes.parquet"
+    other.write_text("my notes")
+    result = runner.invoke(app, ["sweep", PLAN, "--seeds", "0:1", "-o", str(other), "-q"])
+    assert result.exit_code == 3 and "not a readable sweep results file" in result.stderr
+    assert other.read_text() == "my notes" and "Traceback" not in result.output
+    result = runner.invoke(app, ["sweep", PLAN, "--seeds", "x", "-o", str(out)])
+    assert result.exit_code == 3 and "--seeds must be START:STOP" in result.stderr
+    result = runner.invoke(app, ["sweep-report", str(tmp_path / "missing.parquet")])
+    assert result.exit_code == 3 and "no such results file" in result.stderr
+
+
+def test_sweep_definition_file(tmp_path):
+    definition = tmp_path / "sweep.yaml"
+    definition.write_text(
+        f"plans: [{PLAN}]\nscenarios: [nominal]\ncontrollers: [ltv_mpc]\nseeds: [0, 1]\n"
+    )
+    out = tmp_path / "r.parquet"
+    result = runner.invoke(app, ["sweep", str(definition), "-o", str(out), "-q", "--jobs", "1"])
+    assert result.exit_code == 0, result.output
+    assert len(read_results(out)) == 1
+    definition.write_text(f"plans: [{PLAN}]\nseed: [0, 1]\n")  # unknown key
+    result = runner.invoke(app, ["sweep", str(definition), "-o", str(out), "-q"])
+    assert result.exit_code == 3 and "seed" in result.stderr
