@@ -32,7 +32,11 @@ def export(
     ] = "summary",
     fmt: Annotated[
         str | None,
-        typer.Option("--format", help="hdf5 | csv | json | ros (default: json, or from -o suffix)"),
+        typer.Option(
+            "--format",
+            help="hdf5 | csv | json | ros | rosbag2 (a bag folder, MCAP; default: json, or "
+            "from -o suffix)",
+        ),
     ] = None,
     rate: Annotated[
         float | None,
@@ -45,12 +49,18 @@ def export(
 
     def job() -> None:
         from mmtrack.io.hdf5 import write_export
-        from mmtrack.jobs.export import FORMATS, hdf5_payload, load_run, render_text
+        from mmtrack.jobs.export import FORMATS, hdf5_payload, load_run, render_text, write_rosbag
 
         suffix = Path(output).suffix.lower() if output != "-" else ""
         chosen = output_format(output, fmt, _EXPORT_SUFFIXES, "json")
         if chosen not in FORMATS:
             raise UsageError(f"--format must be one of {', '.join(FORMATS)}, got {chosen!r}")
+        if chosen == "rosbag2":
+            if output == "-":
+                raise UsageError("--format rosbag2 writes a bag folder: give -o DIR")
+            source, data = read_binary_input(run_file)
+            write_rosbag(load_run(source, data), source, Path(output), force)
+            return
         check_output(output, False, force, binary=chosen == "hdf5")
         source, data = read_binary_input(run_file)
         run = load_run(source, data)

@@ -16,7 +16,7 @@ from mmtrack.report.tables import Table, command_table, error_table, resample, r
 from mmtrack.report.writers import table_csv, table_dict, to_json
 
 WHAT = ("commands", "errors", "summary", "all")
-FORMATS = ("hdf5", "csv", "json", "ros")
+FORMATS = ("hdf5", "csv", "json", "ros", "rosbag2")
 
 
 def load_run(source: str, data: bytes | None = None) -> RunData:
@@ -68,6 +68,17 @@ def render_text(run: RunData, what: str, fmt: str, rate: float | None, suffix: s
             return yaml.dump(doc, Dumper=dumper, sort_keys=False)
         return to_json(doc)
     raise UsageError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+
+
+def write_rosbag(run: RunData, source: str, folder: Path, overwrite: bool) -> int:
+    """The run as a rosbag2 folder (MCAP, :mod:`mmtrack.report.rosbag`); messages written."""
+    from mmtrack.model.robot_file import robot_from_record
+    from mmtrack.report.rosbag import write_bag
+
+    robot = robot_from_record(run.meta, source)
+    if robot is None:
+        raise InputError(f"{source}: the run file records no robot (written before 0.3)")
+    return write_bag(robot, run, folder, overwrite)
 
 
 def hdf5_payload(

@@ -1,0 +1,238 @@
+"""A run as a ROS 2 bag (rosbag2, MCAP storage), through ``rosbags`` (the one module that
+imports it): what Foxglove, ``ros2 bag play`` and RViz read.
+
+Topics (stamps: the run's time from 0, in the header and as the bag's log time):
+
+- ``/joint_states`` ``sensor_msgs/JointState``: measured positions [rad], velocities
+  [rad/s] and the applied torques as efforts [N m];
+- ``/joint_trajectory`` ``trajectory_msgs/JointTrajectory``: the controller's set-point for
+  the next period (positions, velocities, torques; ``time_from_start`` one period);
+- ``/cmd_vel`` ``geometry_msgs/Twist``: the base command (``linear.x`` [m/s],
+  ``angular.z`` [rad/s]);
+- ``/tf`` ``tf2_msgs/TFMessage``: ``world → base_link`` and ``base_link → <ee frame>``
+  measured, ``world → base_link_reference`` and ``base_link_reference →
+  <ee frame>_reference`` of the reference;
+- ``/obstacles`` ``visualization_msgs/MarkerArray``: every obstacle present, from when it
+  appears (in ``world``);
+- ``/tracking_error`` ``std_msgs/Float64MultiArray``: the error series, the names and
+  units in the layout's dimension labels.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from mmtrack.config import from_dict
+from mmtrack.errors import IOFailure
+from mmtrack.model.collision import Obstacle
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import StateLayout
+from mmtrack.report.run import RunData
+from mmtrack.sim.metrics import ERROR_NAMES, ERROR_UNITS
+
+TYPESTORE = get_typestore(Stores.ROS2_HUMBLE)
+T = TYPESTORE.types
+TOPICS = {
+    "/joint_states": "sensor_msgs/msg/JointState",
+    "/joint_trajectory": "trajectory_msgs/msg/JointTrajectory",
+    "/cmd_vel": "geometry_msgs/msg/Twist",
+    "/tf": "tf2_msgs/msg/TFMessage",
+    "/obstacles": "visualization_msgs/msg/MarkerArray",
+    "/tracking_error": "std_msgs/msg/Float64MultiArray",
+}
+WORLD, BASE = "world", "base_link"
+
+
+def _time(t: float) -> Any:
+    ns = round(t * 1e9)
+    return T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
+
+
+def _header(t: float, frame: str = "") -> Any:
+    return T["std_msgs/msg/Header"](stamp=_time(t), frame_id=frame)
+
+
+def _transform(t: float, parent: str, child: str, xyz: Any, quat: Any) -> Any:
+    V3, Q = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Quaternion"]
+    return T["geometry_msgs/msg/TransformStamped"](
+        header=_header(t, parent),
+        child_frame_id=child,
+        transform=T["geometry_msgs/msg/Transform"](
+            translation=V3(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2])),
+            rotation=Q(x=float(quat[0]), y=float(quat[1]), z=float(quat[2]), w=float(quat[3])),
+        ),
+    )
+
+
+def _yaw(theta: float) -> tuple[float, float, float, float]:
+    return (0.0, 0.0, math.sin(theta / 2), math.cos(theta / 2))
+
+
+def _ee_in_base(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    pose = robot.ee_pose(np.zeros(3), q)
+    x, y, z, w = _quaternion(pose.rotation)
+    return pose.translation.copy(), np.array([x, y, z, w])
+
+
+def _quaternion(R: np.ndarray) -> tuple[float, float, float, float]:
+    import pinocchio as pin
+
+    q = pin.Quaternion(R)
+    return float(q.x), float(q.y), float(q.z), float(q.w)
+
+
+def _tf(robot: RobotModel, run: RunData, k: int, ee: str) -> Any:
+    L = StateLayout(robot.n_arm)
+    t, x, ref = float(run.data["t"][k]), run.data["state"][k], run.reference
+    j = min(k, len(ref.t) - 1)
+    transforms = []
+    for suffix, pose, q in (("", x[L.pose], x[L.q]), ("_reference", ref.base[j], ref.q[j])):
+        base = BASE + suffix
+        transforms.append(_transform(t, WORLD, base, (pose[0], pose[1], 0.0), _yaw(pose[2])))
+        xyz, quat = _ee_in_base(robot, q)
+        transforms.append(_transform(t, base, ee + suffix, xyz, quat))
+    return T["tf2_msgs/msg/TFMessage"](transforms=transforms)
+
+
+def _marker(t: float, index: int, obstacle: Obstacle, elapsed: float) -> Any:
+    M: Any = T["visualization_msgs/msg/Marker"]
+    position = np.asarray(obstacle.position) + elapsed * np.asarray(obstacle.velocity)
+    scale: tuple[float, ...]
+    if obstacle.shape == "sphere":
+        kind, scale = M.SPHERE, (2 * obstacle.radius,) * 3
+    elif obstacle.shape == "cylinder":  # the marker's origin is its centre, ours the base's
+        kind, scale = M.CYLINDER, (2 * obstacle.radius, 2 * obstacle.radius, obstacle.height)
+        position = position + np.array([0.0, 0.0, obstacle.height / 2])
+    else:
+        kind, scale = M.CUBE, tuple(obstacle.size)
+    V3, P = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Point"]
+    pose = T["geometry_msgs/msg/Pose"](
+        position=P(x=float(position[0]), y=float(position[1]), z=float(position[2])),
+        orientation=T["geometry_msgs/msg/Quaternion"](*_yaw(obstacle.yaw)),
+    )
+    return M(
+        header=_header(t, WORLD), ns=obstacle.name, id=index, type=kind, action=M.ADD,
+        pose=pose, scale=V3(x=float(scale[0]), y=float(scale[1]), z=float(scale[2])),
+        color=T["std_msgs/msg/ColorRGBA"](r=0.9, g=0.3, b=0.2, a=0.7),
+        lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0), frame_locked=False,
+        points=[], colors=[], texture_resource="", texture=T["sensor_msgs/msg/CompressedImage"](
+            header=_header(t), format="", data=np.zeros(0, dtype=np.uint8)
+        ), uv_coordinates=[], text="", mesh_resource="",
+        mesh_file=T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, dtype=np.uint8)),
+        mesh_use_embedded_materials=False,
+    )  # fmt: skip
+
+
+def run_obstacles(run: RunData) -> list[Obstacle]:
+    """The obstacles of the run's scenario (from the run file's metadata)."""
+    scenario = run.meta.get("scenario") or {}
+    return [from_dict(Obstacle, o, "scenario.obstacles") for o in scenario.get("obstacles", [])]
+
+
+def _messages(robot: RobotModel, run: RunData) -> Iterator[tuple[str, float, Any]]:
+    L = StateLayout(robot.n_arm)
+    d, joints, dt = run.data, list(robot.joint_names), run.reference.dt
+    ee = robot.config.ee_frame
+    obstacles = run_obstacles(run)
+    labels = ",".join(f"{n} [{u}]" for n, u in zip(ERROR_NAMES, ERROR_UNITS))
+    layout = T["std_msgs/msg/MultiArrayLayout"](
+        dim=[T["std_msgs/msg/MultiArrayDimension"](label=labels, size=len(ERROR_NAMES), stride=len(ERROR_NAMES))],
+        data_offset=0,
+    )  # fmt: skip
+    for k, t in enumerate(d["t"].tolist()):
+        x, u = d["state"][k], d["command"][k]
+        tau = u[L.tau].astype(float)
+        yield "/joint_states", t, T["sensor_msgs/msg/JointState"](
+            header=_header(t), name=joints, position=x[L.q].astype(float),
+            velocity=x[L.qd].astype(float), effort=tau,
+        )  # fmt: skip
+        point = T["trajectory_msgs/msg/JointTrajectoryPoint"](
+            positions=d["joint_position_setpoint"][k].astype(float),
+            velocities=d["joint_velocity_setpoint"][k].astype(float),
+            accelerations=np.zeros(0), effort=tau,
+            time_from_start=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=round(dt * 1e9)),
+        )  # fmt: skip
+        yield (
+            "/joint_trajectory",
+            t,
+            T["trajectory_msgs/msg/JointTrajectory"](
+                header=_header(t), joint_names=joints, points=[point]
+            ),
+        )
+        v, omega = d["base_twist_cmd"][k]
+        V3 = T["geometry_msgs/msg/Vector3"]
+        yield (
+            "/cmd_vel",
+            t,
+            T["geometry_msgs/msg/Twist"](
+                linear=V3(x=float(v), y=0.0, z=0.0), angular=V3(x=0.0, y=0.0, z=float(omega))
+            ),
+        )
+        yield "/tf", t, _tf(robot, run, k, ee)
+        present = [(i, o) for i, o in enumerate(obstacles) if o.appears_at <= t + 1e-9]
+        if present:
+            markers = [_marker(t, i, o, t - o.appears_at) for i, o in present]
+            yield "/obstacles", t, T["visualization_msgs/msg/MarkerArray"](markers=markers)
+        yield (
+            "/tracking_error",
+            t,
+            T["std_msgs/msg/Float64MultiArray"](layout=layout, data=d["errors"][k].astype(float)),
+        )
+
+
+def write_bag(robot: RobotModel, run: RunData, folder: Path, overwrite: bool = False) -> int:
+    """Write ``run`` as a rosbag2 folder (MCAP) at ``folder``; the number of messages.
+
+    The bag is written next to ``folder`` and renamed into place: no partial bag is ever
+    left under the name. An existing ``folder`` is replaced only with ``overwrite`` and
+    only if it is a rosbag2 folder (``metadata.yaml``, no sub-folders)."""
+    if folder.exists() or folder.is_symlink():
+        _check_replaceable(folder, overwrite)
+    parent = folder.resolve().parent
+    try:
+        scratch = Path(tempfile.mkdtemp(prefix=".mmtrack-bag-", dir=parent))
+    except OSError as exc:
+        raise IOFailure(f"{folder}: cannot write here ({exc.strerror})") from exc
+    staged = scratch / folder.name
+    try:
+        count = _write(robot, run, staged)
+        if folder.exists():
+            shutil.rmtree(folder)
+        staged.rename(folder)
+    except OSError as exc:
+        raise IOFailure(f"{folder}: write failed ({exc.strerror or exc})") from exc
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    return count
+
+
+def _write(robot: RobotModel, run: RunData, staged: Path) -> int:
+    count = 0
+    with Writer(staged, version=8, storage_plugin=StoragePlugin.MCAP) as writer:
+        connections = {
+            topic: writer.add_connection(topic, msgtype, typestore=TYPESTORE)
+            for topic, msgtype in TOPICS.items()
+        }
+        for topic, t, message in _messages(robot, run):
+            data = TYPESTORE.serialize_cdr(message, TOPICS[topic])
+            writer.write(connections[topic], round(t * 1e9), data)
+            count += 1
+    return count
+
+
+def _check_replaceable(folder: Path, overwrite: bool) -> None:
+    if not overwrite:
+        raise IOFailure(f"{folder} exists: pass --force to replace it")
+    if folder.is_symlink() or not folder.is_dir():
+        raise IOFailure(f"{folder}: not a folder (a bag is a folder); refusing to replace it")
+    if not (folder / "metadata.yaml").is_file() or any(p.is_dir() for p in folder.iterdir()):
+        raise IOFailure(f"{folder}: not a rosbag2 folder; refusing to replace it")
