@@ -143,6 +143,12 @@ def test_sweep_cli(tmp_path):
     assert report.exit_code == 0, report.output
     assert json.loads(report.stdout)["groups"][0]["successes"] == 1
     assert "Wilson" in report.stderr
+    png = tmp_path / "sweep.png"
+    drawn = runner.invoke(app, ["sweep-report", str(out), "--plot", str(png)])
+    assert drawn.exit_code == 0, drawn.output
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    again = runner.invoke(app, ["sweep-report", str(out), "--plot", str(png)])
+    assert again.exit_code == 5 and "--force" in again.stderr  # never overwritten silently
     # a file that is not a results file is never overwritten: exit 3, untouched
     other = tmp_path / "notes.parquet"
     other.write_text("my notes")

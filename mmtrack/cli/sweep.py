@@ -116,15 +116,24 @@ def sweep_report(
         str | None, typer.Option("-o", "--output", help="Write the JSON report here")
     ] = None,
     json_output: JsonOption = False,
-    force: Annotated[bool, typer.Option("--force", help="Overwrite the output")] = False,
+    plot: Annotated[
+        Path | None,
+        typer.Option("--plot", help="PNG: grasp-error CDF and success rates (needs [plot])"),
+    ] = None,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite the outputs")] = False,
 ) -> None:
     """Success rate (95 % Wilson interval) and tails of every group of a sweep."""
 
     def job() -> None:
         from mmtrack.jobs.sweep import sweep_report as report
+        from mmtrack.sweep.results import read_results
 
         groups = report(results)
         _print_table(groups)
+        if plot is not None:
+            from mmtrack.report.plots import write_sweep_figure
+
+            write_sweep_figure(groups, read_results(results), plot, force)
         text = json.dumps({"schema": "mmtrack-sweep-report/1", "groups": groups}, indent=1)
         if output is not None:
             write_text(output, text + "\n", force)

@@ -1,8 +1,10 @@
-"""PNG plots of a run (the only module that imports matplotlib; ``pip install 'mmtrack[plot]'``)."""
+"""PNG plots of a run and of a sweep (the only module that imports matplotlib;
+``pip install 'mmtrack[plot]'``)."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -166,3 +168,46 @@ def write_report(run: RunData, folder: Path, overwrite: bool = False) -> list[Pa
             fig.savefig(tmp, dpi=100, format="png")
         plt.close(fig)
     return targets
+
+
+def write_sweep_figure(
+    groups: list[dict[str, Any]], rows: list[dict[str, Any]], path: Path, overwrite: bool
+) -> None:
+    """One PNG: the CDF of the grasp error per group (left) and each group's success rate
+    with its 95 % Wilson interval (right)."""
+    plt = _pyplot()
+    check_target(path, overwrite)
+    fig, (cdf, rates) = plt.subplots(1, 2, figsize=(13, max(4.0, 0.5 * len(groups) + 2)))
+    keys = ("plan", "scenario", "controller", "setting")
+    labels = [" · ".join(str(g[k]) for k in keys if g[k]) for g in groups]
+    for group, label in zip(groups, labels):
+        errors = np.sort(
+            [
+                r["grasp_error_mm"]
+                for r in rows
+                if all(r[k] == group[k] for k in keys) and np.isfinite(r["grasp_error_mm"])
+            ]
+        )
+        if errors.size:
+            cdf.step(errors, np.arange(1, errors.size + 1) / errors.size, where="post", label=label)
+    cdf.set_xlabel("grasp error to the true part, max over the window [mm]")
+    cdf.set_ylabel("fraction of seeds")
+    cdf.grid(alpha=0.3)
+    if any(cdf.get_lines()):
+        cdf.legend(fontsize=7)
+    y = np.arange(len(groups))
+    rate = np.array([100 * g["success_rate"] for g in groups])
+    low = np.array([100 * g["interval_95"][0] for g in groups])
+    high = np.array([100 * g["interval_95"][1] for g in groups])
+    rates.errorbar(rate, y, xerr=[rate - low, high - rate], fmt="o", capsize=4)
+    rates.set_yticks(
+        y, [f"{label} (n = {g['cases']})" for label, g in zip(labels, groups)], fontsize=7
+    )
+    rates.invert_yaxis()  # the groups top-down, as the table lists them
+    rates.set_xlim(-2, 102)
+    rates.set_xlabel("success rate [%] with its 95 % Wilson interval")
+    rates.grid(alpha=0.3)
+    fig.tight_layout()
+    with atomic_path(path, overwrite) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
