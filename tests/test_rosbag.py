@@ -11,6 +11,7 @@ from mmtrack.cli.app import app
 from mmtrack.jobs.export import load_run
 from mmtrack.model.robot_file import robot_from_record
 from mmtrack.model.state import StateLayout
+from mmtrack.report.rosbag import run_obstacles
 
 from .conftest import TRAJECTORIES
 
@@ -96,7 +97,10 @@ def test_bag_round_trip_equals_the_run(obstacle_run, tmp_path):
     np.testing.assert_allclose(rebuilt, world_ee, atol=1e-9)
     # the post: from when it appears (7 s), where the scenario puts it
     markers = topics["/obstacles"]
-    assert markers[0][0] == round(7.0 * 1e9) and len(markers) == int((t >= 7.0 - 1e-9).sum())
+    appears = run_obstacles(run)[0].appears_at  # placed on the plan: about 7.1 s here
+    assert 6.9 < appears < 7.2 and run_obstacles(run)[0].anchor is None
+    present = t >= appears - 1e-9
+    assert markers[0][0] == ns[present][0] and len(markers) == int(present.sum())
     post = markers[0][1].markers[0]
     assert post.ns == "post" and post.header.frame_id == "world"
 

@@ -10,16 +10,41 @@ gradient of the distance with respect to the centre.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Self
+from typing import Annotated, Self
 
 import numpy as np
 import pinocchio as pin
-from pydantic import model_validator
+from pydantic import Field, model_validator
 
 from mmtrack.config import ConfigModel
 from mmtrack.model.robot import RobotModel
 
 SHAPES = ("sphere", "cylinder", "box")
+ANCHORS = ("path", "grasp")
+
+
+class Anchor(ConfigModel):
+    """An obstacle placed relative to the plan instead of in world coordinates, so that a
+    scenario means the same on every plan (placed by :meth:`Scenario.placed`).
+
+    ``frame: path``: at ``arc_length`` [m] along the reference's base path (negative: from
+    its end), ``offset`` = (along, left, up) [m] in the path's frame there; it appears
+    ``lead_time`` [s] before the reference base reaches that point. ``frame: grasp``: at the
+    part (the end effector where the grasp window starts), ``offset`` = (forward, left, up)
+    [m] in the base's heading frame then; it appears ``lead_time`` before the grasp window
+    starts. A box's ``yaw`` is relative to the frame's heading.
+    """
+
+    frame: str = "path"
+    arc_length: float = 0.0
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    lead_time: Annotated[float, Field(ge=0.0)] = 1.5
+
+    @model_validator(mode="after")
+    def _check(self) -> Self:
+        if self.frame not in ANCHORS:
+            raise ValueError(f"anchor frame must be one of {', '.join(ANCHORS)}")
+        return self
 
 
 class Obstacle(ConfigModel):
@@ -39,6 +64,7 @@ class Obstacle(ConfigModel):
     yaw: float = 0.0
     velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     appears_at: float = 0.0
+    anchor: Anchor | None = None  # relative to the plan: replaces position and appears_at
 
     @model_validator(mode="after")
     def _check(self) -> Self:

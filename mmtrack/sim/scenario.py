@@ -12,11 +12,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Any, Self
 
+import numpy as np
 from pydantic import Field, model_validator
 
 from mmtrack.config import ConfigModel, NonNegative, Positive, from_dict, load_yaml
 from mmtrack.errors import ConfigError
 from mmtrack.model.collision import Obstacle
+from mmtrack.model.trajectory import Reference
 
 
 class PartOffset(ConfigModel):
@@ -80,6 +82,14 @@ class Scenario(ConfigModel):
     link_inertia_scale: float = 1.0
     plans: tuple[str, ...] = ()  # plans the scenario's world positions are laid out for
 
+    def placed(self, reference: Reference) -> Scenario:
+        """The scenario with every anchored obstacle placed on ``reference`` (world
+        position, heading and appearance time; the anchor dropped)."""
+        if not any(o.anchor is not None for o in self.obstacles):
+            return self
+        obstacles = tuple(place(o, reference) for o in self.obstacles)
+        return self.model_copy(update={"obstacles": obstacles})
+
     @model_validator(mode="after")
     def _check(self) -> Self:
         if not 0 <= self.delay_periods <= 1000:
@@ -87,6 +97,49 @@ class Scenario(ConfigModel):
         if self.link_mass_scale <= 0 or self.link_inertia_scale <= 0:
             raise ValueError("link mass and inertia scales must be positive")
         return self
+
+
+def place(obstacle: Obstacle, reference: Reference) -> Obstacle:
+    """``obstacle`` in world coordinates on ``reference`` (unchanged without an anchor)."""
+    anchor = obstacle.anchor
+    if anchor is None:
+        return obstacle
+    if anchor.frame == "grasp":
+        if reference.grasp_window is None:
+            raise ConfigError(
+                f"obstacle {obstacle.name!r} is anchored at the grasp: the plan has none"
+            )
+        t_ref = reference.grasp_window[0]
+        k = min(int(np.searchsorted(reference.t, t_ref)), len(reference.t) - 1)
+        origin, heading = reference.ee[k, :3], float(reference.base[k, 2])
+    else:
+        xy = reference.base[:, :2]
+        arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))))
+        s = anchor.arc_length if anchor.arc_length >= 0 else arc[-1] + anchor.arc_length
+        if not 0.0 <= s <= arc[-1]:
+            raise ConfigError(
+                f"obstacle {obstacle.name!r}: arc_length {anchor.arc_length} m is off the "
+                f"base path ({arc[-1]:.2f} m long)"
+            )
+        k = min(int(np.searchsorted(arc, s)), len(arc) - 1)
+        heading = float(reference.base[k, 2])
+        origin = np.array([np.interp(s, arc, xy[:, 0]), np.interp(s, arc, xy[:, 1]), 0.0])
+        t_ref = float(np.interp(s, arc, reference.t))
+    c, s_ = np.cos(heading), np.sin(heading)
+    along, left, up = anchor.offset
+    position = (
+        origin[0] + c * along - s_ * left,
+        origin[1] + s_ * along + c * left,
+        origin[2] + up,
+    )
+    return obstacle.model_copy(
+        update={
+            "position": tuple(float(v) for v in position),
+            "yaw": obstacle.yaw + heading,
+            "appears_at": max(0.0, t_ref - anchor.lead_time),
+            "anchor": None,
+        }
+    )
 
 
 def load_scenarios(paths: list[Path]) -> Scenario:

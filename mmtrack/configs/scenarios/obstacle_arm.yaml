@@ -1,8 +1,8 @@
 # yaml-language-server: $schema=../schemas/scenario.schema.json
 # Something enters the arm's workspace near the pick station (a hanging lamp, a person's arm)
-# while the arm swings out to the part (straight_pass and pick_and_place plans).
+# while the arm swings out to the part: 0.65 m before, 0.18 m right of and 0.32 m above the part
+# (in the base's heading frame when the grasp starts), 3.66 s before the grasp (any plan).
 # Expected: no collision, clearance >= the safety margin, the grasp still succeeds.
 name: obstacle_arm
-plans: [straight_pass, pick_and_place]   # obstacle positions are laid out for these plans
 obstacles:
-  - {name: lamp, shape: sphere, position: [2.05, 0.42, 1.12], radius: 0.06, appears_at: 1.5}
+  - {name: lamp, shape: sphere, radius: 0.06, anchor: {frame: grasp, offset: [-0.65, -0.18, 0.32], lead_time: 3.66}}

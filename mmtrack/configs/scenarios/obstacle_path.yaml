@@ -1,8 +1,8 @@
 # yaml-language-server: $schema=../schemas/scenario.schema.json
-# A post appears next to the base path 1.5 s before the base reaches it (for the straight_pass
-# and pick_and_place plans: the base drives along y = 0). The base swerves and comes back.
+# A post appears 0.5 m left of the base path, 4.2 m along it, 2.34 s before the reference base
+# reaches it (placed on whatever plan runs: on straight_pass at (4.2, 0.5) at 7.0 s). The base
+# swerves and comes back.
 # Expected: no collision, clearance >= the 0.10 m safety margin.
 name: obstacle_path
-plans: [straight_pass, pick_and_place]   # obstacle positions are laid out for these plans
 obstacles:
-  - {name: post, shape: cylinder, position: [4.2, 0.5, 0.0], radius: 0.15, height: 1.5, appears_at: 7.0}
+  - {name: post, shape: cylinder, radius: 0.15, height: 1.5, anchor: {frame: path, arc_length: 4.2, offset: [0.0, 0.5, 0.0], lead_time: 2.34}}

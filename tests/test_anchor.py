@@ -1,0 +1,63 @@
+"""Obstacles anchored to the plan: placed on any reference, the same scenario on every plan."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mmtrack.errors import ConfigError
+from mmtrack.jobs.simulate import scenario_path
+from mmtrack.model.collision import Anchor, Obstacle
+from mmtrack.sim.scenario import load_scenarios, place
+
+
+def arc_lengths(reference):
+    xy = reference.base[:, :2]
+    return np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))))
+
+
+def test_shipped_obstacles_land_where_they_were_laid_out(shipped_reference):
+    """On straight_pass the anchors give the world positions the scenarios had before."""
+    scenario = load_scenarios([scenario_path("everything")]).placed(
+        shipped_reference("straight_pass.yaml")
+    )
+    post, lamp = scenario.obstacles
+    assert post.anchor is None and lamp.anchor is None
+    np.testing.assert_allclose(post.position, (4.2, 0.5, 0.0), atol=2e-3)
+    assert post.appears_at == pytest.approx(7.0, abs=0.02)
+    np.testing.assert_allclose(lamp.position, (2.05, 0.42, 1.12), atol=2e-3)
+    assert lamp.appears_at == pytest.approx(1.5, abs=0.02)
+
+
+def test_path_anchor_on_a_curve(shipped_reference):
+    ref = shipped_reference("curved_pass.yaml")
+    arc = arc_lengths(ref)
+    anchor = Anchor(frame="path", arc_length=4.2, offset=(0.3, 0.5, 0.2), lead_time=1.0)
+    placed = place(Obstacle(name="p", anchor=anchor, yaw=0.1), ref)
+    k = int(np.searchsorted(arc, 4.2))
+    x, y, theta = ref.base[k]
+    forward, left = (
+        np.array([np.cos(theta), np.sin(theta)]),
+        np.array([-np.sin(theta), np.cos(theta)]),
+    )
+    d = np.array(placed.position[:2]) - (x, y)
+    assert d @ forward == pytest.approx(0.3, abs=0.02) and d @ left == pytest.approx(0.5, abs=0.02)
+    assert placed.position[2] == pytest.approx(0.2)
+    assert placed.yaw == pytest.approx(0.1 + theta, abs=0.01)
+    assert placed.appears_at == pytest.approx(np.interp(4.2, arc, ref.t) - 1.0)
+    from_end = place(Obstacle(anchor=Anchor(arc_length=-1.0)), ref)
+    end = place(Obstacle(anchor=Anchor(arc_length=arc[-1] - 1.0)), ref)
+    assert from_end.position == end.position
+    early = place(Obstacle(anchor=Anchor(arc_length=0.1, lead_time=100.0)), ref)
+    assert early.appears_at == 0.0  # never before the run starts
+
+
+def test_anchor_errors(shipped_reference):
+    ref = shipped_reference("straight_pass.yaml")
+    with pytest.raises(ConfigError, match="off the base path"):
+        place(Obstacle(name="far", anchor=Anchor(arc_length=99.0)), ref)
+    no_grasp = dataclasses.replace(ref, grasp_window=None)
+    with pytest.raises(ConfigError, match="anchored at the grasp"):
+        place(Obstacle(anchor=Anchor(frame="grasp")), no_grasp)
+    with pytest.raises(ValueError, match="anchor frame"):
+        Anchor(frame="station")
