@@ -170,7 +170,7 @@ def run_simulate(
         robot, reference, plan = job.robot, job.result.reference, job.plan
         plan_source = plan.source
     scenario = load_scenarios([scenario_path(n) for n in scenarios]) if scenarios else Scenario()
-    scenario = scenario.placed(reference)
+    scenario = scenario.sampled(seed).placed(reference)
     run = track(robot, reference, cfg, scenario, seed, offset, progress)
     return SimulateJob(robot, reference, plan, run, digest, cfg, scenario, plan_source)
 

@@ -65,6 +65,7 @@ class Obstacle(ConfigModel):
     velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     appears_at: float = 0.0
     anchor: Anchor | None = None  # relative to the plan: replaces position and appears_at
+    present: bool = True  # false: left out of the run (drawn per seed with scenario.vary)
 
     @model_validator(mode="after")
     def _check(self) -> Self:

@@ -91,14 +91,15 @@ def simulate(
     """Track ``reference`` with ``controller`` on ``plant`` from the (offset) initial state.
 
     With a ``scenario`` (build ``plant`` with :func:`mmtrack.sim.runtime.scenario_plant`),
-    its events, noise and delay apply (its anchored obstacles placed on ``reference``);
-    every random draw comes from ``seed``.
+    its events, noise and delay apply (its ``vary`` parameters drawn for ``seed``, its
+    anchored obstacles placed on ``reference``); every random draw comes from ``seed``.
 
     BLAS runs single-threaded meanwhile: the controllers' matrices are small, and
     OpenBLAS threads only add overhead there (measured: a 48-parameter LTV-MPC step
     took 23 ms with two threads on two busy cores, 1.3 ms with one).
     """
-    placed = (scenario or Scenario()).placed(reference)  # obstacles anchored to the plan
+    # the scenario's parameters drawn for the seed, its anchored obstacles placed on the plan
+    placed = (scenario or Scenario()).sampled(seed).placed(reference)
     with threadpool_limits(limits=1, user_api="blas"):
         return _closed_loop(robot, plant, reference, controller, offset, progress, placed, seed)
 

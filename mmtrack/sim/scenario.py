@@ -15,7 +15,7 @@ from typing import Annotated, Any, Self
 import numpy as np
 from pydantic import Field, model_validator
 
-from mmtrack.config import ConfigModel, NonNegative, Positive, from_dict, load_yaml
+from mmtrack.config import ConfigModel, NonNegative, Positive, from_dict, load_yaml, to_dict
 from mmtrack.errors import ConfigError
 from mmtrack.model.collision import Obstacle
 from mmtrack.model.trajectory import Reference
@@ -67,6 +67,40 @@ class Noise(ConfigModel):
     joint_velocity: NonNegative = 0.0  # rad/s
 
 
+class Distribution(ConfigModel):
+    """One random scenario parameter, drawn per seed: exactly one of ``uniform: [low,
+    high]``, ``normal: [mean, std]``, ``choice: [values…]`` (equally likely) or
+    ``bernoulli: p`` (true with probability ``p``)."""
+
+    uniform: tuple[float, float] | None = None
+    normal: tuple[float, NonNegative] | None = None
+    choice: tuple[Any, ...] | None = None
+    bernoulli: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
+
+    @model_validator(mode="after")
+    def _check(self) -> Self:
+        given = [
+            k for k in ("uniform", "normal", "choice", "bernoulli") if getattr(self, k) is not None
+        ]
+        if len(given) != 1:
+            raise ValueError("give exactly one of uniform, normal, choice, bernoulli")
+        if self.uniform is not None and self.uniform[0] > self.uniform[1]:
+            raise ValueError("uniform: [low, high] with low <= high")
+        if self.choice is not None and not self.choice:
+            raise ValueError("choice: give at least one value")
+        return self
+
+    def draw(self, rng: np.random.Generator) -> Any:
+        if self.uniform is not None:
+            return float(rng.uniform(*self.uniform))
+        if self.normal is not None:
+            return float(rng.normal(*self.normal))
+        if self.choice is not None:
+            return self.choice[int(rng.integers(len(self.choice)))]
+        assert self.bernoulli is not None
+        return bool(rng.random() < self.bernoulli)
+
+
 class Scenario(ConfigModel):
     """Everything a scenario can add to a nominal run."""
 
@@ -81,6 +115,22 @@ class Scenario(ConfigModel):
     link_mass_scale: float = 1.0
     link_inertia_scale: float = 1.0
     plans: tuple[str, ...] = ()  # plans the scenario's world positions are laid out for
+    vary: dict[str, Distribution] = Field(default_factory=dict)  # dotted key → its draw
+
+    def sampled(self, seed: int) -> Scenario:
+        """The scenario with every ``vary`` entry drawn for ``seed`` and the obstacles drawn
+        absent (``present: false``) removed. The draws come from their own stream of the
+        seed (``SeedSequence(seed).spawn``), so varying a parameter does not move the noise
+        or the perception draws of the run."""
+        if not self.vary:
+            return self
+        rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
+        data = to_dict(self)
+        data["vary"] = {}
+        for key in sorted(self.vary):  # sorted: the same draws whatever the file's order
+            _assign(data, key, self.vary[key].draw(rng))
+        data["obstacles"] = [o for o in data["obstacles"] if o.get("present", True)]
+        return from_dict(Scenario, data, f"scenario {self.name!r} (drawn for seed {seed})")
 
     def placed(self, reference: Reference) -> Scenario:
         """The scenario with every anchored obstacle placed on ``reference`` (world
@@ -97,6 +147,30 @@ class Scenario(ConfigModel):
         if self.link_mass_scale <= 0 or self.link_inertia_scale <= 0:
             raise ValueError("link mass and inertia scales must be positive")
         return self
+
+
+def _assign(data: dict[str, Any], key: str, value: Any) -> None:
+    """Set the dotted ``key`` (list entries by index: ``part.offset.0``) of ``data``."""
+    node: Any = data
+    parts = key.split(".")
+    for i, part in enumerate(parts):
+        where = ".".join(parts[: i + 1])
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise ConfigError(f"vary.{key}: {where} is not an entry of a list of {len(node)}")
+            index: Any = int(part)
+        elif isinstance(node, dict) and part in node:
+            index = part
+        else:
+            raise ConfigError(f"vary.{key}: the scenario has no {where} (set its section first)")
+        if i == len(parts) - 1:
+            node[index] = value
+        else:
+            node = node[index]
+            if node is None:
+                raise ConfigError(
+                    f"vary.{key}: the scenario has no {where} (set its section first)"
+                )
 
 
 def place(obstacle: Obstacle, reference: Reference) -> Obstacle:
@@ -157,7 +231,11 @@ def load_scenarios(paths: list[Path]) -> Scenario:
         plans = data.pop("plans", None)
         if plans is not None:
             merged["plans"] = sorted(set(merged.get("plans") or plans) & set(plans))
+        vary = {**merged.get("vary", {}), **(data.pop("vary", None) or {})}
         merged.update(data)
+        merged["vary"] = vary
     merged["name"] = "+".join(names) if names else "nominal"
     merged["obstacles"] = obstacles
-    return from_dict(Scenario, merged)
+    scenario = from_dict(Scenario, merged)
+    scenario.sampled(0)  # every varied key names a parameter the scenario has
+    return scenario

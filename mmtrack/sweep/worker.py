@@ -51,7 +51,8 @@ def run_case(case: Case) -> dict[str, Any]:
         cfg = load_simulate_config(None, case.controller, list(case.setting), case.robot)
         job_json = cfg.plan_job.model_dump_json()
         robot, reference = _planned(case.plan, case.plan_sha256, job_json)
-        run = track(robot, reference, cfg, _scenario(case.scenario).placed(reference), case.seed)
+        scenario = _scenario(case.scenario).sampled(case.seed).placed(reference)
+        run = track(robot, reference, cfg, scenario, case.seed)
         row.update(_numbers(summarize(robot, reference, run), run.controller_seconds))
     except SolverError as exc:
         row.update(status="diverged" if "diverged" in str(exc) else "error", message=str(exc))
