@@ -3,6 +3,7 @@
 
 import json
 import math
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -17,6 +18,7 @@ from mmtrack.jobs.sweep import grid_config, run_sweep, sweep_report
 from mmtrack.sweep.cases import expand
 from mmtrack.sweep.report import wilson
 from mmtrack.sweep.results import read_results
+from mmtrack.sweep.worker import run_case
 
 from .conftest import TRAJECTORIES
 
@@ -100,6 +102,16 @@ def test_resume_skips_done_cases_and_failures_are_rows(tmp_path):
     assert again.ran == 0 and again.skipped == 2 and len(again.rows) == 2
     more = run_sweep(grid_config([PLAN], [], [], "0:2", settings, None), tmp_path, out, jobs=1)
     assert more.ran == 2 and more.skipped == 2 and len(read_results(out)) == 4
+
+
+def test_a_changed_plan_is_an_error_row(tmp_path):
+    plan = tmp_path / "p.yaml"
+    plan.write_bytes((TRAJECTORIES / "straight_pass.yaml").read_bytes())
+    (case,) = expand(grid_config([str(plan)], [], [], "0:1", [], None), tmp_path)
+    assert Path(case.plan).is_absolute()
+    plan.write_text(plan.read_text() + "\n# edited meanwhile\n")
+    row = run_case(case)
+    assert row["status"] == "error" and "content changed" in row["message"]
 
 
 def test_interrupt_keeps_every_finished_row(tmp_path, monkeypatch):

@@ -95,7 +95,7 @@ def expand(config: SweepConfig, base: Path) -> list[Case]:
     """Every case of ``config``; plan paths relative to ``base`` (the sweep file's folder)."""
     plans = []
     for name in config.plans:
-        path = Path(name) if Path(name).is_absolute() else base / name
+        path = (Path(name) if Path(name).is_absolute() else base / name).absolute()
         digest = hashlib.sha256(read_bytes(path, "plan")).hexdigest()
         plans.append((str(path), digest))
     settings = _settings(config.settings)

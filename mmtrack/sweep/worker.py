@@ -8,6 +8,7 @@ and retiming options (the memo below), however many seeds it serves.
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
 import time
 from pathlib import Path
@@ -15,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from mmtrack.errors import InfeasibleError, MmtrackError, SolverError
+from mmtrack.errors import InfeasibleError, InputError, MmtrackError, SolverError
 from mmtrack.io.text import read_bytes
 from mmtrack.jobs.plan import PlanJobConfig, run_plan
 from mmtrack.jobs.simulate import load_simulate_config, scenario_path, track
@@ -32,6 +33,8 @@ STATUSES = ("ok", "diverged", "infeasible", "error")
 def _planned(plan: str, plan_sha256: str, job_json: str) -> tuple[RobotModel, Reference]:
     """The plan retimed (once per worker process, plan content and retiming options)."""
     raw = read_bytes(Path(plan), "plan")
+    if hashlib.sha256(raw).hexdigest() != plan_sha256:
+        raise InputError(f"{plan}: not the plan the sweep was defined with (its content changed)")
     cfg = PlanJobConfig.model_validate_json(job_json)
     job = run_plan(plan, cfg, raw)
     return job.robot, job.result.reference
