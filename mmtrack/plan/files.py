@@ -33,6 +33,7 @@ import yaml
 from mmtrack.errors import InputError
 from mmtrack.io.text import decode_text, load_json_text, load_yaml_text, read_bytes
 from mmtrack.model.trajectory import Plan, Pose
+from mmtrack.plan.moveit import is_moveit, moveit_rows
 
 FORMATS = ("csv", "yaml", "json")
 METADATA_KEYS = ("joint_names", "part", "stations", "allow_reverse", "grasp_window", "notes")
@@ -119,6 +120,8 @@ def _parse_csv(text: str, source: str) -> RawPlan:
 
 
 def _parse_mapping(data: Any, source: str) -> RawPlan:
+    if is_moveit(data):
+        return RawPlan(*moveit_rows(data, source), source)
     if not isinstance(data, Mapping):
         raise InputError(f"{source}: a plan is a mapping with 'points' or 'columns'")
     unknown = sorted(set(map(str, data)) - {"points", "columns", *METADATA_KEYS})

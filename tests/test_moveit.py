@@ -1,0 +1,154 @@
+"""MoveIt trajectories (RobotTrajectory / DisplayTrajectory as ros2 prints them) import to the
+same plan as the equivalent mmtrack plan file, with the same checks and messages."""
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import given
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+from mmtrack.cli.app import app
+from mmtrack.errors import InputError
+from mmtrack.plan.files import parse_plan_text, read_plan_file
+from mmtrack.plan.moveit import _base_pose
+from mmtrack.plan.validate import build_plan
+
+from .conftest import TRAJECTORIES
+
+runner = CliRunner()
+
+
+class _NoAliases(yaml.SafeDumper):
+    def ignore_aliases(self, data):  # as ros2 prints: no anchors (mmtrack refuses them)
+        return True
+
+
+def dump(doc):
+    return yaml.dump(doc, Dumper=_NoAliases)
+
+
+def _stamp(t):
+    sec = math.floor(t)
+    return {"sec": sec, "nanosec": round((t - sec) * 1e9)}
+
+
+def moveit_document(robot, split=None):
+    """straight_pass as a DisplayTrajectory: the arm + a finger joint, the planar base."""
+    raw = read_plan_file(TRAJECTORIES / "straight_pass.yaml")
+    plan = build_plan(raw, robot)
+    t = plan.t if plan.t is not None else 0.1 * np.arange(len(plan.base))
+    names = [*robot.joint_names, "finger_joint"]
+    arm, base = [], []
+    for k in range(len(plan.base)):
+        x, y, theta = plan.base[k]
+        arm.append(
+            {
+                "positions": [*map(float, plan.q[k]), 0.8 * float(plan.gripper[k])],
+                "velocities": [],
+                "accelerations": [],
+                "effort": [],
+                "time_from_start": _stamp(t[k]),
+            }
+        )
+        base.append({"transforms": [{"translation": {"x": float(x), "y": float(y), "z": 0.0},
+                                     "rotation": {"x": 0.0, "y": 0.0, "z": math.sin(theta / 2), "w": math.cos(theta / 2)}}],
+                     "velocities": [], "accelerations": [], "time_from_start": _stamp(t[k])})  # fmt: skip
+
+    def trajectory(a, b):
+        return {"joint_trajectory": {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": "world"},
+                                     "joint_names": names, "points": a},
+                "multi_dof_joint_trajectory": {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": "world"},
+                                               "joint_names": ["virtual_joint"], "points": b}}  # fmt: skip
+
+    extra = {k: v for k, v in raw.metadata.items() if k != "joint_names"}
+    extra["gripper"] = {"joint": "finger_joint", "closed_above": 0.4}
+    extra["grasp_window"] = list(plan.grasp_window)  # the file's phases give it there
+    if split is None:
+        return {
+            "model_id": "smb_ur5",
+            "trajectory": [trajectory(arm, base)],
+            "mmtrack": extra,
+        }, plan
+    # two segments, times restarting at 0 in the second (as MoveIt writes them)
+    t0 = t[split - 1]
+    second_arm = [
+        {**p, "time_from_start": _stamp(t[split + i] - t0)} for i, p in enumerate(arm[split:])
+    ]
+    second_base = [
+        {**p, "time_from_start": _stamp(t[split + i] - t0)} for i, p in enumerate(base[split:])
+    ]
+    doc = {
+        "trajectory": [trajectory(arm[:split], base[:split]), trajectory(second_arm, second_base)],
+        "mmtrack": extra,
+    }
+    return doc, plan
+
+
+@pytest.mark.parametrize("split", [None, 40])
+def test_moveit_yaml_gives_the_same_plan(robot, split):
+    doc, expected = moveit_document(robot, split)
+    plan = build_plan(parse_plan_text(dump(doc), "yaml", "moveit.yaml"), robot)
+    np.testing.assert_allclose(plan.base, expected.base, atol=1e-9)
+    np.testing.assert_allclose(plan.q, expected.q, atol=1e-12)
+    np.testing.assert_array_equal(plan.gripper, expected.gripper)
+    assert plan.grasp_window == expected.grasp_window and plan.joint_names == expected.joint_names
+
+
+def test_moveit_errors_name_the_place(robot):
+    doc, _ = moveit_document(robot)
+    no_gripper = {k: v for k, v in doc.items() if k != "mmtrack"}
+    with pytest.raises(InputError, match="carries no gripper"):
+        parse_plan_text(dump(no_gripper), "yaml", "m.yaml")
+    short = yaml.safe_load(yaml.safe_dump(doc))
+    short["trajectory"][0]["multi_dof_joint_trajectory"]["points"].pop()
+    with pytest.raises(
+        InputError, match=r"m.yaml: trajectory 0: \d+ joint points but \d+ base points"
+    ):
+        parse_plan_text(dump(short), "yaml", "m.yaml")
+    bad = yaml.safe_load(yaml.safe_dump(doc))
+    bad["trajectory"][0]["multi_dof_joint_trajectory"]["points"][3]["transforms"] = []
+    with pytest.raises(InputError, match="point 3: transforms must hold one transform"):
+        parse_plan_text(dump(bad), "yaml", "m.yaml")
+    wrong = yaml.safe_load(yaml.safe_dump(doc))
+    wrong["trajectory"][0]["joint_trajectory"]["joint_names"][0] = "shoulder_twist"
+    with pytest.raises(InputError, match="shoulder"):
+        build_plan(parse_plan_text(dump(wrong), "yaml", "m.yaml"), robot)
+
+
+def test_moveit_plan_through_the_cli(robot, tmp_path):
+    doc, _ = moveit_document(robot)
+    path = tmp_path / "display_trajectory.yaml"
+    path.write_text(dump(doc))
+    result = runner.invoke(app, ["plan", str(path), "-o", str(tmp_path / "ref.h5"), "-q", "--json"])
+    assert result.exit_code == 0, result.output
+    reference = runner.invoke(
+        app, ["plan", str(TRAJECTORIES / "straight_pass.yaml"), "--json", "-q"]
+    )
+    import json
+
+    assert json.loads(result.stdout)["duration_s"] == pytest.approx(
+        json.loads(reference.stdout)["duration_s"], rel=1e-6
+    )
+
+
+@given(st.floats(-math.pi + 1e-9, math.pi), st.floats(-50, 50), st.floats(-50, 50))
+def test_base_pose_from_a_transform(theta, x, y):
+    point = {
+        "transforms": [
+            {
+                "translation": {"x": x, "y": y, "z": 0.0},
+                "rotation": {
+                    "x": 0.0,
+                    "y": 0.0,
+                    "z": math.sin(theta / 2),
+                    "w": math.cos(theta / 2),
+                },
+            }
+        ]
+    }
+    bx, by, btheta = _base_pose(point, "p")
+    assert (bx, by) == (x, y)
+    assert math.isclose(math.remainder(btheta - theta, 2 * math.pi), 0.0, abs_tol=1e-9)
