@@ -185,3 +185,13 @@ def test_sweep_definition_file(tmp_path):
     definition.write_text(f"plans: [{PLAN}]\nseed: [0, 1]\n")  # unknown key
     result = runner.invoke(app, ["sweep", str(definition), "-o", str(out), "-q"])
     assert result.exit_code == 3 and "seed" in result.stderr
+
+
+@pytest.mark.parametrize("name", ["shipped_plans", "realistic"])
+def test_shipped_sweep_definitions_expand(name):
+    from mmtrack.jobs.sweep import load_sweep
+
+    path = TRAJECTORIES.parent / "configs" / "sweeps" / f"{name}.yaml"
+    cases = expand(load_sweep(path), path.parent)
+    assert cases and all(Path(c.plan).is_file() for c in cases)
+    assert len({c.case_id for c in cases}) == len(cases)
