@@ -29,6 +29,7 @@ from typing import Any
 
 import h5py
 import numpy as np
+from _rows import print_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = (
@@ -151,28 +152,48 @@ def main() -> None:
     if args.json:
         print(json.dumps({"kernels": kernel_rows, "runs": rows}, indent=1))
         return
-    print("| backend | plant period (20 RK4 substeps) | one step's A, B | 40 linearizations |")
-    print("|---|---|---|---|")
-    for k in kernel_rows:
-        print(
-            f"| {k['backend']} | {k['plant_period']:.3f} ms | {k['step_jacobians']:.3f} ms "
-            f"| {k['linearize_40']:.2f} ms |"
-        )
-    print()
-    print(
-        "| plan | controller | backend | step median / p95 / p99 / max [ms] | QP solve median / p95 / "
-        "p99 / max [ms] | step ÷ solve | real-time factor loop / end to end |"
+    kernel_header = [
+        "backend",
+        "plant period (20 RK4 substeps)",
+        "one step's A, B",
+        "40 linearizations",
+    ]
+    print_rows(
+        kernel_rows,
+        False,
+        kernel_header,
+        lambda k: [
+            k["backend"],
+            f"{k['plant_period']:.3f} ms",
+            f"{k['step_jacobians']:.3f} ms",
+            f"{k['linearize_40']:.2f} ms",
+        ],
     )
-    print("|---|---|---|---|---|---|---|")
-    for r in rows:
-        step, solve = r["step_ms"], r["solve_ms"]
-        print(
-            f"| {r['plan']} ({r['duration_s']:.1f} s) | {r['controller']} | {r['backend']} "
-            f"| {step['median']:.3f} / {step['p95']:.3f} / {step['p99']:.3f} / {step['max']:.2f} "
-            f"| {solve['median']:.3f} / {solve['p95']:.3f} / {solve['p99']:.3f} / "
-            f"{solve['max']:.2f} | {r['step_over_solve']:.1f} "
-            f"| {r['rtf_loop']:.1f} / {r['rtf_end_to_end']:.1f} |"
-        )
+    if not rows:
+        return
+    print()
+    header = [
+        "plan", "controller", "backend", "step median / p95 / p99 / max [ms]",
+        "QP solve median / p95 / p99 / max [ms]", "step ÷ solve",
+        "real-time factor loop / end to end",
+    ]  # fmt: skip
+    print_rows(rows, False, header, _run_cells)
+
+
+def _quartet(q: dict[str, float]) -> str:
+    return f"{q['median']:.3f} / {q['p95']:.3f} / {q['p99']:.3f} / {q['max']:.2f}"
+
+
+def _run_cells(r: dict[str, Any]) -> list[str]:
+    return [
+        f"{r['plan']} ({r['duration_s']:.1f} s)",
+        r["controller"],
+        r["backend"],
+        _quartet(r["step_ms"]),
+        _quartet(r["solve_ms"]),
+        f"{r['step_over_solve']:.1f}",
+        f"{r['rtf_loop']:.1f} / {r['rtf_end_to_end']:.1f}",
+    ]
 
 
 if __name__ == "__main__":

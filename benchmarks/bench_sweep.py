@@ -12,10 +12,11 @@ case times) ÷ that sum: the share of the workers' time not spent in a case.
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 from pathlib import Path
 from typing import Any
+
+from _rows import print_rows
 
 from mmtrack.jobs.sweep import grid_config, run_sweep
 
@@ -58,16 +59,27 @@ def main() -> None:
     parser.add_argument("--seeds", default="0:6")
     args = parser.parse_args()
     rows = measure(args.seeds)
-    if args.json:
-        print(json.dumps(rows, indent=1))
-        return
-    print("| executor | cases | wall [s] | mean case [s] | speed-up vs 1 job | overhead per case |")
-    print("|---|---|---|---|---|---|")
-    for r in rows:
-        print(
-            f"| {r['executor']} | {r['cases']} | {r['wall_s']:.1f} | {r['mean_case_s']:.2f} "
-            f"| {r['speedup_vs_1_job']:.2f} | {r['overhead_per_case_pct']:.1f} % |"
-        )
+    header = [
+        "executor",
+        "cases",
+        "wall [s]",
+        "mean case [s]",
+        "speed-up vs 1 job",
+        "overhead per case",
+    ]
+    print_rows(
+        rows,
+        args.json,
+        header,
+        lambda r: [
+            r["executor"],
+            str(r["cases"]),
+            f"{r['wall_s']:.1f}",
+            f"{r['mean_case_s']:.2f}",
+            f"{r['speedup_vs_1_job']:.2f}",
+            f"{r['overhead_per_case_pct']:.1f} %",
+        ],
+    )
 
 
 if __name__ == "__main__":

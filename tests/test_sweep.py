@@ -189,9 +189,11 @@ def test_sweep_definition_file(tmp_path):
 
 @pytest.mark.parametrize("name", ["shipped_plans", "realistic"])
 def test_shipped_sweep_definitions_expand(name):
-    from mmtrack.jobs.sweep import load_sweep
+    from mmtrack.jobs.sweep import sweep_definition
 
     path = TRAJECTORIES.parent / "configs" / "sweeps" / f"{name}.yaml"
-    cases = expand(load_sweep(path), path.parent)
+    definition = sweep_definition(path)
+    assert definition is not None
+    cases = expand(definition, path.parent)
     assert cases and all(Path(c.plan).is_file() for c in cases)
     assert len({c.case_id for c in cases}) == len(cases)

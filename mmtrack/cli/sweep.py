@@ -65,13 +65,14 @@ def sweep(
     on a process pool or Dask, one row per case in a Parquet file."""
 
     def job() -> None:
-        from mmtrack.jobs.sweep import grid_config, is_sweep_file, load_sweep, run_sweep
+        from mmtrack.jobs.sweep import grid_config, run_sweep, sweep_definition
 
         first = Path(sources[0])
-        if len(sources) == 1 and is_sweep_file(first):
+        definition = sweep_definition(first) if len(sources) == 1 else None
+        if definition is not None:
             if scenario or controller or set_ or seeds != "0:10":
                 raise UsageError("give the grid in the sweep file or on the command line, not both")
-            config, base = load_sweep(first), first.parent
+            config, base = definition, first.parent
         else:
             names = [s.strip() for s in scenario.split(",") if s.strip()]
             controllers = [c.strip() for c in controller.split(",") if c.strip()]

@@ -21,17 +21,15 @@ from mmtrack.sweep.worker import run_case
 FLUSH_SECONDS = 2.0  # the results file is rewritten at most this often (and at the end)
 
 
-def is_sweep_file(path: Path) -> bool:
-    """Whether ``path`` is a sweep definition (a YAML mapping with ``plans``), not a plan."""
+def sweep_definition(path: Path) -> SweepConfig | None:
+    """The sweep definition at ``path`` (a YAML mapping with ``plans``; its plans relative to
+    its folder), or None when ``path`` is something else (a plan)."""
     if path.suffix.lower() not in (".yaml", ".yml"):
-        return False
+        return None
     data = load_yaml(path)
-    return isinstance(data, dict) and "plans" in data
-
-
-def load_sweep(path: Path) -> SweepConfig:
-    """A sweep definition file (its plans relative to its folder)."""
-    return from_dict(SweepConfig, load_yaml(path), str(path))
+    if not isinstance(data, dict) or "plans" not in data:
+        return None
+    return from_dict(SweepConfig, data, str(path))
 
 
 def grid_config(

@@ -93,39 +93,32 @@ def moveit_rows(
         if len(arm) != len(base):
             raise InputError(f"{where}: {len(arm)} joint points but {len(base)} base points")
         for i, (a, b) in enumerate(zip(arm, base)):
-            here = f"{where}: point {i}"
-            if not isinstance(a, Mapping) or not isinstance(a.get("positions"), list):
-                raise InputError(f"{here}: joint_trajectory point needs positions")
-            if len(a["positions"]) != len(joints):
-                raise InputError(
-                    f"{here}: {len(a['positions'])} positions for {len(joints)} joint_names"
-                )
-            t = _seconds(a.get("time_from_start"), here)
-            if (
-                abs(
-                    t - _seconds(b.get("time_from_start") if isinstance(b, Mapping) else None, here)
-                )
-                > 1e-6
-            ):
-                raise InputError(f"{here}: joint and base points at different times")
-            x, y, theta = _base_pose(b, here)
-            row = {
-                "t": t + offset,
-                "x": x,
-                "y": y,
-                "theta": theta,
-                **dict(zip(joints, a["positions"])),
-            }
+            row = _row(a, b, joints, f"{where}: point {i}")
+            row["t"] += offset
             for key, value in row.items():
                 columns.setdefault(key, []).append(value)
             labels.append(f"trajectory {j}, point {i}" if len(segments) > 1 else f"point {i}")
         offset = columns["t"][-1]
-    columns["gripper"] = _gripper(extra.get("gripper"), columns, source)
-    gripper = extra.get("gripper") or {}
-    if isinstance(gripper, Mapping) and "joint" in gripper:
-        columns.pop(str(gripper["joint"]), None)
+    spec = extra.get("gripper")
+    columns["gripper"] = _gripper(spec, columns, source)
+    if isinstance(spec, Mapping) and "joint" in spec:  # a gripper, not an arm joint
+        columns.pop(str(spec["joint"]))
     metadata = {k: extra[k] for k in PLAN_METADATA if k in extra}
     return columns, labels, metadata
+
+
+def _row(arm: Any, base: Any, joints: list[str], here: str) -> dict[str, Any]:
+    """One plan row from a joint point and its base point (same time)."""
+    if not isinstance(arm, Mapping) or not isinstance(arm.get("positions"), list):
+        raise InputError(f"{here}: joint_trajectory point needs positions")
+    if len(arm["positions"]) != len(joints):
+        raise InputError(f"{here}: {len(arm['positions'])} positions for {len(joints)} joint_names")
+    t = _seconds(arm.get("time_from_start"), here)
+    base_t = _seconds(base.get("time_from_start") if isinstance(base, Mapping) else None, here)
+    if abs(t - base_t) > 1e-6:
+        raise InputError(f"{here}: joint and base points at different times")
+    x, y, theta = _base_pose(base, here)
+    return {"t": t, "x": x, "y": y, "theta": theta, **dict(zip(joints, arm["positions"]))}
 
 
 def _gripper(spec: Any, columns: dict[str, list[Any]], source: str) -> list[int]:

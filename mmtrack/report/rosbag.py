@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -78,20 +79,12 @@ def _yaw(theta: float) -> tuple[float, float, float, float]:
 
 
 def _ee_in_base(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The end effector's position and quaternion ``(x, y, z, w)`` in the base frame."""
     pose = robot.ee_pose(np.zeros(3), q)
-    x, y, z, w = _quaternion(pose.rotation)
-    return pose.translation.copy(), np.array([x, y, z, w])
+    return pose.translation.copy(), pin.Quaternion(pose.rotation).coeffs()
 
 
-def _quaternion(R: np.ndarray) -> tuple[float, float, float, float]:
-    import pinocchio as pin
-
-    q = pin.Quaternion(R)
-    return float(q.x), float(q.y), float(q.z), float(q.w)
-
-
-def _tf(robot: RobotModel, run: RunData, k: int, ee: str) -> Any:
-    L = StateLayout(robot.n_arm)
+def _tf(robot: RobotModel, L: StateLayout, run: RunData, k: int, ee: str) -> Any:
     t, x, ref = float(run.data["t"][k]), run.data["state"][k], run.reference
     j = min(k, len(ref.t) - 1)
     transforms = []
@@ -177,7 +170,7 @@ def _messages(robot: RobotModel, run: RunData) -> Iterator[tuple[str, float, Any
                 linear=V3(x=float(v), y=0.0, z=0.0), angular=V3(x=0.0, y=0.0, z=float(omega))
             ),
         )
-        yield "/tf", t, _tf(robot, run, k, ee)
+        yield "/tf", t, _tf(robot, L, run, k, ee)
         present = [(i, o) for i, o in enumerate(obstacles) if o.appears_at <= t + 1e-9]
         if present:
             markers = [_marker(t, i, o, t - o.appears_at) for i, o in present]

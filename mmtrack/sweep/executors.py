@@ -13,6 +13,7 @@ from typing import Any, Protocol
 
 from mmtrack.errors import IOFailure
 from mmtrack.sweep.cases import Case
+from mmtrack.sweep.worker import failed_row
 
 Row = dict[str, Any]
 CaseFunction = Callable[[Case], Row]
@@ -30,8 +31,6 @@ class Executor(Protocol):
 
 def _failed(case: Case, exc: BaseException) -> Row:
     """The row of a case whose worker failed outside the case (killed, lost)."""
-    from mmtrack.sweep.worker import failed_row
-
     return failed_row(case, f"the worker failed: {type(exc).__name__}: {exc}")
 
 

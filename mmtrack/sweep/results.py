@@ -16,7 +16,20 @@ import pyarrow.parquet as pq
 
 from mmtrack.errors import InputError
 from mmtrack.io.atomic import atomic_path
-from mmtrack.sweep.worker import NUMBERS
+
+NUMBERS = (
+    "ee_rms_mm",
+    "ee_max_mm",
+    "grasp_error_mm",
+    "min_clearance_mm",
+    "collisions",
+    "controlled_stop_s",
+    "violations",
+    "solver_failures",
+    "step_median_ms",
+    "step_p95_ms",
+)
+"""The float columns of a row (NaN where a run has none: no grasp, no obstacle, no stop)."""
 
 SCHEMA = "mmtrack-sweep/1"
 COLUMNS = pa.schema(

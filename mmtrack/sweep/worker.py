@@ -25,6 +25,7 @@ from mmtrack.model.trajectory import Reference
 from mmtrack.report.statistics import RunStatistics, summarize
 from mmtrack.sim.scenario import Scenario, load_scenarios
 from mmtrack.sweep.cases import NOMINAL, Case
+from mmtrack.sweep.results import NUMBERS
 
 STATUSES = ("ok", "diverged", "infeasible", "error")
 
@@ -54,8 +55,7 @@ def run_case(case: Case) -> dict[str, Any]:
         cfg = load_simulate_config(None, case.controller, list(case.setting), case.robot)
         job_json = cfg.plan_job.model_dump_json()
         robot, reference = _planned(case.plan, case.plan_sha256, job_json)
-        scenario = _scenario(case.scenario).sampled(case.seed).placed(reference)
-        run = track(robot, reference, cfg, scenario, case.seed)
+        run = track(robot, reference, cfg, _scenario(case.scenario), case.seed)
         row.update(_numbers(summarize(robot, reference, run), run.controller_seconds))
     except SolverError as exc:
         row.update(status="diverged" if "diverged" in str(exc) else "error", message=str(exc))
@@ -89,21 +89,6 @@ def _identity(case: Case) -> dict[str, Any]:
         **dict.fromkeys(NUMBERS, math.nan),
         "success": False,
     }
-
-
-NUMBERS = (
-    "ee_rms_mm",
-    "ee_max_mm",
-    "grasp_error_mm",
-    "min_clearance_mm",
-    "collisions",
-    "controlled_stop_s",
-    "violations",
-    "solver_failures",
-    "step_median_ms",
-    "step_p95_ms",
-)
-"""The float columns of a row (NaN where a run has none: no grasp, no obstacle, no stop)."""
 
 
 def _numbers(stats: RunStatistics, seconds: np.ndarray) -> dict[str, Any]:

@@ -35,6 +35,7 @@ from mmtrack.model.compiled.functions import library_functions, parameters
 from mmtrack.model.compiled.library import CompiledDynamics
 from mmtrack.model.compiled.virtual import VirtualDynamics
 from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import StateLayout
 
 __all__ = ["BACKENDS", "Dynamics", "backend", "load", "parameters", "structure_key"]
 
@@ -110,10 +111,10 @@ def structure_key(model: pin.Model) -> str:
 
 
 def _build(robot: RobotModel) -> CompiledDynamics:
-    n = robot.n_arm
+    L = StateLayout(robot.n_arm)
     path = build_library(library_functions(robot))
     try:
-        return CompiledDynamics(str(path), 5 + 2 * n, 2 + n)
+        return CompiledDynamics(str(path), L.nx, L.nu)
     except OSError as exc:
         raise BuildError(f"cannot load {path}: {exc}") from exc
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from mmtrack.model.compiled.functions import library_functions
 from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import StateLayout
 
 
 def _array(value: ca.DM) -> np.ndarray:
@@ -27,7 +28,8 @@ class VirtualDynamics:
 
     def __init__(self, robot: RobotModel) -> None:
         self._f, self._step, self._step_jac = library_functions(robot)
-        self.nx, self.nu = 5 + 2 * robot.n_arm, 2 + robot.n_arm
+        L = StateLayout(robot.n_arm)
+        self.nx, self.nu = L.nx, L.nu
 
     def derivative(self, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
         """``ẋ = f(x, u)``."""
