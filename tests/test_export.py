@@ -158,6 +158,7 @@ def test_report_pngs(run_file, tmp_path):
     names = sorted(p.name for p in folder.iterdir())
     assert names == [
         "actuators.png",
+        "clearance.png",
         "controller_time.png",
         "ee_error.png",
         "joints.png",

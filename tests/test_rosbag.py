@@ -124,3 +124,39 @@ def test_bag_output_is_never_partial_or_foreign(obstacle_run, tmp_path):
     result = runner.invoke(app, ["export", str(obstacle_run), "--format", "rosbag2"])
     assert result.exit_code == 2 and "-o DIR" in result.stderr
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".mmtrack-bag-")]
+
+
+def decode_with_mcap(folder):
+    """Every message of the bag's MCAP file decoded by Foxglove's own readers (``mcap`` and
+    ``mcap-ros2-support``: the schemas stored in the file, CDR), independently of rosbags."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    [path] = folder.glob("*.mcap")
+    topics: dict[str, list] = {}
+    with path.open("rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
+            topics.setdefault(channel.topic, []).append((message.log_time, decoded))
+    return topics
+
+
+def test_run_bag_decodes_with_the_mcap_libraries(obstacle_run, tmp_path):
+    bag = tmp_path / "run_bag"
+    assert (
+        runner.invoke(
+            app, ["export", str(obstacle_run), "--format", "rosbag2", "-o", str(bag)]
+        ).exit_code
+        == 0
+    )
+    ours, theirs = read_bag(bag), decode_with_mcap(bag)
+    assert set(theirs) == set(ours)
+    for topic, messages in ours.items():
+        assert [stamp for stamp, _ in theirs[topic]] == [stamp for stamp, _ in messages]
+    (_, first), (_, mine) = theirs["/joint_states"][5], ours["/joint_states"][5]
+    assert list(first.position) == mine.position.tolist() and list(first.name) == mine.name
+    (_, tf), (_, tf_mine) = theirs["/tf"][-1], ours["/tf"][-1]
+    assert [t.child_frame_id for t in tf.transforms] == [
+        t.child_frame_id for t in tf_mine.transforms
+    ]

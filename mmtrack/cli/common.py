@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import sys
@@ -23,8 +24,21 @@ SetOption = Annotated[
 RobotOption = Annotated[
     str | None, typer.Option("--robot", help="Shipped robot name or path to a robot YAML")
 ]
+TopicOption = Annotated[
+    str | None,
+    typer.Option(
+        "--topic",
+        help="A bag's plan topic (DisplayTrajectory, RobotTrajectory or JointTrajectory; "
+        "default: the first), same as --set bag.topic=TOPIC",
+    ),
+]
 ForceOption = Annotated[bool, typer.Option("--force", help="Overwrite an existing output file")]
 JsonOption = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout")]
+
+
+def with_topic(overrides: list[str] | None, topic: str | None) -> list[str]:
+    """The ``--set`` overrides, and ``--topic`` as the override it stands for."""
+    return [*(overrides or []), *([f"bag.topic={json.dumps(topic)}"] if topic else [])]
 
 
 class Terminated(BaseException):

@@ -34,7 +34,7 @@ def export(
         str | None,
         typer.Option(
             "--format",
-            help="hdf5 | csv | json | ros | rosbag2 (a bag folder, MCAP; default: json, or "
+            help="hdf5 | csv | json | ros | rosbag2 (a bag folder, MCAP) | rerun (.rrd; default: json, or "
             "from -o suffix)",
         ),
     ] = None,
@@ -49,7 +49,14 @@ def export(
 
     def job() -> None:
         from mmtrack.io.hdf5 import write_export
-        from mmtrack.jobs.export import FORMATS, hdf5_payload, load_run, render_text, write_rosbag
+        from mmtrack.jobs.export import (
+            FORMATS,
+            hdf5_payload,
+            load_run,
+            render_text,
+            write_rerun,
+            write_rosbag,
+        )
 
         suffix = Path(output).suffix.lower() if output != "-" else ""
         chosen = output_format(output, fmt, _EXPORT_SUFFIXES, "json")
@@ -61,9 +68,14 @@ def export(
             source, data = read_binary_input(run_file)
             write_rosbag(load_run(source, data), source, Path(output), force)
             return
-        check_output(output, False, force, binary=chosen == "hdf5")
+        check_output(output, False, force, binary=chosen in ("hdf5", "rerun"))
         source, data = read_binary_input(run_file)
         run = load_run(source, data)
+        if chosen == "rerun":
+            if output == "-":
+                raise UsageError("--format rerun writes a recording file: give -o FILE.rrd")
+            write_rerun(run, source, Path(output), force)
+            return
         if chosen == "hdf5":
             groups, report = hdf5_payload(run, what, rate)
             meta = {**run.meta, "command_line": command_line()}
@@ -82,6 +94,7 @@ _EXPORT_SUFFIXES: dict[str, tuple[str, ...]] = {
     ".json": ("json", "ros"),
     ".yaml": ("ros",),
     ".yml": ("ros",),
+    ".rrd": ("rerun",),
 }
 
 

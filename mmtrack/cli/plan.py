@@ -13,12 +13,14 @@ from mmtrack.cli.common import (
     JsonOption,
     RobotOption,
     SetOption,
+    TopicOption,
     check_output,
     command_line,
     guarded,
     hdf5_target,
     output_format,
     read_binary_input,
+    with_topic,
     write_text,
 )
 from mmtrack.cli.console import print_plan_summary, stderr
@@ -27,7 +29,12 @@ from mmtrack.errors import UsageError
 
 
 def plan(
-    plan_file: Annotated[str, typer.Argument(help="Plan file (CSV/YAML/JSON), - for stdin")],
+    plan_file: Annotated[
+        str,
+        typer.Argument(
+            help="Plan file (CSV/YAML/JSON, MoveIt YAML), a rosbag2 folder, - for stdin"
+        ),
+    ],
     output: Annotated[
         str | None, typer.Option("-o", "--output", help="Reference HDF5 file, - for stdout")
     ] = None,
@@ -36,6 +43,7 @@ def plan(
         Path | None, typer.Option("--config", help="YAML config (see configs/plan.yaml)")
     ] = None,
     set_: SetOption = None,
+    topic: TopicOption = None,
     json_output: JsonOption = False,
     force: ForceOption = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary on stderr")] = False,
@@ -47,7 +55,7 @@ def plan(
         from mmtrack.jobs.plan import load_plan_config, run_plan
 
         check_output(output, json_output, force)
-        cfg = load_plan_config(config, set_ or [], robot)
+        cfg = load_plan_config(config, with_topic(set_, topic), robot)
         source, data = read_binary_input(plan_file)
         result = run_plan(source, cfg, data)
         summary = result.summary()

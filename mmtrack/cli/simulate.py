@@ -15,10 +15,12 @@ from mmtrack.cli.common import (
     JsonOption,
     RobotOption,
     SetOption,
+    TopicOption,
     check_output,
     command_line,
     guarded,
     hdf5_target,
+    with_topic,
 )
 from mmtrack.cli.console import print_run_summary
 from mmtrack.cli.console import progress as progress_bar
@@ -46,7 +48,7 @@ def _parse_offset(text: str | None) -> InitialOffset | None:
 
 
 InputArgument = Annotated[
-    str, typer.Argument(help="Reference HDF5 from `mmtrack plan`, or a plan file; - for stdin")
+    str, typer.Argument(help="Reference HDF5 from `mmtrack plan`, a plan file or bag; - for stdin")
 ]
 OutputOption = Annotated[
     str | None, typer.Option("-o", "--output", help="Run HDF5 file, - for stdout")
@@ -87,6 +89,7 @@ def simulate(
     robot: RobotOption = None,
     config: ConfigOption = None,
     set_: SetOption = None,
+    topic: TopicOption = None,
     initial_offset: OffsetOption = None,
     scenario: ScenarioOption = None,
     seed: SeedOption = 0,
@@ -102,7 +105,7 @@ def simulate(
 
         check_output(output, json_output, force)
         offset = _parse_offset(initial_offset)
-        cfg = load_simulate_config(config, controller, set_ or [], robot)
+        cfg = load_simulate_config(config, controller, with_topic(set_, topic), robot)
         data = read_stream(sys.stdin.buffer, "input") if input_file == "-" else None
         source = "<stdin>" if input_file == "-" else input_file
         with progress_bar("off" if quiet and progress == "auto" else progress) as update:

@@ -27,3 +27,9 @@ retime:
   window:                     # inside the grasp and place windows
     base_speed: 0.3           # m/s
     joint_speed_scale: 1.0    # fraction of the arm joint speed limits
+
+bag:                          # plans read from a rosbag2 folder (see docs: Plan files)
+  topic: null                 # DisplayTrajectory / RobotTrajectory / JointTrajectory topic; null: the first
+  path_topic: null            # nav_msgs/Path of the base beside a JointTrajectory; null: the first
+  gripper: null               # {joint: NAME, closed_above: 0.5} or {close_at: T, open_at: T} [s]
+  options: null               # YAML of plan metadata (part, stations, grasp_window, ...) over the bag's

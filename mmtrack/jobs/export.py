@@ -9,6 +9,7 @@ import yaml
 
 from mmtrack.errors import InputError, IOFailure, UsageError
 from mmtrack.io.hdf5 import read_run
+from mmtrack.model.robot import RobotModel
 from mmtrack.report.compare import compare_rows
 from mmtrack.report.run import RunData
 from mmtrack.report.statistics import run_statistics
@@ -16,7 +17,7 @@ from mmtrack.report.tables import Table, command_table, error_table, resample, r
 from mmtrack.report.writers import table_csv, table_dict, to_json
 
 WHAT = ("commands", "errors", "summary", "all")
-FORMATS = ("hdf5", "csv", "json", "ros", "rosbag2")
+FORMATS = ("hdf5", "csv", "json", "ros", "rosbag2", "rerun")
 
 
 def load_run(source: str, data: bytes | None = None) -> RunData:
@@ -70,15 +71,27 @@ def render_text(run: RunData, what: str, fmt: str, rate: float | None, suffix: s
     raise UsageError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
 
 
-def write_rosbag(run: RunData, source: str, folder: Path, overwrite: bool) -> int:
-    """The run as a rosbag2 folder (MCAP, :mod:`mmtrack.report.rosbag`); messages written."""
+def _run_robot(run: RunData, source: str) -> RobotModel:
     from mmtrack.model.robot_file import robot_from_record
-    from mmtrack.report.rosbag import write_bag
 
     robot = robot_from_record(run.meta, source)
     if robot is None:
         raise InputError(f"{source}: the run file records no robot (written before 0.3)")
-    return write_bag(robot, run, folder, overwrite)
+    return robot
+
+
+def write_rosbag(run: RunData, source: str, folder: Path, overwrite: bool) -> int:
+    """The run as a rosbag2 folder (MCAP, :mod:`mmtrack.report.rosbag`); messages written."""
+    from mmtrack.report.rosbag import write_run_bag
+
+    return write_run_bag(_run_robot(run, source), run, folder, overwrite)
+
+
+def write_rerun(run: RunData, source: str, path: Path, overwrite: bool) -> int:
+    """The run as a Rerun recording (:mod:`mmtrack.report.rerun`); entities written."""
+    from mmtrack.report.rerun import write_recording
+
+    return write_recording(_run_robot(run, source), run, path, overwrite)
 
 
 def hdf5_payload(

@@ -11,10 +11,12 @@ from typing import Any
 from pydantic import Field
 
 from mmtrack.config import ConfigModel, load_layers, to_dict
+from mmtrack.io.rosbag import bag_sha256, is_bag
 from mmtrack.io.text import read_bytes
 from mmtrack.model.robot import RobotModel, load_robot
 from mmtrack.model.robot_file import robot_record
 from mmtrack.model.trajectory import Plan
+from mmtrack.plan.bag import BagImportConfig, read_bag_plan
 from mmtrack.plan.files import read_plan_file
 from mmtrack.plan.retime import RetimeConfig, RetimeResult, retime
 from mmtrack.plan.validate import ImportConfig, build_plan
@@ -26,6 +28,7 @@ class PlanJobConfig(ConfigModel):
     robot: str = "smb_ur5"
     validation: ImportConfig = Field(default_factory=ImportConfig)
     retime: RetimeConfig = Field(default_factory=RetimeConfig)
+    bag: BagImportConfig = Field(default_factory=BagImportConfig)
 
 
 def default_config_path() -> Path:
@@ -95,10 +98,15 @@ class PlanJob:
 
 
 def run_plan(plan_path: str, config: PlanJobConfig, data: bytes | None = None) -> PlanJob:
-    """Read ``plan_path`` (or its bytes ``data``, from stdin), validate it and retime it."""
+    """Read ``plan_path`` (or its bytes ``data``, from stdin; a rosbag2 folder, see
+    :mod:`mmtrack.plan.bag`), validate it and retime it."""
     robot = load_robot(config.robot)
-    data = read_bytes(Path(plan_path), "plan") if data is None else data
-    plan = build_plan(read_plan_file(plan_path, data), robot, config.validation)
+    if data is None and is_bag(Path(plan_path)):
+        raw, digest = read_bag_plan(Path(plan_path), config.bag), bag_sha256(Path(plan_path))
+    else:
+        data = read_bytes(Path(plan_path), "plan") if data is None else data
+        raw = read_plan_file(plan_path, data)
+        digest = hashlib.sha256(data).hexdigest()  # of the file's bytes, as ``sha256sum`` says
+    plan = build_plan(raw, robot, config.validation)
     result = retime(robot, plan, config.retime)
-    digest = hashlib.sha256(data).hexdigest()  # of the file's bytes, as ``sha256sum`` says
     return PlanJob(robot, plan, result, digest, config)

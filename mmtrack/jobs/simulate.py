@@ -18,11 +18,13 @@ from mmtrack.control.factory import CONTROLLERS
 from mmtrack.control.factory import make_controller as build_controller
 from mmtrack.errors import ConfigError, InputError, UsageError
 from mmtrack.io.hdf5 import HDF5_SIGNATURE, read_reference
+from mmtrack.io.rosbag import is_bag
 from mmtrack.io.text import read_bytes
 from mmtrack.jobs.plan import PlanJobConfig, default_config_path, run_plan
 from mmtrack.model.robot import RobotModel, load_robot
 from mmtrack.model.robot_file import robot_fingerprint, robot_from_record, robot_record
 from mmtrack.model.trajectory import Plan, Reference
+from mmtrack.plan.bag import BagImportConfig
 from mmtrack.plan.retime import RetimeConfig
 from mmtrack.plan.validate import ImportConfig
 from mmtrack.report.run import Datasets, RunData, run_data, run_datasets, run_metadata
@@ -40,6 +42,7 @@ class SimulateConfig(ConfigModel):
     robot: str = "smb_ur5"
     validation: ImportConfig = Field(default_factory=ImportConfig)
     retime: RetimeConfig = Field(default_factory=RetimeConfig)
+    bag: BagImportConfig = Field(default_factory=BagImportConfig)
     controller: str = "ltv_mpc"
     mpc: MPCConfig = Field(default_factory=MPCConfig)
     nmpc: NMPCConfig = Field(default_factory=NMPCConfig)
@@ -54,7 +57,9 @@ class SimulateConfig(ConfigModel):
 
     @property
     def plan_job(self) -> PlanJobConfig:
-        return PlanJobConfig(robot=self.robot, validation=self.validation, retime=self.retime)
+        return PlanJobConfig(
+            robot=self.robot, validation=self.validation, retime=self.retime, bag=self.bag
+        )
 
 
 def _shipped_or_file(kind: str, name: str | Path) -> Path:
@@ -158,17 +163,19 @@ def run_simulate(
     """
     if not 0 <= seed < 2**63:
         raise UsageError(f"--seed must be an integer in [0, 2^63), got {seed}")
-    raw = data if data is not None else read_bytes(Path(source), "input")
-    digest = hashlib.sha256(raw).hexdigest()
+    raw = data
+    if raw is None and not is_bag(Path(source)):
+        raw = read_bytes(Path(source), "input")
     plan: Plan | None = None
-    if raw[:8] == HDF5_SIGNATURE:
+    if raw is not None and raw[:8] == HDF5_SIGNATURE:
+        digest = hashlib.sha256(raw).hexdigest()
         reference, ref_meta = read_reference(raw, source)
         plan_source = str(ref_meta.get("source", ""))
         robot = _reference_robot(source, reference, ref_meta, cfg.robot, robot_given)
     else:
         job = run_plan(source, cfg.plan_job, raw)
         robot, reference, plan = job.robot, job.result.reference, job.plan
-        plan_source = plan.source
+        plan_source, digest = plan.source, job.input_sha256
     scenario = load_scenarios([scenario_path(n) for n in scenarios]) if scenarios else Scenario()
     scenario = scenario.sampled(seed).placed(reference)
     run = track(robot, reference, cfg, scenario, seed, offset, progress)

@@ -208,18 +208,10 @@ def plan_to_columns(plan: Plan) -> dict[str, list[Any]]:
     return columns
 
 
-def format_plan(plan: Plan, fmt: str) -> str:
-    """Serialize ``plan`` as CSV, YAML or JSON text (CSV keeps only the rows)."""
-    columns = plan_to_columns(plan)
-    if fmt == "csv":
-        out = io.StringIO()
-        out.write(f"# mmtrack plan ({plan.n_rows} rows), SI units, angles in rad\n")
-        writer = csv.writer(out, lineterminator="\n")
-        writer.writerow(list(columns))
-        for i in range(plan.n_rows):
-            writer.writerow([_fmt(columns[k][i]) for k in columns])
-        return out.getvalue()
-    data: dict[str, Any] = {"joint_names": list(plan.joint_names)}
+def plan_metadata(plan: Plan) -> dict[str, Any]:
+    """The plan's metadata as a plan file writes it (``part``, ``stations``,
+    ``allow_reverse``, ``notes``; only those set)."""
+    data: dict[str, Any] = {}
     if plan.part is not None:
         data["part"] = {"mass": plan.part.mass, **_pose_dict(plan.part.pose)}
     if plan.stations:
@@ -235,6 +227,21 @@ def format_plan(plan: Plan, fmt: str) -> str:
         data["allow_reverse"] = True
     if plan.notes:
         data["notes"] = plan.notes
+    return data
+
+
+def format_plan(plan: Plan, fmt: str) -> str:
+    """Serialize ``plan`` as CSV, YAML or JSON text (CSV keeps only the rows)."""
+    columns = plan_to_columns(plan)
+    if fmt == "csv":
+        out = io.StringIO()
+        out.write(f"# mmtrack plan ({plan.n_rows} rows), SI units, angles in rad\n")
+        writer = csv.writer(out, lineterminator="\n")
+        writer.writerow(list(columns))
+        for i in range(plan.n_rows):
+            writer.writerow([_fmt(columns[k][i]) for k in columns])
+        return out.getvalue()
+    data: dict[str, Any] = {"joint_names": list(plan.joint_names), **plan_metadata(plan)}
     data["columns"] = columns
     if fmt == "json":
         return json.dumps(data, indent=1) + "\n"

@@ -6,7 +6,7 @@ maps and checks them like any plan's columns), the base from ``multi_dof_joint_t
 (the planar virtual joint: translation x, y and the yaw of its rotation), the time from
 ``time_from_start``. A RobotTrajectory carries no gripper: say it in an ``mmtrack:``
 section beside the ROS fields, with the other plan metadata (``part``, ``stations``,
-``allow_reverse``, ``grasp_window``, ``notes``):
+``allow_reverse``, ``grasp_window``, ``notes``, and ``phase``: one phase name per point):
 
     mmtrack:
       gripper: {joint: robotiq_finger_joint, closed_above: 0.4}   # a joint of the trajectory
@@ -78,7 +78,7 @@ def moveit_rows(
     extra = data.get("mmtrack") or {}
     if not isinstance(extra, Mapping):
         raise InputError(f"{source}: 'mmtrack' must be a mapping")
-    unknown = sorted(set(map(str, extra)) - {"gripper", *PLAN_METADATA})
+    unknown = sorted(set(map(str, extra)) - {"gripper", "phase", *PLAN_METADATA})
     if unknown:
         raise InputError(f"{source}: mmtrack: unknown key '{unknown[0]}'")
     columns: dict[str, list[Any]] = {}
@@ -103,6 +103,12 @@ def moveit_rows(
     columns["gripper"] = _gripper(spec, columns, source)
     if isinstance(spec, Mapping) and "joint" in spec:  # a gripper, not an arm joint
         columns.pop(str(spec["joint"]))
+    if "phase" in extra:  # one phase name per point, as a plan file's phase column
+        if not isinstance(extra["phase"], list) or len(extra["phase"]) != len(labels):
+            raise InputError(
+                f"{source}: mmtrack.phase must list one phase per point ({len(labels)})"
+            )
+        columns["phase"] = list(extra["phase"])
     metadata = {k: extra[k] for k in PLAN_METADATA if k in extra}
     return columns, labels, metadata
 

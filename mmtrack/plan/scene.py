@@ -49,23 +49,27 @@ def _vector(value: Any, n: int, where: str) -> tuple[float, ...]:
 
 
 def part(raw: RawPlan, closing_pose: pin.SE3 | None) -> Part | None:
-    """The part of the metadata, else the end-effector pose where the gripper closes."""
-    if "part" in raw.metadata:
-        data = raw.metadata["part"]
-        mass = data.get("mass") if isinstance(data, Mapping) else None
-        if mass is not None and (
-            isinstance(mass, bool)
-            or not isinstance(mass, int | float)
-            or mass < 0
-            or not in_range(mass)
-        ):
-            raise InputError(f"{raw.source}: part.mass must be a non-negative number, got {mass!r}")
-        return Part(_pose(data, f"{raw.source}: part"), None if mass is None else float(mass))
+    """The part of the metadata, else the end-effector pose where the gripper closes (also
+    when the metadata gives only the part's ``mass``)."""
+    data = raw.metadata.get("part")
+    mass = data.get("mass") if isinstance(data, Mapping) else None
+    if mass is not None and (
+        isinstance(mass, bool)
+        or not isinstance(mass, int | float)
+        or mass < 0
+        or not in_range(mass)
+    ):
+        raise InputError(f"{raw.source}: part.mass must be a non-negative number, got {mass!r}")
+    mass = None if mass is None else float(mass)
+    if data is not None and not (isinstance(data, Mapping) and set(data) <= {"mass"}):
+        return Part(_pose(data, f"{raw.source}: part"), mass)
     if closing_pose is None:
+        if data is not None:
+            raise InputError(f"{raw.source}: part has no position and the gripper never closes")
         return None
     x, y, z = (float(v) for v in closing_pose.translation)
     roll, pitch, yaw = (float(v) for v in pin.rpy.matrixToRpy(closing_pose.rotation))
-    return Part(Pose((x, y, z), (roll, pitch, yaw)))
+    return Part(Pose((x, y, z), (roll, pitch, yaw)), mass)
 
 
 def stations(raw: RawPlan) -> tuple[Station, ...]:

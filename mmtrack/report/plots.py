@@ -10,11 +10,15 @@ import numpy as np
 
 from mmtrack.errors import IOFailure, UsageError
 from mmtrack.io.atomic import atomic_path, check_target
+from mmtrack.model.collision import Obstacle
 from mmtrack.model.state import StateLayout
+from mmtrack.model.trajectory import PHASES
+from mmtrack.report.rosbag import run_obstacles
 from mmtrack.report.run import RunData
 from mmtrack.report.statistics import limit_usage
 
-PLOTS = ("top_view", "ee_error", "actuators", "controller_time", "joints")
+PLOTS = ("top_view", "ee_error", "actuators", "controller_time", "joints", "clearance")
+PHASE_COLORS = {"grasp": "tab:green", "place": "tab:purple", "settle": "tab:gray"}
 
 
 FOOTPRINT_EVERY = 2.0  # s between footprints drawn on the top view
@@ -31,13 +35,20 @@ def _pyplot():  # type: ignore[no-untyped-def]
     return plt
 
 
-def _shade_windows(ax, run: RunData) -> None:  # type: ignore[no-untyped-def]
-    for window, label in (
-        (run.reference.grasp_window, "grasp window"),
-        (run.reference.place_window, "place window"),
-    ):
-        if window is not None:
-            ax.axvspan(window[0], window[1], color="tab:green", alpha=0.15, label=label)
+def _phases(ax, run: RunData, labels: bool = True) -> None:  # type: ignore[no-untyped-def]
+    """The reference's phases along the time axis: bands (grasp, place, settle coloured) and
+    their names at the top."""
+    ref = run.reference
+    change = np.flatnonzero(np.diff(ref.phase)) + 1
+    starts, ends = np.r_[0, change], np.r_[change, len(ref.t)]
+    for k, (a, b) in enumerate(zip(starts, ends)):
+        name = PHASES[int(ref.phase[a])]
+        t0, t1 = ref.t[a], ref.t[min(b, len(ref.t) - 1)]
+        color = PHASE_COLORS.get(name, "tab:blue" if k % 2 else "white")
+        ax.axvspan(t0, t1, color=color, alpha=0.12, lw=0)
+        if labels:
+            ax.text((t0 + t1) / 2, 1.0, name, transform=ax.get_xaxis_transform(),
+                    ha="center", va="bottom", fontsize=7, color="dimgray", clip_on=False)  # fmt: skip
 
 
 def _top_view(plt, run: RunData):  # type: ignore[no-untyped-def]
@@ -59,18 +70,109 @@ def _top_view(plt, run: RunData):  # type: ignore[no-untyped-def]
     if ref.place_window is not None:
         k = int(np.searchsorted(ref.t, np.mean(ref.place_window)))
         ax.plot(*ref.ee[k, :2], "D", color="tab:purple", ms=9, label="place pose")
+    _draw_obstacles(ax, run)
     ax.set(title="Top view: base path and footprint every 2 s", xlabel="x [m]", ylabel="y [m]")
     ax.axis("equal")
     ax.legend(loc="best")
     return fig
 
 
+def _obstacle_outline(obstacle: Obstacle, centre: np.ndarray) -> np.ndarray:
+    """The obstacle's outline seen from above (points, (n, 2)) with its centre at ``centre``."""
+    if obstacle.shape == "box":
+        c, s = np.cos(obstacle.yaw), np.sin(obstacle.yaw)
+        half = 0.5 * np.asarray(obstacle.size[:2])
+        corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1]]) * half
+        return corners @ np.array([[c, s], [-s, c]]) + centre
+    angle = np.linspace(0, 2 * np.pi, 49)
+    return centre + obstacle.radius * np.column_stack([np.cos(angle), np.sin(angle)])
+
+
+def _draw_obstacles(ax, run: RunData) -> None:  # type: ignore[no-untyped-def]
+    """Each obstacle where it appears (and where it is at the closest approach, if it
+    moves), and the robot's collision spheres at the closest approach."""
+    obstacles, t = run_obstacles(run), run.data["t"]
+    for i, obstacle in enumerate(obstacles):
+        start = np.asarray(obstacle.position[:2])
+        outline = _obstacle_outline(obstacle, start)
+        label = f"{obstacle.name} (from {obstacle.appears_at:.1f} s)"
+        ax.fill(*outline.T, color="tab:red", alpha=0.35, label=label if i < 6 else None)
+        if any(obstacle.velocity[:2]):
+            end = start + (t[-1] - obstacle.appears_at) * np.asarray(obstacle.velocity[:2])
+            ax.plot(*np.array([start, end]).T, ":", color="tab:red", lw=1)
+    clearance = run.data.get("min_clearance")
+    if not obstacles or clearance is None or not np.isfinite(clearance).any():
+        return
+    from mmtrack.model.collision import robot_spheres, sphere_centres
+    from mmtrack.model.robot_file import robot_from_record
+
+    robot = robot_from_record(run.meta, str(run.meta.get("source", "")))
+    if robot is None:  # files before 0.3 record no robot
+        return
+    k = int(np.nanargmin(np.where(np.isfinite(clearance), clearance, np.nan)))
+    L = StateLayout(robot.n_arm)
+    spheres = robot_spheres(robot)
+    centres, _ = sphere_centres(
+        robot, spheres, run.data["state"][k, L.pose], run.data["state"][k, L.q]
+    )
+    angle = np.linspace(0, 2 * np.pi, 25)
+    for j, (centre, radius) in enumerate(zip(centres, spheres.radii)):
+        ax.plot(centre[0] + radius * np.cos(angle), centre[1] + radius * np.sin(angle),
+                color="black", lw=0.6, alpha=0.6,
+                label=f"collision spheres at the closest approach ({t[k]:.1f} s, "
+                f"{1e3 * clearance[k]:.0f} mm)" if j == 0 else None)  # fmt: skip
+    for obstacle in obstacles:
+        if any(obstacle.velocity[:2]) and t[k] >= obstacle.appears_at:
+            at = np.asarray(obstacle.position[:2]) + (t[k] - obstacle.appears_at) * np.asarray(
+                obstacle.velocity[:2]
+            )
+            ax.plot(*_obstacle_outline(obstacle, at).T, color="tab:red", lw=1)
+
+
+def _clearance(plt, run: RunData):  # type: ignore[no-untyped-def]
+    """Minimum clearance to the obstacles over time, with the controller's margin and the
+    collisions (a note when the run has no obstacle)."""
+    t, clearance = run.data["t"], run.data.get("min_clearance")
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    _phases(ax, run)
+    if clearance is not None and np.isfinite(clearance).any():
+        ax.plot(
+            t,
+            1e3 * np.where(np.isfinite(clearance), clearance, np.nan),
+            color="tab:blue",
+            label="minimum clearance",
+        )
+        margin = (run.meta.get("config") or {}).get("mpc", {}).get("obstacle_margin")
+        if margin is not None and run.meta.get("controller") != "classical":
+            ax.axhline(
+                1e3 * margin,
+                color="tab:orange",
+                ls="--",
+                label=f"controller margin {1e3 * margin:.0f} mm",
+            )
+        ax.axhline(0.0, color="tab:red", lw=1, label="contact")
+        hits = [c["t"] for c in run.collisions]
+        if hits:
+            ax.plot(
+                hits, np.zeros(len(hits)), "x", color="tab:red", label=f"collisions ({len(hits)})"
+            )
+        ax.legend(loc="upper right", fontsize=8)
+    else:
+        ax.text(0.5, 0.5, "no obstacle in this run", transform=ax.transAxes, ha="center")
+    ax.set(
+        title="Clearance of the robot's collision spheres to the obstacles\n",
+        xlabel="time [s]",
+        ylabel="clearance [mm]",
+    )
+    return fig
+
+
 def _ee_error(plt, run: RunData):  # type: ignore[no-untyped-def]
     t, e = run.data["t"], run.data["errors"]
     fig, ax = plt.subplots(figsize=(10, 4.5))
-    _shade_windows(ax, run)
+    _phases(ax, run)
     ax.plot(t, 1e3 * e[:, 0], color="tab:blue", label="EE position error")
-    ax.set(title="End-effector tracking error", xlabel="time [s]", ylabel="position error [mm]")
+    ax.set(title="End-effector tracking error\n", xlabel="time [s]", ylabel="position error [mm]")
     twin = ax.twinx()
     twin.plot(t, np.degrees(e[:, 1]), color="tab:orange", alpha=0.7, label="EE orientation error")
     twin.set_ylabel("orientation error [deg]")
@@ -96,7 +198,8 @@ def _actuators(plt, run: RunData):  # type: ignore[no-untyped-def]
     cols = 2
     rows = int(np.ceil(len(series) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(12, 2.2 * rows), sharex=True)
-    for ax, (label, values, limit) in zip(axes.ravel(), series, strict=False):
+    for k, (ax, (label, values, limit)) in enumerate(zip(axes.ravel(), series, strict=False)):
+        _phases(ax, run, labels=k < cols)
         ax.plot(t, values, color="tab:blue", lw=1, label="command")
         ax.axhline(limit, color="tab:red", ls="--", lw=1, label="limit")
         ax.axhline(-limit, color="tab:red", ls="--", lw=1)
@@ -137,7 +240,7 @@ def _joints(plt, run: RunData):  # type: ignore[no-untyped-def]
         if k >= n:
             ax.set_visible(False)
             continue
-        _shade_windows(ax, run)
+        _phases(ax, run, labels=k < 2)
         ax.plot(t, run.reference.q[:, k], "--", color="gray", label="reference")
         ax.plot(t, q[:, k], color="tab:blue", lw=1, label="simulated")
         ax.set_ylabel(f"{run.joints[k]} [rad]", fontsize=8)
@@ -161,7 +264,7 @@ def write_report(run: RunData, folder: Path, overwrite: bool = False) -> list[Pa
     targets = [folder / f"{name}.png" for name in PLOTS]
     for target in targets:
         check_target(target, overwrite)
-    makers = (_top_view, _ee_error, _actuators, _controller_time, _joints)
+    makers = (_top_view, _ee_error, _actuators, _controller_time, _joints, _clearance)
     for target, make in zip(targets, makers, strict=True):
         fig = make(plt, run)
         with atomic_path(target, overwrite) as tmp:

@@ -1,5 +1,5 @@
-"""A run as a ROS 2 bag (rosbag2, MCAP storage), through ``rosbags`` (the one module that
-imports it): what Foxglove, ``ros2 bag play`` and RViz read.
+"""A run as a ROS 2 bag (rosbag2, MCAP storage, written by :mod:`mmtrack.io.rosbag`): what
+Foxglove, ``ros2 bag play`` and RViz read.
 
 Topics (stamps: the run's time from 0, in the header and as the bag's log time):
 
@@ -20,28 +20,21 @@ Topics (stamps: the run's time from 0, in the header and as the bag's log time):
 
 from __future__ import annotations
 
-import math
-import shutil
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
 
 from mmtrack.config import from_dict
-from mmtrack.errors import IOFailure
+from mmtrack.io.rosbag import T, duration, header, write_bag, yaw_quaternion
 from mmtrack.model.collision import Obstacle
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout
 from mmtrack.report.run import RunData
 from mmtrack.sim.metrics import ERROR_NAMES, ERROR_UNITS
 
-TYPESTORE = get_typestore(Stores.ROS2_HUMBLE)
-T = TYPESTORE.types
 TOPICS = {
     "/joint_states": "sensor_msgs/msg/JointState",
     "/joint_trajectory": "trajectory_msgs/msg/JointTrajectory",
@@ -53,29 +46,20 @@ TOPICS = {
 WORLD, BASE = "world", "base_link"
 
 
-def _time(t: float) -> Any:
-    ns = round(t * 1e9)
-    return T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
-
-
-def _header(t: float, frame: str = "") -> Any:
-    return T["std_msgs/msg/Header"](stamp=_time(t), frame_id=frame)
-
-
-def _transform(t: float, parent: str, child: str, xyz: Any, quat: Any) -> Any:
-    V3, Q = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Quaternion"]
+def _transform(t: float, parent: str, child: str, xyz: Any, rotation: Any) -> Any:
+    V3 = T["geometry_msgs/msg/Vector3"]
     return T["geometry_msgs/msg/TransformStamped"](
-        header=_header(t, parent),
+        header=header(t, parent),
         child_frame_id=child,
         transform=T["geometry_msgs/msg/Transform"](
-            translation=V3(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2])),
-            rotation=Q(x=float(quat[0]), y=float(quat[1]), z=float(quat[2]), w=float(quat[3])),
+            translation=V3(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2])), rotation=rotation
         ),
     )
 
 
-def _yaw(theta: float) -> tuple[float, float, float, float]:
-    return (0.0, 0.0, math.sin(theta / 2), math.cos(theta / 2))
+def _quaternion(xyzw: Any) -> Any:
+    x, y, z, w = (float(c) for c in xyzw)
+    return T["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w)
 
 
 def _ee_in_base(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -90,9 +74,11 @@ def _tf(robot: RobotModel, L: StateLayout, run: RunData, k: int, ee: str) -> Any
     transforms = []
     for suffix, pose, q in (("", x[L.pose], x[L.q]), ("_reference", ref.base[j], ref.q[j])):
         base = BASE + suffix
-        transforms.append(_transform(t, WORLD, base, (pose[0], pose[1], 0.0), _yaw(pose[2])))
+        transforms.append(
+            _transform(t, WORLD, base, (pose[0], pose[1], 0.0), yaw_quaternion(pose[2]))
+        )
         xyz, quat = _ee_in_base(robot, q)
-        transforms.append(_transform(t, base, ee + suffix, xyz, quat))
+        transforms.append(_transform(t, base, ee + suffix, xyz, _quaternion(quat)))
     return T["tf2_msgs/msg/TFMessage"](transforms=transforms)
 
 
@@ -110,15 +96,15 @@ def _marker(t: float, index: int, obstacle: Obstacle, elapsed: float) -> Any:
     V3, P = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Point"]
     pose = T["geometry_msgs/msg/Pose"](
         position=P(x=float(position[0]), y=float(position[1]), z=float(position[2])),
-        orientation=T["geometry_msgs/msg/Quaternion"](*_yaw(obstacle.yaw)),
+        orientation=yaw_quaternion(obstacle.yaw),
     )
     return M(
-        header=_header(t, WORLD), ns=obstacle.name, id=index, type=kind, action=M.ADD,
+        header=header(t, WORLD), ns=obstacle.name, id=index, type=kind, action=M.ADD,
         pose=pose, scale=V3(x=float(scale[0]), y=float(scale[1]), z=float(scale[2])),
         color=T["std_msgs/msg/ColorRGBA"](r=0.9, g=0.3, b=0.2, a=0.7),
-        lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0), frame_locked=False,
+        lifetime=duration(0.0), frame_locked=False,
         points=[], colors=[], texture_resource="", texture=T["sensor_msgs/msg/CompressedImage"](
-            header=_header(t), format="", data=np.zeros(0, dtype=np.uint8)
+            header=header(t), format="", data=np.zeros(0, dtype=np.uint8)
         ), uv_coordinates=[], text="", mesh_resource="",
         mesh_file=T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, dtype=np.uint8)),
         mesh_use_embedded_materials=False,
@@ -145,20 +131,20 @@ def _messages(robot: RobotModel, run: RunData) -> Iterator[tuple[str, float, Any
         x, u = d["state"][k], d["command"][k]
         tau = u[L.tau].astype(float)
         yield "/joint_states", t, T["sensor_msgs/msg/JointState"](
-            header=_header(t), name=joints, position=x[L.q].astype(float),
+            header=header(t), name=joints, position=x[L.q].astype(float),
             velocity=x[L.qd].astype(float), effort=tau,
         )  # fmt: skip
         point = T["trajectory_msgs/msg/JointTrajectoryPoint"](
             positions=d["joint_position_setpoint"][k].astype(float),
             velocities=d["joint_velocity_setpoint"][k].astype(float),
             accelerations=np.zeros(0), effort=tau,
-            time_from_start=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=round(dt * 1e9)),
+            time_from_start=duration(dt),
         )  # fmt: skip
         yield (
             "/joint_trajectory",
             t,
             T["trajectory_msgs/msg/JointTrajectory"](
-                header=_header(t), joint_names=joints, points=[point]
+                header=header(t), joint_names=joints, points=[point]
             ),
         )
         v, omega = d["base_twist_cmd"][k]
@@ -182,50 +168,8 @@ def _messages(robot: RobotModel, run: RunData) -> Iterator[tuple[str, float, Any
         )
 
 
-def write_bag(robot: RobotModel, run: RunData, folder: Path, overwrite: bool = False) -> int:
-    """Write ``run`` as a rosbag2 folder (MCAP) at ``folder``; the number of messages.
-
-    The bag is written next to ``folder`` and renamed into place: no partial bag is ever
-    left under the name. An existing ``folder`` is replaced only with ``overwrite`` and
-    only if it is a rosbag2 folder (``metadata.yaml``, no sub-folders)."""
-    if folder.exists() or folder.is_symlink():
-        _check_replaceable(folder, overwrite)
-    parent = folder.resolve().parent
-    try:
-        scratch = Path(tempfile.mkdtemp(prefix=".mmtrack-bag-", dir=parent))
-    except OSError as exc:
-        raise IOFailure(f"{folder}: cannot write here ({exc.strerror})") from exc
-    staged = scratch / folder.name
-    try:
-        count = _write(robot, run, staged)
-        if folder.exists():
-            shutil.rmtree(folder)
-        staged.rename(folder)
-    except OSError as exc:
-        raise IOFailure(f"{folder}: write failed ({exc.strerror or exc})") from exc
-    finally:
-        shutil.rmtree(scratch, ignore_errors=True)
-    return count
-
-
-def _write(robot: RobotModel, run: RunData, staged: Path) -> int:
-    count = 0
-    with Writer(staged, version=8, storage_plugin=StoragePlugin.MCAP) as writer:
-        connections = {
-            topic: writer.add_connection(topic, msgtype, typestore=TYPESTORE)
-            for topic, msgtype in TOPICS.items()
-        }
-        for topic, t, message in _messages(robot, run):
-            data = TYPESTORE.serialize_cdr(message, TOPICS[topic])
-            writer.write(connections[topic], round(t * 1e9), data)
-            count += 1
-    return count
-
-
-def _check_replaceable(folder: Path, overwrite: bool) -> None:
-    if not overwrite:
-        raise IOFailure(f"{folder} exists: pass --force to replace it")
-    if folder.is_symlink() or not folder.is_dir():
-        raise IOFailure(f"{folder}: not a folder (a bag is a folder); refusing to replace it")
-    if not (folder / "metadata.yaml").is_file() or any(p.is_dir() for p in folder.iterdir()):
-        raise IOFailure(f"{folder}: not a rosbag2 folder; refusing to replace it")
+def write_run_bag(robot: RobotModel, run: RunData, folder: Path, overwrite: bool = False) -> int:
+    """Write ``run`` as a rosbag2 folder (MCAP) at ``folder``; the number of messages
+    (atomic, and an existing folder replaced only as :func:`mmtrack.io.rosbag.write_bag`
+    allows)."""
+    return write_bag(folder, TOPICS, _messages(robot, run), overwrite)
