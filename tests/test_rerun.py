@@ -62,7 +62,14 @@ def test_recording_holds_the_run(bag_run, tmp_path):
     ):  # fmt: skip
         times = entities[entity][0]
         assert np.allclose(sorted(times), t, atol=1e-9), entity
-    for entity in ("/world/reference/ee_trail", "/world/measured/ee_trail", "/world/part"):
+    stations = [f"/world/stations/{s['name']}" for s in run.meta["scene"]["stations"]]
+    assert stations
+    for entity in (
+        "/world/reference/ee_trail",
+        "/world/measured/ee_trail",
+        "/world/part",
+        *stations,
+    ):
         assert entities[entity][0] == [], entity  # static
     values = np.concatenate(
         [b.column("Scalars:scalars").to_numpy(zero_copy_only=False) for b in entities["/errors/ee_position_mm"][1]]

@@ -160,3 +160,23 @@ def test_run_bag_decodes_with_the_mcap_libraries(obstacle_run, tmp_path):
     assert [t.child_frame_id for t in tf.transforms] == [
         t.child_frame_id for t in tf_mine.transforms
     ]
+
+
+def test_bag_draws_the_part_and_the_stations(obstacle_run, tmp_path):
+    bag = tmp_path / "run_bag"
+    assert (
+        runner.invoke(
+            app, ["export", str(obstacle_run), "--format", "rosbag2", "-o", str(bag)]
+        ).exit_code
+        == 0
+    )
+    [(stamp, scene)] = read_bag(bag)["/scene"]
+    meta = load_run(str(obstacle_run)).meta["scene"]
+    part, *stations = scene.markers
+    assert stamp == 0 and part.ns == "part" and part.header.frame_id == "world"
+    p = part.pose.position
+    assert np.allclose([p.x, p.y, p.z], meta["part"]["position"], atol=1e-12)
+    assert [m.ns for m in stations] == [s["name"] for s in meta["stations"]]
+    for marker, station in zip(stations, meta["stations"]):  # a box under the top surface
+        top = marker.pose.position.z + marker.scale.z / 2
+        assert np.isclose(top, station["position"][2], atol=1e-12)

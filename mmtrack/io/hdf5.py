@@ -74,6 +74,7 @@ JSON_ATTRIBUTES = (
     "collisions",
     "footprint_m",
     "limit_usage_columns",
+    "scene",
 )
 INTERPOLATION = (
     "samples exact at t (uniform, period dt; the settle samples hold the final state at "

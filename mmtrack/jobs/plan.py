@@ -17,7 +17,7 @@ from mmtrack.model.robot import RobotModel, load_robot
 from mmtrack.model.robot_file import robot_record
 from mmtrack.model.trajectory import Plan
 from mmtrack.plan.bag import BagImportConfig, read_bag_plan
-from mmtrack.plan.files import read_plan_file
+from mmtrack.plan.files import plan_metadata, read_plan_file
 from mmtrack.plan.retime import RetimeConfig, RetimeResult, retime
 from mmtrack.plan.validate import ImportConfig, build_plan
 
@@ -65,6 +65,7 @@ class PlanJob:
                 "window": to_dict(self.config.retime.window),
             },
             "summary": summary,
+            "scene": plan_metadata(self.plan),
             **robot_record(self.robot),
         }
 

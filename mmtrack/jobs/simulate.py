@@ -25,6 +25,7 @@ from mmtrack.model.robot import RobotModel, load_robot
 from mmtrack.model.robot_file import robot_fingerprint, robot_from_record, robot_record
 from mmtrack.model.trajectory import Plan, Reference
 from mmtrack.plan.bag import BagImportConfig
+from mmtrack.plan.files import plan_metadata
 from mmtrack.plan.retime import RetimeConfig
 from mmtrack.plan.validate import ImportConfig
 from mmtrack.report.run import Datasets, RunData, run_data, run_datasets, run_metadata
@@ -114,6 +115,7 @@ class SimulateJob:
     config: SimulateConfig
     scenario: Scenario = field(default_factory=Scenario)
     source: str = ""  # the plan behind the reference
+    scene: dict[str, Any] = field(default_factory=dict)  # the plan's part and stations
 
     def file_metadata(self, command_line: str) -> dict[str, Any]:
         """Root metadata of the run file (the statistics go to ``summary/``)."""
@@ -130,7 +132,7 @@ class SimulateJob:
         }
 
     def _meta(self) -> dict[str, Any]:
-        return {"scenario": to_dict(self.scenario), "source": self.source}
+        return {"scenario": to_dict(self.scenario), "source": self.source, "scene": self.scene}
 
     def data(self) -> RunData:
         """The run as its file holds it."""
@@ -170,16 +172,16 @@ def run_simulate(
     if raw is not None and raw[:8] == HDF5_SIGNATURE:
         digest = hashlib.sha256(raw).hexdigest()
         reference, ref_meta = read_reference(raw, source)
-        plan_source = str(ref_meta.get("source", ""))
+        plan_source, scene = str(ref_meta.get("source", "")), dict(ref_meta.get("scene", {}))
         robot = _reference_robot(source, reference, ref_meta, cfg.robot, robot_given)
     else:
         job = run_plan(source, cfg.plan_job, raw)
         robot, reference, plan = job.robot, job.result.reference, job.plan
-        plan_source, digest = plan.source, job.input_sha256
+        plan_source, digest, scene = plan.source, job.input_sha256, plan_metadata(plan)
     scenario = load_scenarios([scenario_path(n) for n in scenarios]) if scenarios else Scenario()
     scenario = scenario.sampled(seed).placed(reference)
     run = track(robot, reference, cfg, scenario, seed, offset, progress)
-    return SimulateJob(robot, reference, plan, run, digest, cfg, scenario, plan_source)
+    return SimulateJob(robot, reference, plan, run, digest, cfg, scenario, plan_source, scene)
 
 
 def track(

@@ -70,6 +70,14 @@ def _top_view(plt, run: RunData):  # type: ignore[no-untyped-def]
     if ref.place_window is not None:
         k = int(np.searchsorted(ref.t, np.mean(ref.place_window)))
         ax.plot(*ref.ee[k, :2], "D", color="tab:purple", ms=9, label="place pose")
+    for k, station in enumerate((run.meta.get("scene") or {}).get("stations", [])):
+        size = station.get("size") or (0.4, 0.4)
+        corners = (
+            np.array([[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1]]) * 0.5 * np.asarray(size[:2])
+        )
+        c, s = np.cos(station["rpy"][2]), np.sin(station["rpy"][2])
+        outline = corners @ np.array([[c, s], [-s, c]]) + np.asarray(station["position"][:2])
+        ax.fill(*outline.T, color="tab:gray", alpha=0.25, label="stations" if k == 0 else None)
     _draw_obstacles(ax, run)
     ax.set(title="Top view: base path and footprint every 2 s", xlabel="x [m]", ylabel="y [m]")
     ax.axis("equal")

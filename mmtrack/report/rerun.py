@@ -9,7 +9,7 @@ Timeline ``time`` (the run's time from 0 [s]). Entities (world frame, z up, metr
 - ``world/reference/ee_trail``, ``world/measured/ee_trail``: the end effector's path of the
   reference and the simulated one (static), and ``world/measured/ee`` its point in time;
 - ``world/obstacles/<name>``: each obstacle from when it appears (moving ones move);
-- ``world/part``: the planned part (the reference's end effector mid-grasp);
+- ``world/part``, ``world/stations/<name>``: the plan's part and stations (static);
 - ``errors/<name>``: the error series [mm for positions, deg for angles];
 - ``limits/<name>``: the usage of every limit [%];
 - ``clearance``: the minimum clearance to the obstacles [mm] (runs with obstacles).
@@ -161,19 +161,17 @@ def _static(rr: Any, run: RunData, ee: np.ndarray) -> list[tuple[str, Any]]:
                 rr.Boxes3D(half_sizes=[[footprint[0] / 2, footprint[1] / 2, 0.025]], colors=[GRAY]),
             )
         )
-    if ref.grasp_window is not None:
-        k = int(np.searchsorted(ref.t, np.mean(ref.grasp_window)))
-        out.append(
-            (
-                "world/part",
-                rr.Boxes3D(
-                    half_sizes=[[0.02, 0.02, 0.02]],
-                    centers=[ref.ee[k, :3]],
-                    colors=[GREEN],
-                    labels=["part (planned)"],
-                ),
-            )
-        )
+    scene = run.meta.get("scene") or {}
+    part = (scene.get("part") or {}).get("position")
+    if part is None and ref.grasp_window is not None:  # files before the scene: EE mid-grasp
+        part = ref.ee[int(np.searchsorted(ref.t, np.mean(ref.grasp_window))), :3]
+    if part is not None:
+        out.append(("world/part", rr.Boxes3D(half_sizes=[[0.02] * 3], centers=[part], colors=[GREEN], labels=["part (planned)"])))  # fmt: skip
+    for station in scene.get("stations", []):
+        size = station.get("size") or (0.4, 0.4, station["position"][2])
+        centre = np.asarray(station["position"]) - np.array([0.0, 0.0, size[2] / 2])
+        entity = f"world/stations/{_entity_name(station['name'])}"
+        out.append((entity, rr.Boxes3D(sizes=[size], centers=[centre], colors=[GRAY], labels=[station["name"]])))  # fmt: skip
     return out
 
 

@@ -14,6 +14,8 @@ Topics (stamps: the run's time from 0, in the header and as the bag's log time):
   <ee frame>_reference`` of the reference;
 - ``/obstacles`` ``visualization_msgs/MarkerArray``: every obstacle present, from when it
   appears (in ``world``);
+- ``/scene`` ``visualization_msgs/MarkerArray`` (once, at 0): the plan's part (a 4 cm cube)
+  and its stations (boxes under their top surface);
 - ``/tracking_error`` ``std_msgs/Float64MultiArray``: the error series, the names and
   units in the layout's dimension labels.
 """
@@ -41,6 +43,7 @@ TOPICS = {
     "/cmd_vel": "geometry_msgs/msg/Twist",
     "/tf": "tf2_msgs/msg/TFMessage",
     "/obstacles": "visualization_msgs/msg/MarkerArray",
+    "/scene": "visualization_msgs/msg/MarkerArray",
     "/tracking_error": "std_msgs/msg/Float64MultiArray",
 }
 WORLD, BASE = "world", "base_link"
@@ -82,7 +85,28 @@ def _tf(robot: RobotModel, L: StateLayout, run: RunData, k: int, ee: str) -> Any
     return T["tf2_msgs/msg/TFMessage"](transforms=transforms)
 
 
-def _marker(t: float, index: int, obstacle: Obstacle, elapsed: float) -> Any:
+def _marker(t: float, ns: str, index: int, kind: int, xyz: Any, rotation: Any, scale: Any,
+            rgba: tuple[float, float, float, float]) -> Any:  # fmt: skip
+    M: Any = T["visualization_msgs/msg/Marker"]
+    V3, P = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Point"]
+    pose = T["geometry_msgs/msg/Pose"](
+        position=P(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2])), orientation=rotation
+    )
+    r, g, b, a = rgba
+    return M(
+        header=header(t, WORLD), ns=ns, id=index, type=kind, action=M.ADD,
+        pose=pose, scale=V3(x=float(scale[0]), y=float(scale[1]), z=float(scale[2])),
+        color=T["std_msgs/msg/ColorRGBA"](r=r, g=g, b=b, a=a),
+        lifetime=duration(0.0), frame_locked=False,
+        points=[], colors=[], texture_resource="", texture=T["sensor_msgs/msg/CompressedImage"](
+            header=header(t), format="", data=np.zeros(0, dtype=np.uint8)
+        ), uv_coordinates=[], text="", mesh_resource="",
+        mesh_file=T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, dtype=np.uint8)),
+        mesh_use_embedded_materials=False,
+    )  # fmt: skip
+
+
+def _obstacle_marker(t: float, index: int, obstacle: Obstacle, elapsed: float) -> Any:
     M: Any = T["visualization_msgs/msg/Marker"]
     position = np.asarray(obstacle.position) + elapsed * np.asarray(obstacle.velocity)
     scale: tuple[float, ...]
@@ -93,22 +117,29 @@ def _marker(t: float, index: int, obstacle: Obstacle, elapsed: float) -> Any:
         position = position + np.array([0.0, 0.0, obstacle.height / 2])
     else:
         kind, scale = M.CUBE, tuple(obstacle.size)
-    V3, P = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Point"]
-    pose = T["geometry_msgs/msg/Pose"](
-        position=P(x=float(position[0]), y=float(position[1]), z=float(position[2])),
-        orientation=yaw_quaternion(obstacle.yaw),
-    )
-    return M(
-        header=header(t, WORLD), ns=obstacle.name, id=index, type=kind, action=M.ADD,
-        pose=pose, scale=V3(x=float(scale[0]), y=float(scale[1]), z=float(scale[2])),
-        color=T["std_msgs/msg/ColorRGBA"](r=0.9, g=0.3, b=0.2, a=0.7),
-        lifetime=duration(0.0), frame_locked=False,
-        points=[], colors=[], texture_resource="", texture=T["sensor_msgs/msg/CompressedImage"](
-            header=header(t), format="", data=np.zeros(0, dtype=np.uint8)
-        ), uv_coordinates=[], text="", mesh_resource="",
-        mesh_file=T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, dtype=np.uint8)),
-        mesh_use_embedded_materials=False,
-    )  # fmt: skip
+    rotation = yaw_quaternion(obstacle.yaw)
+    return _marker(t, obstacle.name, index, kind, position, rotation, scale, (0.9, 0.3, 0.2, 0.7))
+
+
+PART_SIZE = 0.04  # m, the edge of the cube drawn for the part
+
+
+def _scene_markers(run: RunData) -> list[Any]:
+    """The plan's part (a cube) and stations (boxes under their top surface), in ``world``."""
+    M: Any = T["visualization_msgs/msg/Marker"]
+    scene = run.meta.get("scene") or {}
+    markers = []
+    part = scene.get("part")
+    if part:
+        rotation = _quaternion(pin.Quaternion(pin.rpy.rpyToMatrix(*part["rpy"])).coeffs())
+        size = (PART_SIZE,) * 3
+        markers.append(_marker(0.0, "part", 0, M.CUBE, part["position"], rotation, size, (0.2, 0.7, 0.2, 0.9)))  # fmt: skip
+    for k, station in enumerate(scene.get("stations", [])):
+        size = station.get("size") or (0.4, 0.4, station["position"][2])
+        centre = np.asarray(station["position"]) - np.array([0.0, 0.0, size[2] / 2])
+        rotation = _quaternion(pin.Quaternion(pin.rpy.rpyToMatrix(*station["rpy"])).coeffs())
+        markers.append(_marker(0.0, station["name"], k, M.CUBE, centre, rotation, size, (0.6, 0.6, 0.6, 0.6)))  # fmt: skip
+    return markers
 
 
 def run_obstacles(run: RunData) -> list[Obstacle]:
@@ -127,6 +158,9 @@ def _messages(robot: RobotModel, run: RunData) -> Iterator[tuple[str, float, Any
         dim=[T["std_msgs/msg/MultiArrayDimension"](label=labels, size=len(ERROR_NAMES), stride=len(ERROR_NAMES))],
         data_offset=0,
     )  # fmt: skip
+    scene = _scene_markers(run)
+    if scene:
+        yield "/scene", 0.0, T["visualization_msgs/msg/MarkerArray"](markers=scene)
     for k, t in enumerate(d["t"].tolist()):
         x, u = d["state"][k], d["command"][k]
         tau = u[L.tau].astype(float)
@@ -159,7 +193,7 @@ def _messages(robot: RobotModel, run: RunData) -> Iterator[tuple[str, float, Any
         yield "/tf", t, _tf(robot, L, run, k, ee)
         present = [(i, o) for i, o in enumerate(obstacles) if o.appears_at <= t + 1e-9]
         if present:
-            markers = [_marker(t, i, o, t - o.appears_at) for i, o in present]
+            markers = [_obstacle_marker(t, i, o, t - o.appears_at) for i, o in present]
             yield "/obstacles", t, T["visualization_msgs/msg/MarkerArray"](markers=markers)
         yield (
             "/tracking_error",
