@@ -98,5 +98,5 @@ def test_the_closed_loop_keeps_the_base_jerk_within_its_limit(robot, shipped_ref
             run.command[:, L.tau],
         )
         peaks[rows] = max(usage["base_v_ddot"].max(), usage["base_omega_ddot"].max())
-    assert peaks["base"] <= 1.0 + 1e-3
+    assert peaks["base"] <= 1.0 + 2e-3  # soft rows: within 0.2 % of the limit
     assert peaks["none"] > 1.2

@@ -171,12 +171,11 @@ def test_simulate_cli_with_the_nmpc(tmp_path):
     out = tmp_path / "run.h5"
     plan = str(ROOT / "trajectories" / "straight_pass.csv")
     args = ["simulate", plan, "-o", str(out), "--json", "-q", "--controller", "nmpc_gn"]
-    # a 3-stage (60 ms) NMPC keeps CI short but holds the base loosely: on a reference at
-    # 100 % of the base speed its bound pins the base (1.8 mm EE max), with the default 2 %
-    # feedback margin the base drifts (51 mm). The default 40-stage NMPC: 0.32 mm either way.
-    result = runner.invoke(
-        app, [*args, "--set", "mpc.horizon=3", "--set", "retime.feedback_margin=0"]
-    )
+    # a 3-stage (60 ms) NMPC keeps CI short but holds the base loosely: with the default
+    # 2 % feedback margin and its state bounds 1.5 % inside the limits it tracks to 0.1 mm;
+    # a reference at 100 % of the base speed (feedback_margin=0) is beyond those bounds
+    # and this short horizon loses the base (2.3 m; the default LTV-MPC: 0.2 mm).
+    result = runner.invoke(app, [*args, "--set", "mpc.horizon=3"])
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout)
     assert summary["controller"] == "nmpc_ipopt_gn"

@@ -94,7 +94,7 @@ def test_model_mismatch_is_not_taken_for_a_payload(robot):
 
 def test_the_model_carries_the_estimate_only_while_holding(robot):
     plant = Plant(robot)
-    grasped = GraspedPayload(robot, DT, holding=(1.0, 2.0), tolerance=0.1)
+    grasped = GraspedPayload(robot, DT, holding=(1.0, 2.0), tolerance=0.1, radius=0.05)
     rng = np.random.default_rng(4)
     carried = []
     x = random_state(robot, rng)
@@ -108,6 +108,8 @@ def test_the_model_carries_the_estimate_only_while_holding(robot):
         carried.append(grasped.carried[0])
         if change is not None:
             assert change == grasped.carried
+            mass, rotational = change  # carried as a solid sphere of the nominal radius
+            assert rotational == pytest.approx(0.4 * mass * 0.05**2, rel=1e-12, abs=0.0)
         x = x_next
     t = DT * np.arange(1, 151)
     assert max(carried[i] for i in np.flatnonzero(t < 1.0)) == 0.0
@@ -115,7 +117,7 @@ def test_the_model_carries_the_estimate_only_while_holding(robot):
     np.testing.assert_allclose([carried[i] for i in holding], 3.0, rtol=0.05)
     assert carried[-1] == 0.0 and grasped.updates >= 1
     # told: the estimate stays out of it
-    told = GraspedPayload(robot, DT, holding=(0.0, 10.0), tolerance=0.1)
+    told = GraspedPayload(robot, DT, holding=(0.0, 10.0), tolerance=0.1, radius=0.05)
     told.tell(3.0, 0.003)
     assert told.observe(0.04, x, u, x, 0.02) is None
     # the gripper opens at the end of the holding window, asked at the time a command acts
@@ -144,5 +146,6 @@ def test_estimate_learns_from_measurements_behind_a_delay(robot, shipped_referen
     summary = summarize(robot, reference, run)
     assert summary.errors.ee_pos_rms_mm <= 10
     assert summary.scenario.grasp_success
-    assert controller._learner.observes_in_step is False  # the wrapper fed it the measurements
-    assert controller._learner.payload.payload.carried[0] == pytest.approx(mass, rel=0.1, abs=0.2)
+    delayed = controller._controller  # under the localization filter (noise_delay's fixes)
+    assert delayed._learner.observes_in_step is False  # the wrapper fed it the measurements
+    assert delayed._learner.payload.payload.carried[0] == pytest.approx(mass, rel=0.1, abs=0.2)

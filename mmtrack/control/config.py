@@ -54,7 +54,7 @@ class MPCConfig(ConfigModel):
     slack_weight: float = 1e4
     slack_linear: float = 1e7
     constraint_screen: float = 0.5
-    state_margin: float = 0.002
+    state_margin: float = 0.015
     disturbance_gain: float = 0.2
     obstacle_margin: float = 0.10
     obstacle_activation: float = 0.5
@@ -66,6 +66,7 @@ class MPCConfig(ConfigModel):
     jerk_rows: str = "base"
     estimate_payload: bool = True
     payload_tolerance: float = 0.1
+    payload_radius: float = Field(default=0.05, ge=0.0, le=0.5)
     weights: MPCWeights = Field(default_factory=MPCWeights)
 
     @model_validator(mode="after")

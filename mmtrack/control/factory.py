@@ -6,6 +6,7 @@ from mmtrack.control.classical import ClassicalConfig, ClassicalController
 from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.layers.delay import DelayCompensated
 from mmtrack.control.layers.governor import SpeedGovernor
+from mmtrack.control.layers.localization import Localized, PoseFilter
 from mmtrack.control.layers.payload import PayloadLayer
 from mmtrack.control.mpc import MPCController
 from mmtrack.control.solvers.ltv_qp import LTVQPSolver
@@ -28,6 +29,7 @@ def ltv_mpc(robot: RobotModel, config: MPCConfig | None = None) -> MPCController
         config.estimate_payload,
         release_on_open=True,
         tolerance=config.payload_tolerance,
+        radius=config.payload_radius,
     )
     governor = SpeedGovernor(model, robot) if config.speed_governor else None
     return MPCController(robot, config, model, LTVQPSolver(model, config), payload, governor)
@@ -54,9 +56,11 @@ def make_controller(
     nmpc_options: NMPCConfig,
     classical: ClassicalConfig,
     delay_periods: int = 0,
+    pose_filter: PoseFilter | None = None,
 ) -> Controller:
     """The controller of ``family`` (:data:`CONTROLLERS`) with its options, wrapped in a
-    delay compensation when the actuator delay ``delay_periods`` is known to it."""
+    delay compensation when the actuator delay ``delay_periods`` is known to it, and fed
+    the base pose ``pose_filter`` estimates when given (a noisy localization)."""
     controller: Controller
     if family == "classical":
         controller = ClassicalController(robot, classical)
@@ -65,5 +69,7 @@ def make_controller(
     else:
         controller = ltv_mpc(robot, mpc)
     if delay_periods:
-        return DelayCompensated(controller, robot, delay_periods)
+        controller = DelayCompensated(controller, robot, delay_periods, mpc.disturbance_gain)
+    if pose_filter is not None:
+        controller = Localized(controller, robot.n_arm, pose_filter)
     return controller

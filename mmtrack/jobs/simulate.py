@@ -16,6 +16,7 @@ from mmtrack.control.classical import ClassicalConfig
 from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.factory import CONTROLLERS
 from mmtrack.control.factory import make_controller as build_controller
+from mmtrack.control.layers.localization import LocalizationConfig, PoseFilter
 from mmtrack.errors import ConfigError, InputError, UsageError
 from mmtrack.io.hdf5 import HDF5_SIGNATURE, read_reference
 from mmtrack.io.rosbag import is_bag
@@ -49,6 +50,7 @@ class SimulateConfig(ConfigModel):
     nmpc: NMPCConfig = Field(default_factory=NMPCConfig)
     classical: ClassicalConfig = Field(default_factory=ClassicalConfig)
     plant: PlantConfig = Field(default_factory=PlantConfig)
+    localization: LocalizationConfig = Field(default_factory=LocalizationConfig)
 
     @model_validator(mode="after")
     def _check(self) -> Self:
@@ -100,9 +102,16 @@ def make_controller(
     robot: RobotModel, cfg: SimulateConfig, scenario: Scenario | None = None
 ) -> Controller:
     """The controller ``cfg.controller`` names, with its options; wrapped in a delay
-    compensation when the ``scenario``'s actuator delay is known to the controller."""
+    compensation when the ``scenario``'s actuator delay is known to the controller, and fed
+    the filtered base pose when its localization is noisy (:mod:`mmtrack.control.layers.localization`)."""
     known_delay = scenario.delay_periods if scenario and scenario.delay_known_to_controller else 0
-    return build_controller(robot, cfg.controller, cfg.mpc, cfg.nmpc, cfg.classical, known_delay)
+    noise = scenario.noise if scenario is not None else None
+    pose_filter = None
+    if cfg.localization.enabled and noise is not None and (noise.position or noise.heading):
+        pose_filter = PoseFilter(noise.position, noise.heading, noise.twist, cfg.localization)
+    return build_controller(
+        robot, cfg.controller, cfg.mpc, cfg.nmpc, cfg.classical, known_delay, pose_filter
+    )
 
 
 @dataclass(frozen=True)

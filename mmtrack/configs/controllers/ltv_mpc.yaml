@@ -14,7 +14,7 @@ mpc:
   slack_weight: 1.0e+4         # quadratic cost of the soft-constraint slack
   slack_linear: 1.0e+7         # linear cost: large enough to be an exact penalty (obstacles too)
   constraint_screen: 0.5      # constrain a state where the reference uses > 50 % of its range
-  state_margin: 0.002         # soft state bounds tightened by 0.2 % of their range
+  state_margin: 0.015         # soft state bounds tightened by 1.5 % of their range (room for noise, delay, slip)
   disturbance_gain: 0.2       # offset-free tracking: gain of the disturbance estimate
   obstacle_margin: 0.10       # m, clearance kept from every obstacle seen
   obstacle_activation: 0.5    # m, sphere-obstacle pairs closer than this enter the QP
@@ -26,6 +26,7 @@ mpc:
   avoid_speed_fraction: 0.8   # while an obstacle is present, predicted joint speeds kept under 80 % of the limits
   estimate_payload: true      # estimate an untold payload (mass, inertia) while the gripper holds it
   payload_tolerance: 0.1      # kg, estimate change that updates the model (each costs a relinearization)
+  payload_radius: 0.05        # m, an estimated payload is modelled as a solid sphere this size
   weights:
     ee_position: 1.0e+5        # per m^2
     ee_orientation: 1.0e+3     # per rad^2

@@ -5,7 +5,9 @@ from sample ``k + d`` on, and the inputs for samples ``k … k + d − 1`` are t
 commands already sent. The wrapper predicts the state at ``k + d`` through those
 pending commands with the controller's own model when it has one (so a payload it
 was told about is in the prediction; else the nominal robot), one RK4 step per
-period (the discretization the MPCs use), and asks the wrapped controller for the input at
+period (the discretization the MPCs use) plus the model error per period learnt from the
+measured transitions (its own offset-free observer: one model step from each measured state
+under the command that acted, against the next measurement), and asks the wrapped controller for the input at
 ``k + d``. Without it, an MPC that reacts within one period (p = N) destabilizes
 the loop under a one-period delay (measured: the straight plan diverges).
 """
@@ -17,18 +19,12 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from mmtrack.model.collision import Obstacle
+from mmtrack.control.layers.forwarding import ForwardsEvents
+from mmtrack.control.layers.observer import DisturbanceObserver
 from mmtrack.model.robot import RobotModel
-from mmtrack.model.state import reference_trajectory
+from mmtrack.model.state import StateLayout, reference_trajectory
 from mmtrack.model.trajectory import Reference
-from mmtrack.sim.controller import (
-    CarriesPayload,
-    Controller,
-    ControlOutput,
-    SeesObstacles,
-    SeesPart,
-    Stops,
-)
+from mmtrack.sim.controller import Controller, ControlOutput
 from mmtrack.sim.plant import Plant, PlantConfig
 
 
@@ -48,7 +44,7 @@ class HasModel(Protocol):
     model: Plant
 
 
-class DelayCompensated:
+class DelayCompensated(ForwardsEvents):
     """``controller`` driving an actuator that applies each command ``periods`` later.
 
     The loop must fill the delay line with the reference's first input, as
@@ -56,10 +52,13 @@ class DelayCompensated:
     the wrapped controller (those it takes).
     """
 
-    def __init__(self, controller: Controller, robot: RobotModel, periods: int) -> None:
+    def __init__(
+        self, controller: Controller, robot: RobotModel, periods: int, gain: float = 0.2
+    ) -> None:
         if periods < 1:
             raise ValueError("delay compensation needs at least one period")
         self._controller, self._robot, self.periods = controller, robot, periods
+        self._observer = DisturbanceObserver(StateLayout(robot.n_arm), gain)
         self.name = controller.name
         self._pending: deque[np.ndarray] = deque()
         self._model: Plant | None = None
@@ -70,6 +69,7 @@ class DelayCompensated:
 
     def reset(self, reference: Reference) -> None:
         self._controller.reset(reference)
+        self._observer.reset()
         self._dt = reference.dt
         own = self._controller.model if isinstance(self._controller, HasModel) else None
         self._model = own if own is not None else Plant(self._robot, PlantConfig())
@@ -80,30 +80,17 @@ class DelayCompensated:
         assert self._model is not None
         if self._learner is not None:
             self._learner.observe(k, x, u_prev)  # the measured transition, applied input
+        # the model error per period, learnt from the measured transitions (a Smith
+        # predictor's): without it a model error is a steady tracking error behind the delay
+        self._observer.update(x)
+        w = self._observer.disturbance
         x_ahead = x
-        for u in self._pending:  # the commands already on their way
-            x_ahead = self._model.rk4(x_ahead, u, self._dt)
+        for i, u in enumerate(self._pending):
+            x_ahead = self._model.rk4(x_ahead, u, self._dt) + w
+            if i == 0:  # what the next measurement should be
+                self._observer.expect(x_ahead)
         out = self._controller.step(k + self.periods, x_ahead, self._pending[-1])
         self._pending.popleft()
         # the actuator clips what it receives (the controller's model may not saturate)
         self._pending.append(np.clip(out.u, -self._model.u_max, self._model.u_max))
         return out
-
-    # -- scenario events, to the wrapped controller if it takes them ----------
-    def add_obstacle(self, obstacle: Obstacle) -> None:
-        if isinstance(self._controller, SeesObstacles):
-            self._controller.add_obstacle(obstacle)
-
-    def set_part_offset(
-        self, offset: np.ndarray, yaw: float, t_perceived: float, window: tuple[float, float]
-    ) -> None:
-        if isinstance(self._controller, SeesPart):
-            self._controller.set_part_offset(offset, yaw, t_perceived, window)
-
-    def set_payload(self, mass: float, radius: float) -> None:
-        if isinstance(self._controller, CarriesPayload):
-            self._controller.set_payload(mass, radius)
-
-    @property
-    def stopped_at(self) -> float | None:
-        return self._controller.stopped_at if isinstance(self._controller, Stops) else None

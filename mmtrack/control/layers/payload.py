@@ -21,11 +21,14 @@ radius of gyration ρ ≤ 0.2 m) while the filter itself stays unconstrained (cl
 inside the filter stalls it when a transient estimate leaves the box). Gravity alone
 excites ``m``.
 
-The controller's model takes the mass only (:class:`GraspedPayload`): ``J`` is estimated so
-that rotational residuals do not bias ``m``, but with a model that is wrong elsewhere
-(``mismatch``: links 10 % heavier) its estimate is the mismatch seen on the light wrist,
-and carrying it made wrist 3 oscillate at up to 25× its speed limit; carrying the mass
-alone tracks the shipped 3 kg part as well (EE RMS 3.07 → 3.09 mm on the straight plan).
+The controller's model takes the estimated mass as a solid sphere of ``mpc.payload_radius``
+(:class:`GraspedPayload`): ``J`` is estimated so that rotational residuals do not bias ``m``,
+but with a model that is wrong elsewhere (``mismatch``: links 10 % heavier) its estimate is
+the mismatch seen on the light wrist, and carrying it made wrist 3 oscillate at up to 25×
+its speed limit. Carrying no rotational inertia at all makes the model's wrist 3 ten times
+lighter than a 3 kg part makes it, and the wrist swings at 82–100 % of its speed limit
+(``payload`` on every plan, ``realistic``); a nominal radius of 3–8 cm brings it to
+22–33 %, the EE errors unchanged.
 """
 
 from __future__ import annotations
@@ -148,14 +151,20 @@ class GraspedPayload:
     the controller was told about (:meth:`tell`) is used as is; otherwise it is
     estimated online and its mass handed to the model whenever the estimate has moved by
     more than ``tolerance`` [kg] from what the model carries, since every change costs a
-    relinearization of the horizon.
+    relinearization of the horizon; the model carries it as a solid sphere of ``radius``
+    [m] (rotational inertia ``0.4 m r²``).
     """
 
     def __init__(
-        self, robot: RobotModel, dt: float, holding: tuple[float, float], tolerance: float
+        self,
+        robot: RobotModel,
+        dt: float,
+        holding: tuple[float, float],
+        tolerance: float,
+        radius: float,
     ) -> None:
         self.estimator = PayloadEstimator(robot, dt)
-        self.holding, self.tolerance = holding, tolerance
+        self.holding, self.tolerance, self.radius = holding, tolerance, radius
         self.carried = (0.0, 0.0)  # (mass [kg], rotational inertia [kg m²]) in the model
         self.known = False
         self.updates = 0  # model changes made from the estimate
@@ -194,7 +203,7 @@ class GraspedPayload:
         m = self.estimator.mass  # the mass only: see the module docstring
         if abs(m - self.carried[0]) <= self.tolerance:
             return None
-        self.carried = (m, 0.0)
+        self.carried = (m, 0.4 * m * self.radius**2)
         self.updates += 1
         return self.carried
 
@@ -212,9 +221,11 @@ class PayloadLayer:
         estimate: bool,
         release_on_open: bool,
         tolerance: float,
+        radius: float = 0.0,
     ) -> None:
         self.model, self.robot = model, robot
         self.estimate, self.release_on_open, self.tolerance = estimate, release_on_open, tolerance
+        self.radius = radius
         self.payload: GraspedPayload | None = None
         self._last: tuple[float, np.ndarray] | None = None  # time and state last observed
 
@@ -222,7 +233,9 @@ class PayloadLayer:
         self.model.set_payload(0.0)
         grasp, place = reference.grasp_window, reference.place_window
         holding = (grasp[1] if grasp else np.inf, place[1] if place else np.inf)
-        self.payload = GraspedPayload(self.robot, reference.dt, holding, self.tolerance)
+        self.payload = GraspedPayload(
+            self.robot, reference.dt, holding, self.tolerance, self.radius
+        )
         self._last = None
 
     def tell(self, mass: float, radius: float) -> bool:
