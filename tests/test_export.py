@@ -78,6 +78,23 @@ def test_resampling_respects_limits_and_samples(run_file, rate):
         np.testing.assert_allclose(cols["v"][::step], table.columns["v"][: len(cols["v"][::step])])
 
 
+@pytest.mark.parametrize("rate", [500.0, 1000.0])
+def test_resampled_joint_setpoints_are_consistent(run_file, rate):
+    """Positions and velocities resampled together: dq/dt (central differences) is qd
+    between the controller's stamps, and the samples are kept at them."""
+    table = command_table(load_run(str(run_file)))
+    fine = resample(table, rate)
+    t = fine.columns["t"]
+    step = round(rate * (table.columns["t"][1] - table.columns["t"][0]))
+    for joint in load_run(str(run_file)).joints:
+        q, qd = fine.columns[f"q_{joint}"], fine.columns[f"qd_{joint}"]
+        dq_dt = (q[2:] - q[:-2]) / (t[2:] - t[:-2])
+        assert np.abs(dq_dt - qd[1:-1]).max() < 2e-3  # rad/s (linear: up to 0.036)
+        n = len(q[::step])
+        np.testing.assert_allclose(q[::step], table.columns[f"q_{joint}"][:n], atol=1e-12)
+        np.testing.assert_allclose(qd[::step], table.columns[f"qd_{joint}"][:n], atol=1e-12)
+
+
 def test_csv_commands(run_file):
     result = runner.invoke(app, ["export", str(run_file), "--what", "commands", "--format", "csv"])
     assert result.exit_code == 0
@@ -167,6 +184,24 @@ def test_report_pngs(run_file, tmp_path):
     assert all((folder / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for n in names)
     again = runner.invoke(app, ["report", str(run_file), "-o", str(folder)])
     assert again.exit_code == 5 and "--force" in again.stderr
+    vector = tmp_path / "vector"
+    for fmt, magic in (("svg", b"<?xml"), ("pdf", b"%PDF")):
+        result = runner.invoke(app, ["report", str(run_file), "-o", str(vector), "--format", fmt])
+        assert result.exit_code == 0, result.output
+        assert (vector / f"top_view.{fmt}").read_bytes()[:5].startswith(magic)
+    sharp = tmp_path / "sharp"
+    assert (
+        runner.invoke(app, ["report", str(run_file), "-o", str(sharp), "--dpi", "200"]).exit_code
+        == 0
+    )
+    from PIL import Image
+
+    with Image.open(sharp / "ee_error.png") as big, Image.open(folder / "ee_error.png") as small:
+        assert big.size[0] == 2 * small.size[0]
+    bad = runner.invoke(
+        app, ["report", str(run_file), "-o", str(tmp_path / "x"), "--format", "gif"]
+    )
+    assert bad.exit_code == 2 and "png, svg, pdf" in bad.stderr
 
 
 def test_pipeline_plan_simulate_export():

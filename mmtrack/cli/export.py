@@ -40,7 +40,10 @@ def export(
     ] = None,
     rate: Annotated[
         float | None,
-        typer.Option("--rate", help="Resample to this rate [Hz] (torques held, rest linear)"),
+        typer.Option(
+            "--rate",
+            help="Resample to this rate [Hz] (torques held, joint set-points on their cubic Hermite spline, rest linear)",
+        ),
     ] = None,
     output: Annotated[str, typer.Option("-o", "--output", help="Output file, - for stdout")] = "-",
     force: ForceOption = False,
@@ -141,13 +144,15 @@ def compare(
 
 def report(
     run_file: Annotated[str, typer.Argument(help="Run HDF5 from `mmtrack simulate`, - for stdin")],
-    output: Annotated[Path, typer.Option("-o", "--output", help="Folder for the PNG plots")] = Path(
+    output: Annotated[Path, typer.Option("-o", "--output", help="Folder for the plots")] = Path(
         "report"
     ),
+    fmt: Annotated[str, typer.Option("--format", help="png | svg | pdf")] = "png",
+    dpi: Annotated[int, typer.Option("--dpi", help="Resolution of PNG (10..1200)")] = 100,
     force: ForceOption = False,
     json_output: JsonOption = False,
 ) -> None:
-    """Plots of a run (PNG): path, errors, actuators vs limits, controller time, joints."""
+    """Plots of a run: top view, errors, actuators vs limits, controller time, joints, clearance."""
 
     def job() -> None:
         from mmtrack.jobs.export import load_run
@@ -155,7 +160,7 @@ def report(
 
         source, data = read_binary_input(run_file)
         run = load_run(source, data)
-        files = write_report(run, output, force)
+        files = write_report(run, output, force, fmt, dpi)
         for path in files:
             stderr.print(f"wrote {path}")
         if json_output:

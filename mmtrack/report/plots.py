@@ -1,4 +1,4 @@
-"""PNG plots of a run and of a sweep (the only module that imports matplotlib;
+"""Plots of a run (PNG, SVG or PDF) and of a sweep (the only module that imports matplotlib;
 ``pip install 'mmtrack[plot]'``)."""
 
 from __future__ import annotations
@@ -260,8 +260,18 @@ def _joints(plt, run: RunData):  # type: ignore[no-untyped-def]
     return fig
 
 
-def write_report(run: RunData, folder: Path, overwrite: bool = False) -> list[Path]:
-    """Write the PNG plots of ``run`` into ``folder`` (created if missing, its parent not)."""
+FIGURE_FORMATS = ("png", "svg", "pdf")
+
+
+def write_report(
+    run: RunData, folder: Path, overwrite: bool = False, fmt: str = "png", dpi: int = 100
+) -> list[Path]:
+    """Write the plots of ``run`` into ``folder`` (created if missing, its parent not) as
+    ``fmt`` (:data:`FIGURE_FORMATS`; ``dpi`` for PNG and the raster parts of the others)."""
+    if fmt not in FIGURE_FORMATS:
+        raise UsageError(f"--format must be one of {', '.join(FIGURE_FORMATS)}, got {fmt!r}")
+    if not 10 <= dpi <= 1200:
+        raise UsageError(f"--dpi must be in 10..1200, got {dpi}")
     plt = _pyplot()
     if not folder.parent.is_dir():
         raise IOFailure(f"{folder.parent}: no such folder")
@@ -269,14 +279,14 @@ def write_report(run: RunData, folder: Path, overwrite: bool = False) -> list[Pa
         folder.mkdir(exist_ok=True)
     except OSError as exc:
         raise IOFailure(f"{folder}: cannot create folder ({exc.strerror})") from exc
-    targets = [folder / f"{name}.png" for name in PLOTS]
+    targets = [folder / f"{name}.{fmt}" for name in PLOTS]
     for target in targets:
         check_target(target, overwrite)
     makers = (_top_view, _ee_error, _actuators, _controller_time, _joints, _clearance)
     for target, make in zip(targets, makers, strict=True):
         fig = make(plt, run)
         with atomic_path(target, overwrite) as tmp:
-            fig.savefig(tmp, dpi=100, format="png")
+            fig.savefig(tmp, dpi=dpi, format=fmt)
         plt.close(fig)
     return targets
 

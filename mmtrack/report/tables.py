@@ -4,9 +4,12 @@ A :class:`Table` is named columns with units. Command tables hold, per time
 stamp, the base twist ``(v, ω)`` and wheel speeds, the arm torques and the
 joint position/velocity set-points. Resampling to a robot's rate
 (:func:`resample`) holds the torques (zero-order hold: exactly what the
-simulated robot received) and interpolates linearly the set-points, the base
-twist and the wheel speeds; both are convex combinations of controller samples,
-so a resampled command never exceeds a limit the samples respect.
+simulated robot received), interpolates each joint's position set-point with the
+cubic Hermite spline through its positions and velocities and takes the velocity
+set-point as that spline's derivative (so ``dq/dt`` is ``qd`` at every resampled
+stamp, and both are the samples at the controller's stamps), and interpolates
+the base twist and the wheel speeds linearly (convex combinations of controller
+samples: never beyond a limit the samples respect).
 
 The run's statistics (errors, limits, scenario outcome, solver) are
 :mod:`mmtrack.report.statistics`.
@@ -19,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.interpolate import CubicHermiteSpline
 
 from mmtrack.errors import UsageError
 from mmtrack.model.trajectory import PHASES
@@ -77,7 +81,8 @@ def error_table(run: RunData) -> Table:
 
 
 def resample(table: Table, rate: float) -> Table:
-    """``table`` at ``rate`` [Hz]: torques held, everything else interpolated linearly."""
+    """``table`` at ``rate`` [Hz]: torques held, joint set-points on their cubic Hermite
+    spline (velocity its derivative), everything else interpolated linearly."""
     t = table.columns["t"]
     if not (math.isfinite(rate) and rate > 0):
         raise UsageError(f"--rate must be a positive number of Hz, got {rate}")
@@ -90,13 +95,17 @@ def resample(table: Table, rate: float) -> Table:
     held = np.clip(np.searchsorted(t, t_new, side="right") - 1, 0, t.size - 1)
     cols: dict[str, np.ndarray] = {"t": t_new}
     for name, values in table.columns.items():
-        if name == "t":
+        if name == "t" or name in cols:
             continue
-        if name.startswith(HOLD_PREFIXES) or name == "phase":
+        velocity = f"qd_{name[2:]}" if name.startswith("q_") else None
+        if velocity in table.columns:  # a joint: positions and velocities stay consistent
+            spline = CubicHermiteSpline(t, values, table.columns[velocity])
+            cols[name], cols[velocity] = spline(t_new), spline.derivative()(t_new)
+        elif name.startswith(HOLD_PREFIXES) or name == "phase":
             cols[name] = values[held]
         else:
             cols[name] = np.interp(t_new, t, values)
-    return Table(cols, table.units, table.categories)
+    return Table({k: cols[k] for k in table.columns}, table.units, table.categories)
 
 
 def ros_trajectory(table: Table, joints: tuple[str, ...]) -> dict[str, Any]:
