@@ -197,3 +197,22 @@ def test_shipped_sweep_definitions_expand(name):
     cases = expand(definition, path.parent)
     assert cases and all(Path(c.plan).is_file() for c in cases)
     assert len({c.case_id for c in cases}) == len(cases)
+
+
+def test_a_case_is_the_run_simulate_gives(tmp_path):
+    """A sweep row and `mmtrack simulate --seed` agree for a scenario drawn per seed."""
+    import hashlib
+
+    from mmtrack.jobs.simulate import load_simulate_config, run_simulate
+    from mmtrack.sweep.cases import Case
+    from mmtrack.sweep.worker import run_case
+
+    plan = str(TRAJECTORIES / "straight_pass.yaml")
+    digest = hashlib.sha256(Path(plan).read_bytes()).hexdigest()
+    row = run_case(Case(plan, digest, "realistic", "ltv_mpc", (), 4, "smb_ur5"))
+    stats = run_simulate(
+        plan, load_simulate_config(None, None, []), scenarios=["realistic"], seed=4
+    ).statistics
+    assert row["status"] == "ok"
+    assert row["ee_rms_mm"] == stats.errors.ee_pos_rms_mm
+    assert row["grasp_error_mm"] == stats.scenario.grasp_error_max_mm

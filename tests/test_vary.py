@@ -47,3 +47,36 @@ def test_bad_vary_keys_fail_at_load(tmp_path):
     bad.write_text("name: bad\nvary:\n  slip.longitudinal: {uniform: [1.2, 1.5]}\n")
     with pytest.raises(ConfigError, match="longitudinal"):
         load_scenarios([bad])  # a draw the parameter refuses: caught on the check draw
+
+
+def test_plant_and_controller_are_the_draws(robot, shipped_reference, monkeypatch):
+    """Whoever tracks (the CLI's job, a sweep worker), the plant carries the drawn slip and
+    link masses and the controller compensates the drawn delay: the drawn scenario, not the
+    file's base values (a sweep worker once built both from the undrawn file)."""
+    from mmtrack.jobs import simulate as job
+    from mmtrack.sim.scenario import Scenario
+
+    built = {}
+    real_plant, real_controller = job.scenario_plant, job.make_controller
+
+    def plant(robot, scenario, config):
+        built["plant"] = scenario
+        return real_plant(robot, scenario, config)
+
+    def controller(robot, cfg, scenario=None):
+        built["controller"] = scenario
+        return real_controller(robot, cfg, scenario)
+
+    monkeypatch.setattr(job, "scenario_plant", plant)
+    monkeypatch.setattr(job, "make_controller", controller)
+    reference = shipped_reference("straight_pass.yaml")
+    scenario = load_scenarios([scenario_path("realistic")])
+    cfg = job.load_simulate_config(None, None, ["mpc.horizon=5"])
+    seed = next(s for s in range(50) if scenario.sampled(s).delay_periods == 2)
+    monkeypatch.setattr(job, "simulate", lambda *args, **kwargs: None)  # the build is enough
+    job.track(robot, reference, cfg, scenario, seed)
+    drawn = scenario.sampled(seed).placed(reference)
+    for used in (built["plant"], built["controller"]):
+        assert isinstance(used, Scenario) and not used.vary
+        assert used.slip == drawn.slip and used.delay_periods == 2
+        assert used.link_mass_scale == drawn.link_mass_scale != 1.0

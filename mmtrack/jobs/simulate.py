@@ -188,7 +188,7 @@ def run_simulate(
         robot, reference, plan = job.robot, job.result.reference, job.plan
         plan_source, digest, scene = plan.source, job.input_sha256, plan_metadata(plan)
     scenario = load_scenarios([scenario_path(n) for n in scenarios]) if scenarios else Scenario()
-    scenario = scenario.sampled(seed).placed(reference)
+    scenario = scenario.sampled(seed).placed(reference)  # also what the run file records
     run = track(robot, reference, cfg, scenario, seed, offset, progress)
     return SimulateJob(robot, reference, plan, run, digest, cfg, scenario, plan_source, scene)
 
@@ -202,7 +202,11 @@ def track(
     offset: InitialOffset | None = None,
     progress: Any = None,
 ) -> Run:
-    """Track ``reference`` in closed loop under ``scenario`` with the controller of ``cfg``."""
+    """Track ``reference`` in closed loop under ``scenario`` with the controller of ``cfg``:
+    the scenario drawn for ``seed`` and placed on the reference first, so the plant (slip,
+    payload, model mismatch) and the controller (known delay, sensor noise) are those of
+    the draw, as the loop's events are."""
+    scenario = scenario.sampled(seed).placed(reference)
     if cfg.plant.dt > reference.dt + 1e-12:
         raise ConfigError(
             f"plant.dt {cfg.plant.dt} s is longer than the control period {reference.dt} s"
