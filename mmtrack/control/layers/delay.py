@@ -4,11 +4,11 @@ With a delay of ``d`` control periods the command computed at sample ``k`` acts
 from sample ``k + d`` on, and the inputs for samples ``k … k + d − 1`` are the
 commands already sent. The wrapper predicts the state at ``k + d`` through those
 pending commands with the controller's own model when it has one (so a payload it
-was told about is in the prediction; else the nominal robot), one RK4 step per
-period (the discretization the MPCs use) plus the model error per period learnt from the
-measured transitions (its own offset-free observer: one model step from each measured state
-under the command that acted, against the next measurement), and asks the wrapped controller for the input at
-``k + d``. Without it, an MPC that reacts within one period (p = N) destabilizes
+was told about is in the prediction; else the nominal robot), one RK4 step per period
+(the discretization the MPCs use) plus the model error per period learnt from the
+measured transitions (its own offset-free observer: one model step from each measured
+state under the command that acted, against the next measurement), and asks the wrapped
+controller for the input at ``k + d``. Without it, an MPC that reacts within one period (p = N) destabilizes
 the loop under a one-period delay (measured: the straight plan diverges).
 """
 
