@@ -176,3 +176,18 @@ def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
     result = run("plan", PLAN, "-o", str(out), "-q")
     assert result.exit_code == 130
     assert list(tmp_path.iterdir()) == []
+
+
+def test_plain_progress_says_how_long_is_left(capsys, monkeypatch):
+    """A line at the first step and every tenth, with the time left at the rate so far."""
+    from mmtrack.cli import console
+
+    clock = iter([100.0, *[100.0 + 2.0 * k for k in range(1, 11)]])
+    monkeypatch.setattr(console.time, "monotonic", lambda: next(clock))
+    with console.progress("plain") as update:
+        for done in range(1, 11):
+            update(done, 10)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0] == "simulating 1/10"
+    assert lines[4] == "simulating 5/10 (about 10 s left)"  # 10 s for 5, 5 to go
+    assert lines[-1] == "simulating 10/10"

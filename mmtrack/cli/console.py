@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import re
 import sys
+import time
 import unicodedata
 from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Any
@@ -112,12 +113,12 @@ PLAIN_EVERY = 0.1  # plain progress: a line per tenth of the run (and at its fir
 @contextlib.contextmanager
 def progress(mode: str) -> Iterator[Callable[[int, int], None] | None]:
     """Progress on stderr: ``auto`` a rich bar on a terminal (nothing elsewhere), ``plain``
-    one line (``simulating DONE/TOTAL``) at the first step and every tenth of the run, for
-    logs and scripts waiting for the loop to start; ``off`` nothing."""
+    one line (``simulating DONE/TOTAL (about T left)``) at the first step and every tenth of
+    the run, for logs and scripts waiting for the loop to start; ``off`` nothing."""
     if mode not in PROGRESS:
         raise UsageError(f"--progress must be one of {', '.join(PROGRESS)}, got {mode!r}")
     if mode == "plain":
-        yield _plain_progress
+        yield _plain_progress(time.monotonic())
         return
     if mode == "off" or not stderr.is_terminal:
         yield None
@@ -141,10 +142,26 @@ def progress(mode: str) -> Iterator[Callable[[int, int], None] | None]:
         yield update
 
 
-def _plain_progress(done: int, total: int) -> None:
-    step = max(1, round(PLAIN_EVERY * total))
-    if done == 1 or done % step == 0 or done == total:
-        print(f"simulating {done}/{total}", file=sys.stderr, flush=True)
+def _plain_progress(start: float) -> Callable[[int, int], None]:
+    """Plain progress lines, with the time left estimated from the rate since ``start``."""
+
+    def update(done: int, total: int) -> None:
+        step = max(1, round(PLAIN_EVERY * total))
+        if done == 1 or done % step == 0 or done == total:
+            elapsed = time.monotonic() - start
+            left = elapsed * (total - done) / done if done < total else 0.0
+            eta = f" (about {_duration(left)} left)" if done < total and done > 1 else ""
+            print(f"simulating {done}/{total}{eta}", file=sys.stderr, flush=True)
+
+    return update
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
 
 
 def print_run_summary(stats: RunStatistics) -> None:
