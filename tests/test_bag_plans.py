@@ -227,3 +227,22 @@ def test_plan_bag_decodes_with_the_mcap_libraries(robot, tmp_path):
     [(_, message)] = decode_with_mcap(tmp_path / "bag")["/display_planned_path"]
     points = message.trajectory[0].joint_trajectory.points
     assert np.array_equal(np.array([p.positions[:6] for p in points]), plan.q)
+
+
+def test_malformed_plan_options_are_a_clear_error(robot, tmp_path):
+    from mmtrack.plan.bag import OPTIONS_TOPIC, OPTIONS_TYPE
+
+    _, folder = recorded_bag(robot, tmp_path)
+    broken = tmp_path / "broken_options"
+    with AnyReader([folder]) as reader:
+        messages = [
+            (c.topic, stamp * 1e-9, reader.deserialize(raw, c.msgtype))
+            for c, stamp, raw in reader.messages()
+        ]
+        topics = {c.topic: c.msgtype for c in reader.connections}
+    topics[OPTIONS_TOPIC] = OPTIONS_TYPE
+    messages.append((OPTIONS_TOPIC, 0.0, T[OPTIONS_TYPE](data="gripper: [unclosed")))
+    write_bag(broken, topics, messages)
+    result = runner.invoke(app, ["plan", str(broken)])
+    assert result.exit_code == 3, result.output
+    assert "not valid YAML" in result.output and "Traceback" not in result.output

@@ -11,11 +11,12 @@ written).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
 import shutil
 import tempfile
-from collections.abc import Iterable, Iterator
+from collections.abc import Generator, Iterable
 from dataclasses import dataclass, fields, is_dataclass
 from pathlib import Path
 from typing import Any
@@ -168,7 +169,7 @@ class BagMessage:
 
 def read_messages(
     folder: Path, msgtypes: Iterable[str], topic: str | None = None
-) -> Iterator[BagMessage]:
+) -> Generator[BagMessage, None, None]:
     """The messages of a bag on ``topic`` (or on every topic of one of ``msgtypes``), in
     log-time order; types as ``pkg/msg/Name``."""
     wanted = set(msgtypes)
@@ -190,6 +191,12 @@ def read_messages(
                 )
     except (AnyReaderError, KeyError, ValueError, OSError) as exc:  # rosbags' own errors
         raise InputError(f"{folder}: cannot read the bag ({exc})") from None
+
+
+def first_message(folder: Path, msgtypes: Iterable[str], topic: str | None) -> BagMessage | None:
+    """The first message :func:`read_messages` gives (the bag closed again), or None."""
+    with contextlib.closing(read_messages(folder, msgtypes, topic)) as messages:
+        return next(messages, None)
 
 
 def bag_topics(folder: Path) -> dict[str, str]:

@@ -34,8 +34,8 @@ from mmtrack.io.rosbag import (
     T,
     bag_topics,
     duration,
+    first_message,
     header,
-    read_messages,
     write_bag,
     yaw_quaternion,
 )
@@ -111,7 +111,7 @@ def read_bag_plan(folder: Path, cfg: BagImportConfig) -> RawPlan:
             f"{folder}: no plan topic {cfg.topic or ''} (a DisplayTrajectory, RobotTrajectory "
             f"or JointTrajectory); topics: {found}"
         )
-    message = next(read_messages(folder, (*MOVEIT_TYPES, JOINT_TRAJECTORY), topic), None)
+    message = first_message(folder, (*MOVEIT_TYPES, JOINT_TRAJECTORY), topic)
     if message is None:
         raise InputError(f"{folder}: topic {topic} holds no message")
     source = f"{folder}: {topic} message 0"
@@ -128,13 +128,14 @@ def read_bag_plan(folder: Path, cfg: BagImportConfig) -> RawPlan:
 
 def _options(folder: Path, topics: dict[str, str], cfg: BagImportConfig) -> dict[str, Any]:
     options: dict[str, Any] = {}
-    if topics.get(OPTIONS_TOPIC) == OPTIONS_TYPE:
-        for message in read_messages(folder, (OPTIONS_TYPE,), OPTIONS_TOPIC):
-            options = _mapping(load_yaml_text(message.data["data"]), f"{folder}: {OPTIONS_TOPIC}")
-            break
+    stored = (
+        first_message(folder, (OPTIONS_TYPE,), OPTIONS_TOPIC) if OPTIONS_TOPIC in topics else None
+    )
+    if stored is not None:
+        options = _mapping(stored.data["data"], f"{folder}: {OPTIONS_TOPIC}")
     if cfg.options is not None:
         text = decode_text(read_bytes(Path(cfg.options), "plan options"), cfg.options)
-        options = {**options, **_mapping(load_yaml_text(text), cfg.options)}
+        options = {**options, **_mapping(text, cfg.options)}
     if cfg.gripper is not None:
         options["gripper"] = cfg.gripper.as_plan_option()
     if "gripper" not in options:
@@ -145,7 +146,12 @@ def _options(folder: Path, topics: dict[str, str], cfg: BagImportConfig) -> dict
     return options
 
 
-def _mapping(data: Any, where: str) -> dict[str, Any]:
+def _mapping(text: str, where: str) -> dict[str, Any]:
+    """Plan options from their YAML text: a mapping."""
+    try:
+        data = load_yaml_text(text)
+    except yaml.YAMLError as exc:
+        raise InputError(f"{where}: plan options are not valid YAML ({exc})") from None
     if not isinstance(data, Mapping):
         raise InputError(f"{where}: plan options must be a mapping")
     return dict(data)
@@ -164,7 +170,7 @@ def _base_from_path(
 ) -> dict[str, Any]:
     """The base's MultiDOFJointTrajectory at the joint points' times, from a nav_msgs/Path."""
     topic = cfg.path_topic or next((t for t, m in topics.items() if m == PATH), None)
-    path = next(read_messages(folder, (PATH,), topic), None) if topic in topics else None
+    path = first_message(folder, (PATH,), topic) if topic in topics else None
     if path is None:
         raise InputError(
             f"{where}: a JointTrajectory needs the base as a nav_msgs/Path (bag.path_topic)"
