@@ -246,3 +246,22 @@ def test_malformed_plan_options_are_a_clear_error(robot, tmp_path):
     result = runner.invoke(app, ["plan", str(broken)])
     assert result.exit_code == 3, result.output
     assert "not valid YAML" in result.output and "Traceback" not in result.output
+
+
+def test_a_bare_robot_trajectory_message_imports_too(robot, tmp_path):
+    """A moveit_msgs/RobotTrajectory on its own topic (what a planning pipeline records)."""
+    from mmtrack.plan.bag import GRIPPER_JOINT
+
+    plan = shipped(robot, "straight_pass")
+    display = tmp_path / "display"
+    write_plan_bag(plan, display, "display", robot.name, with_options=False)
+    with AnyReader([display]) as reader:
+        [(connection, _, raw)] = list(reader.messages())
+        message = reader.deserialize(raw, connection.msgtype)
+    bare = tmp_path / "bare"
+    topic, msgtype = "/planned_trajectory", "moveit_msgs/msg/RobotTrajectory"
+    write_bag(bare, {topic: msgtype}, [(topic, 0.0, message.trajectory[0])])
+    cfg = BagImportConfig(gripper=GripperSpec(joint=GRIPPER_JOINT))
+    imported = build_plan(read_bag_plan(bare, cfg), robot)
+    assert np.array_equal(imported.q, plan.q) and np.array_equal(imported.gripper, plan.gripper)
+    np.testing.assert_allclose(imported.base, plan.base, rtol=0, atol=1e-12)
