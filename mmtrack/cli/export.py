@@ -52,44 +52,36 @@ def export(
 
     def job() -> None:
         from mmtrack.io.hdf5 import write_export
-        from mmtrack.jobs.export import (
-            FORMATS,
-            hdf5_payload,
-            load_run,
-            render_text,
-            write_rerun,
-            write_rosbag,
-        )
+        from mmtrack.jobs import export as jobs
 
         suffix = Path(output).suffix.lower() if output != "-" else ""
         chosen = output_format(output, fmt, _EXPORT_SUFFIXES, "json")
-        if chosen not in FORMATS:
-            raise UsageError(f"--format must be one of {', '.join(FORMATS)}, got {chosen!r}")
-        if chosen == "rosbag2":
+        if chosen not in jobs.FORMATS:
+            raise UsageError(f"--format must be one of {', '.join(jobs.FORMATS)}, got {chosen!r}")
+        if chosen in _WHOLE_RUN:  # a bag folder or a recording, never stdout
             if output == "-":
-                raise UsageError("--format rosbag2 writes a bag folder: give -o DIR")
+                raise UsageError(f"--format {chosen} writes {_WHOLE_RUN[chosen]}")
+            if chosen == "rerun":
+                check_output(output, False, force, binary=True)
             source, data = read_binary_input(run_file)
-            write_rosbag(load_run(source, data), source, Path(output), force)
+            writer = jobs.write_rosbag if chosen == "rosbag2" else jobs.write_rerun
+            writer(jobs.load_run(source, data), source, Path(output), force)
             return
-        check_output(output, False, force, binary=chosen in ("hdf5", "rerun"))
+        check_output(output, False, force, binary=chosen == "hdf5")
         source, data = read_binary_input(run_file)
-        run = load_run(source, data)
-        if chosen == "rerun":
-            if output == "-":
-                raise UsageError("--format rerun writes a recording file: give -o FILE.rrd")
-            write_rerun(run, source, Path(output), force)
-            return
+        run = jobs.load_run(source, data)
         if chosen == "hdf5":
-            groups, report = hdf5_payload(run, what, rate)
+            groups, report = jobs.hdf5_payload(run, what, rate)
             meta = {**run.meta, "command_line": command_line()}
             with hdf5_target(output, force) as tmp:
                 write_export(tmp, groups, report, meta)
             return
-        write_text(output, render_text(run, what, chosen, rate, suffix), force)
+        write_text(output, jobs.render_text(run, what, chosen, rate, suffix), force)
 
     guarded(job)
 
 
+_WHOLE_RUN = {"rosbag2": "a bag folder: give -o DIR", "rerun": "a recording file: give -o FILE.rrd"}
 _EXPORT_SUFFIXES: dict[str, tuple[str, ...]] = {
     ".h5": ("hdf5",),
     ".hdf5": ("hdf5",),
