@@ -142,14 +142,19 @@ def decode_with_mcap(folder):
     return topics
 
 
-def test_run_bag_decodes_with_the_mcap_libraries(obstacle_run, tmp_path):
-    bag = tmp_path / "run_bag"
-    assert (
-        runner.invoke(
-            app, ["export", str(obstacle_run), "--format", "rosbag2", "-o", str(bag)]
-        ).exit_code
-        == 0
+@pytest.fixture(scope="module")
+def run_bag(obstacle_run, tmp_path_factory):
+    """The obstacle run exported as a bag through the CLI."""
+    bag = tmp_path_factory.mktemp("run_bag") / "run_bag"
+    result = runner.invoke(
+        app, ["export", str(obstacle_run), "--format", "rosbag2", "-o", str(bag)]
     )
+    assert result.exit_code == 0, result.output
+    return bag
+
+
+def test_run_bag_decodes_with_the_mcap_libraries(run_bag):
+    bag = run_bag
     ours, theirs = read_bag(bag), decode_with_mcap(bag)
     assert set(theirs) == set(ours)
     for topic, messages in ours.items():
@@ -162,15 +167,8 @@ def test_run_bag_decodes_with_the_mcap_libraries(obstacle_run, tmp_path):
     ]
 
 
-def test_bag_draws_the_part_and_the_stations(obstacle_run, tmp_path):
-    bag = tmp_path / "run_bag"
-    assert (
-        runner.invoke(
-            app, ["export", str(obstacle_run), "--format", "rosbag2", "-o", str(bag)]
-        ).exit_code
-        == 0
-    )
-    [(stamp, scene)] = read_bag(bag)["/scene"]
+def test_bag_draws_the_part_and_the_stations(obstacle_run, run_bag):
+    [(stamp, scene)] = read_bag(run_bag)["/scene"]
     meta = load_run(str(obstacle_run)).meta["scene"]
     part, *stations = scene.markers
     assert stamp == 0 and part.ns == "part" and part.header.frame_id == "world"

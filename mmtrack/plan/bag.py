@@ -42,7 +42,7 @@ from mmtrack.io.rosbag import (
 from mmtrack.io.text import decode_text, load_yaml_text, read_bytes
 from mmtrack.model.trajectory import Plan
 from mmtrack.plan.files import RawPlan, plan_metadata
-from mmtrack.plan.moveit import moveit_rows
+from mmtrack.plan.moveit import moveit_rows, yaw_of
 
 MOVEIT_TYPES = ("moveit_msgs/msg/DisplayTrajectory", "moveit_msgs/msg/RobotTrajectory")
 JOINT_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
@@ -181,7 +181,11 @@ def _base_from_path(
         raise InputError(f"{folder}: {topic}: the path holds no pose")
     base = np.array(
         [
-            [p["pose"]["position"]["x"], p["pose"]["position"]["y"], _yaw(p["pose"]["orientation"])]
+            [
+                p["pose"]["position"]["x"],
+                p["pose"]["position"]["y"],
+                yaw_of(*(p["pose"]["orientation"][k] for k in "xyzw")),
+            ]
             for p in poses
         ]
     )
@@ -205,10 +209,6 @@ def _base_from_path(
         for (x, y, th), p in zip(base.tolist(), trajectory["points"])
     ]  # fmt: skip
     return {"joint_names": ["base"], "points": points}
-
-
-def _yaw(q: Mapping[str, float]) -> float:
-    return math.atan2(2 * (q["w"] * q["z"] + q["x"] * q["y"]), 1 - 2 * (q["y"] ** 2 + q["z"] ** 2))
 
 
 PlanLayout = Literal["display", "path"]

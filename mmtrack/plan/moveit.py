@@ -68,7 +68,12 @@ def _base_pose(point: Any, where: str) -> tuple[float, float, float]:
         raise InputError(
             f"{where}: transform needs translation x, y and rotation x, y, z, w ({exc})"
         ) from None
-    return x, y, math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+    return x, y, yaw_of(qx, qy, qz, qw)
+
+
+def yaw_of(qx: float, qy: float, qz: float, qw: float) -> float:
+    """The yaw [rad] of the rotation ``(x, y, z, w)`` (its heading in the plane)."""
+    return math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
 
 
 def moveit_rows(

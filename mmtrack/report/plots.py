@@ -14,7 +14,7 @@ from mmtrack.model.collision import Obstacle
 from mmtrack.model.state import StateLayout
 from mmtrack.model.trajectory import PHASES
 from mmtrack.report.rosbag import run_obstacles
-from mmtrack.report.run import RunData
+from mmtrack.report.run import RunData, station_box
 from mmtrack.report.statistics import limit_usage
 
 PLOTS = ("top_view", "ee_error", "actuators", "controller_time", "joints", "clearance")
@@ -71,7 +71,7 @@ def _top_view(plt, run: RunData):  # type: ignore[no-untyped-def]
         k = int(np.searchsorted(ref.t, np.mean(ref.place_window)))
         ax.plot(*ref.ee[k, :2], "D", color="tab:purple", ms=9, label="place pose")
     for k, station in enumerate((run.meta.get("scene") or {}).get("stations", [])):
-        size = station.get("size") or (0.4, 0.4)
+        _, size = station_box(station)
         corners = (
             np.array([[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1]]) * 0.5 * np.asarray(size[:2])
         )

@@ -29,7 +29,7 @@ from mmtrack.model.collision import Obstacle, robot_spheres, sphere_centres
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout
 from mmtrack.report.rosbag import run_obstacles
-from mmtrack.report.run import RunData
+from mmtrack.report.run import RunData, station_box
 from mmtrack.report.statistics import limit_usage
 from mmtrack.sim.metrics import ERROR_NAMES, ERROR_UNITS
 
@@ -67,8 +67,8 @@ def _log(rr: Any, rec: Any, robot: RobotModel, run: RunData) -> int:
     time = [rr.TimeColumn("time", duration=t)]
     K = len(t)
     count = 0
-    ee = ee_positions(robot, run)
-    for entity, columns in _robot_columns(rr, robot, run, ee):
+    robot_columns, ee = _robot_columns(rr, robot, run)
+    for entity, columns in robot_columns:
         rec.send_columns(entity, indexes=time, columns=columns)
         count += 1
     for entity, archetype in _static(rr, run, ee):
@@ -109,9 +109,10 @@ def _log(rr: Any, rec: Any, robot: RobotModel, run: RunData) -> int:
 
 
 def _robot_columns(
-    rr: Any, robot: RobotModel, run: RunData, ee: np.ndarray
-) -> list[tuple[str, Any]]:
-    """The robot's moving parts, one row per control period (``ee``: the EE's positions)."""
+    rr: Any, robot: RobotModel, run: RunData
+) -> tuple[list[tuple[str, Any]], np.ndarray]:
+    """The robot's moving parts, one row per control period, and the end effector's world
+    positions (K, 3) [m] (one forward kinematics per period serves both)."""
     L = StateLayout(robot.n_arm)
     state = run.data["state"]
     spheres = robot_spheres(robot)
@@ -123,12 +124,13 @@ def _robot_columns(
     for k in range(K):
         centres[k] = sphere_centres(robot, spheres, state[k, L.pose], state[k, L.q])[0]
         arm[k, :-1] = [robot.data.oMi[j].translation for j in chain]  # kinematics done above
-        arm[k, -1] = ee[k]
+        arm[k, -1] = robot.data.oMf[robot.ee_frame_id].translation
     half = np.array([*robot.config.base.size[:2], 0.05]) / 2
     theta = state[:, 2]
     quaternions = np.column_stack([np.zeros((K, 2)), np.sin(theta / 2), np.cos(theta / 2)])
     translation = np.column_stack([state[:, 0], state[:, 1], np.full(K, half[2])])
-    return [
+    ee = arm[:, -1].copy()
+    columns = [
         (
             "world/robot/spheres",
             rr.Points3D.columns(
@@ -142,6 +144,7 @@ def _robot_columns(
         ),
         ("world/measured/ee", rr.Points3D.columns(positions=ee).partition([1] * K)),
     ]
+    return columns, ee
 
 
 def _static(rr: Any, run: RunData, ee: np.ndarray) -> list[tuple[str, Any]]:
@@ -168,8 +171,7 @@ def _static(rr: Any, run: RunData, ee: np.ndarray) -> list[tuple[str, Any]]:
     if part is not None:
         out.append(("world/part", rr.Boxes3D(half_sizes=[[0.02] * 3], centers=[part], colors=[GREEN], labels=["part (planned)"])))  # fmt: skip
     for station in scene.get("stations", []):
-        size = station.get("size") or (0.4, 0.4, station["position"][2])
-        centre = np.asarray(station["position"]) - np.array([0.0, 0.0, size[2] / 2])
+        centre, size = station_box(station)
         entity = f"world/stations/{_entity_name(station['name'])}"
         out.append((entity, rr.Boxes3D(sizes=[size], centers=[centre], colors=[GRAY], labels=[station["name"]])))  # fmt: skip
     return out
@@ -213,12 +215,3 @@ def _log_obstacle(rr: Any, rec: Any, t: np.ndarray, index: int, obstacle: Obstac
 
 def _entity_name(name: str) -> str:
     return "".join(c if c.isalnum() or c in "_-" else "_" for c in name) or "obstacle"
-
-
-def ee_positions(robot: RobotModel, run: RunData) -> np.ndarray:
-    """The simulated end effector's world position at every control period (K, 3) [m]."""
-    L = StateLayout(robot.n_arm)
-    state = run.data["state"]
-    return np.array(
-        [robot.ee_pose(state[k, L.pose], state[k, L.q]).translation for k in range(len(state))]
-    )

@@ -34,7 +34,7 @@ from mmtrack.io.rosbag import T, duration, header, write_bag, yaw_quaternion
 from mmtrack.model.collision import Obstacle
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout
-from mmtrack.report.run import RunData
+from mmtrack.report.run import RunData, station_box
 from mmtrack.sim.metrics import ERROR_NAMES, ERROR_UNITS
 
 TOPICS = {
@@ -135,8 +135,7 @@ def _scene_markers(run: RunData) -> list[Any]:
         size = (PART_SIZE,) * 3
         markers.append(_marker(0.0, "part", 0, M.CUBE, part["position"], rotation, size, (0.2, 0.7, 0.2, 0.9)))  # fmt: skip
     for k, station in enumerate(scene.get("stations", [])):
-        size = station.get("size") or (0.4, 0.4, station["position"][2])
-        centre = np.asarray(station["position"]) - np.array([0.0, 0.0, size[2] / 2])
+        centre, size = station_box(station)
         rotation = _quaternion(pin.Quaternion(pin.rpy.rpyToMatrix(*station["rpy"])).coeffs())
         markers.append(_marker(0.0, station["name"], k, M.CUBE, centre, rotation, size, (0.6, 0.6, 0.6, 0.6)))  # fmt: skip
     return markers
