@@ -64,7 +64,7 @@ def run(case: tuple[str, int, str]) -> dict[str, Any]:
     )
     offset = RECOVERY if start == "recovery" else None
     run_ = simulate(robot, plant, reference, controller, offset, scenario=scenario, seed=1)
-    stats = summarize(robot, reference, run_)
+    stats = summarize(robot, run_)
     run_base, run_joints = _peaks({n: u.peak_pct for n, u in stats.limits.items()})
     ref_base, ref_joints = _peaks({n: 100.0 * u for n, u in reference.usage.items()})
     return {

@@ -37,9 +37,7 @@ def run(case: tuple[str, float, bool]) -> dict[str, Any]:
     plan = build_plan(read_plan_file(ROOT / "trajectories" / f"{plan_name}.yaml"), robot)
     reference = retime(robot, plan, RetimeConfig(feedback_margin=margin)).reference
     offset = RECOVERY if recovery else None
-    stats = summarize(
-        robot, reference, simulate(robot, Plant(robot), reference, ltv_mpc(robot), offset)
-    )
+    stats = summarize(robot, simulate(robot, Plant(robot), reference, ltv_mpc(robot), offset))
     accel = {n: u.peak_pct for n, u in stats.limits.items() if n.startswith("joint_accel")}
     return {
         "plan": plan_name,

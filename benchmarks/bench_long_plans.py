@@ -33,7 +33,7 @@ def run(case: tuple[float, float]) -> dict[str, Any]:
     robot = load_robot()
     plan = generate_plan(robot, from_dict(GeneratorConfig, {"station_distance": distance}))
     reference = retime(robot, plan, RetimeConfig(feedback_margin=margin)).reference
-    stats = summarize(robot, reference, simulate(robot, Plant(robot), reference, ltv_mpc(robot)))
+    stats = summarize(robot, simulate(robot, Plant(robot), reference, ltv_mpc(robot)))
     assert stats.grasp is not None
     return {
         "station_distance_m": distance,

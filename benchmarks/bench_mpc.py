@@ -36,7 +36,7 @@ SHORT = MPCConfig(horizon=20)
 
 
 def row(robot, ref, name, label, run, offset=False):
-    s = summarize(robot, ref, run)
+    s = summarize(robot, run)
     out = {
         "plan": name,
         "case": label,

@@ -52,7 +52,7 @@ def main() -> None:
             except SolverError as exc:  # a diverged loop is a row of the table
                 rows.append({"plan": plan_path.stem, "scenario": scenario.name, "error": str(exc)})
                 continue
-            s = summarize(robot, ref, run)
+            s = summarize(robot, run)
             ms = 1e3 * run.controller_seconds
             present = [o.appears_at for o in scenario.obstacles]
             active = run.t >= min(present) if present else np.zeros(len(run.t), dtype=bool)

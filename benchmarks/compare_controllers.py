@@ -122,7 +122,7 @@ def run_row(
             "scenario": scenario.name,
             "error": str(exc),
         }
-    s = summarize(robot, reference, run)
+    s = summarize(robot, run)
     grasp = s.grasp
     return {
         "controller": controller,

@@ -61,6 +61,7 @@ def simulate(
         scenarios=list(scenarios) or None,
         seed=seed,
         robot_given=robot is not None,
+        controller=controller,
     )
 
 

@@ -32,10 +32,8 @@ def test_kinematic_closed_loop_converges():
 
 def test_classical_tracks_but_mpc_is_better_in_the_grasp_window(robot, straight_reference):
     ref = straight_reference
-    classical = summarize(
-        robot, ref, simulate(robot, Plant(robot), ref, ClassicalController(robot))
-    )
-    mpc = summarize(robot, ref, simulate(robot, Plant(robot), ref, ltv_mpc(robot)))
+    classical = summarize(robot, simulate(robot, Plant(robot), ref, ClassicalController(robot)))
+    mpc = summarize(robot, simulate(robot, Plant(robot), ref, ltv_mpc(robot)))
     assert classical.errors.ee_pos_rms_mm < 30
     # the classical law bounds nothing but the actuators: its tool speed may overshoot a
     # reference at 98 % of the limit (100.07 % measured); the MPC keeps every hardware limit

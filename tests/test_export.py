@@ -17,6 +17,8 @@ from typer.testing import CliRunner
 from mmtrack.cli.app import app
 from mmtrack.jobs.export import load_run
 from mmtrack.model.trajectory import PHASES
+from mmtrack.report.compare import FIGURES, cell_text, compare_rows, render_table
+from mmtrack.report.statistics import run_statistics
 from mmtrack.report.tables import command_table, resample
 
 from .conftest import TRAJECTORIES
@@ -168,6 +170,26 @@ def test_compare_runs(run_file, tmp_path):
     assert len(json.loads(result.stdout)["runs"]) == 2
 
 
+def test_compare_table_fits_80_columns_and_names_each_run(run_file, tmp_path):
+    """Eight runs at 80 columns: every line fits, every figure is printed whole, each run is
+    named by its file, plan, controller config, scenario and seed."""
+    precise = tmp_path / "precise.h5"
+    args = ["simulate", PLAN, "-o", str(precise), "-q", "--controller", "ltv_mpc_precise"]
+    assert runner.invoke(app, args).exit_code == 0
+    runs = [str(run_file), str(precise)] * 4
+    rows = compare_rows([(name, run_statistics(load_run(name))) for name in runs])
+    text = render_table(rows, width=80)
+    assert max(len(line) for line in text.splitlines()) <= 80
+    assert "controller ltv_mpc_precise" in text and "plan straight_pass.yaml" in text
+    for k, row in enumerate(rows):
+        assert f"#{k + 1}" in text
+        for key, _, _ in FIGURES:  # whole, not "13.9…"
+            assert cell_text(row[key]) in text
+    assert "…" not in text
+    result = runner.invoke(app, ["compare", *runs[:2], "--format", "table"])
+    assert result.exit_code == 0 and "ltv_mpc_precise" in result.stdout
+
+
 def test_report_pngs(run_file, tmp_path):
     folder = tmp_path / "plots"
     result = runner.invoke(app, ["report", str(run_file), "-o", str(folder)])
@@ -179,6 +201,7 @@ def test_report_pngs(run_file, tmp_path):
         "controller_time.png",
         "ee_error.png",
         "joints.png",
+        "signed_errors.png",
         "top_view.png",
     ]
     assert all((folder / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for n in names)
@@ -304,7 +327,7 @@ def test_reads_schema_1_run_files(run_file, tmp_path):
         new = json.loads(f["summary"].attrs["json"])
         f.attrs["schema"] = "mmtrack/1"
         legacy = {"controller": f.attrs["controller"], "wall_s": float(f.attrs["wall_s"])}
-        legacy |= {"events": [], "collisions": []}
+        legacy |= {"events": json.loads(f.attrs["events"]), "collisions": []}
         for key in ("controller", "wall_s", "events", "collisions"):
             del f.attrs[key]
         f["summary"].attrs["json"] = json.dumps(legacy)

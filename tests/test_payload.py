@@ -143,7 +143,7 @@ def test_estimate_learns_from_measurements_behind_a_delay(robot, shipped_referen
     plant = scenario_plant(robot, scenario, PlantConfig())
     controller = make_controller(robot, load_simulate_config(None, None, []), scenario)
     run = simulate(robot, plant, reference, controller, scenario=scenario, seed=1)
-    summary = summarize(robot, reference, run)
+    summary = summarize(robot, run)
     assert summary.errors.ee_pos_rms_mm <= 10
     assert summary.scenario.grasp_success
     delayed = controller._controller  # under the localization filter (noise_delay's fixes)

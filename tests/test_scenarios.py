@@ -47,7 +47,7 @@ def test_same_seed_same_run_bit_for_bit(robot, references):
 def test_part_offset_reaches_the_true_part(robot, references):
     for ref in references.values():
         run = run_scenario(robot, ref, shipped("part_offset"))
-        summary = summarize(robot, ref, run)
+        summary = summarize(robot, run)
         assert summary.scenario.grasp_success, summary.scenario
         assert summary.scenario.grasp_error_max_mm <= 5.0
         # the target moved smoothly: the commanded torque rate stays modest
@@ -58,7 +58,7 @@ def test_part_offset_reaches_the_true_part(robot, references):
 @pytest.mark.parametrize("name", ["slip", "noise_delay", "mismatch", "payload_known", "payload"])
 def test_disturbances_keep_tracking(robot, references, name):
     for plan, ref in references.items():
-        summary = summarize(robot, ref, run_scenario(robot, ref, shipped(name), seed=1))
+        summary = summarize(robot, run_scenario(robot, ref, shipped(name), seed=1))
         # Known miss (README): on the curved plan the reference drives at the 1 m/s limit for
         # long stretches, so 10 % slip cannot be made up and the base falls behind (14.5 mm RMS).
         bound = 20.0 if (name, plan) == ("slip", "curved_pass.yaml") else 10.0  # mm
@@ -71,7 +71,7 @@ def test_slip_at_full_speed_needs_headroom_in_the_reference(robot, shipped_refer
     """The curved plan drives at the 1 m/s limit: 10 % slip cannot be made up there (the
     known miss above), but a reference retimed with 5 % headroom is tracked within 10 mm."""
     reference = shipped_reference("curved_pass.yaml", headroom=0.05)
-    summary = summarize(robot, reference, run_scenario(robot, reference, shipped("slip"), seed=1))
+    summary = summarize(robot, run_scenario(robot, reference, shipped("slip"), seed=1))
     assert summary.errors.ee_pos_rms_mm <= 10
     assert summary.scenario.grasp_success
 
@@ -113,7 +113,7 @@ def test_collisions_are_detected_and_reported(robot, references):
     scenario = Scenario(name="wall", obstacles=(crate,))
     plant = scenario_plant(robot, scenario, PlantConfig())
     run = simulate(robot, plant, ref, Blind(robot), scenario=scenario)
-    summary = summarize(robot, ref, run)
+    summary = summarize(robot, run)
     assert summary.scenario.collision_count > 0 and summary.scenario.min_clearance_mm < 0
     first = summary.scenario.collisions[0]
     assert (
@@ -159,7 +159,7 @@ def test_cli_scenarios_and_seed(tmp_path):
 )
 def test_obstacles_avoided_with_margin(robot, references, plan, name):
     reference = references[plan]
-    summary = summarize(robot, reference, run_scenario(robot, reference, shipped(name), seed=1))
+    summary = summarize(robot, run_scenario(robot, reference, shipped(name), seed=1))
     assert summary.scenario.collision_count == 0
     assert summary.scenario.min_clearance_mm >= 95  # 0.10 m margin, linearized constraints
     assert summary.scenario.controlled_stop_s is None
@@ -169,7 +169,7 @@ def test_obstacles_avoided_with_margin(robot, references, plan, name):
 def test_unavoidable_obstacle_gives_a_controlled_stop(robot, references):
     reference = references["straight_pass.yaml"]
     run = run_scenario(robot, reference, shipped("obstacle_wall"), seed=1)
-    summary = summarize(robot, reference, run)
+    summary = summarize(robot, run)
     assert summary.scenario.collision_count == 0 and summary.scenario.min_clearance_mm > 0
     assert summary.scenario.controlled_stop_s is not None
     after = run.t > summary.scenario.controlled_stop_s + 1.5
@@ -183,9 +183,7 @@ def test_unavoidable_obstacle_gives_a_controlled_stop(robot, references):
 
 def test_everything_at_once_has_no_collision(robot, references):
     reference = references["straight_pass.yaml"]
-    summary = summarize(
-        robot, reference, run_scenario(robot, reference, shipped("everything"), seed=1)
-    )
+    summary = summarize(robot, run_scenario(robot, reference, shipped("everything"), seed=1))
     assert summary.scenario.collision_count == 0
     assert summary.scenario.grasp_success
 
@@ -201,7 +199,7 @@ def test_everything_on_pick_and_place_swerves_around_the_post(robot, pick_and_pl
     seeds stop with either before the grasp, none collides). So: clear, grasped, and a stop,
     if any, only once the part is held."""
     run = run_scenario(robot, pick_and_place, shipped("everything"), seed=1)
-    summary = summarize(robot, pick_and_place, run).scenario
+    summary = summarize(robot, run).scenario
     assert summary.collision_count == 0 and summary.grasp_success
     assert summary.min_clearance_mm > 50.0
     grasp_end = pick_and_place.t[np.flatnonzero(pick_and_place.phase == PHASES.index("grasp"))[-1]]
@@ -232,7 +230,7 @@ def test_joint_speeds_while_swerving(robot, pick_and_place, options, within_limi
     plant = scenario_plant(robot, scenario, PlantConfig())
     controller = ltv_mpc(robot, MPCConfig(**options))
     run = simulate(robot, plant, pick_and_place, controller, scenario=scenario, seed=1)
-    summary = summarize(robot, pick_and_place, run)
+    summary = summarize(robot, run)
     assert summary.scenario.collision_count == 0 and summary.scenario.min_clearance_mm >= 90
     assert summary.scenario.controlled_stop_s is None or not within_limits
     peak = np.abs(run.state[:, 5 + robot.n_arm :]).max(axis=0) / robot.qd_max

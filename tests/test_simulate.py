@@ -24,19 +24,15 @@ runner = CliRunner()
 
 
 def truncated(ref: Reference, seconds: float) -> Reference:
-    k = int(seconds / ref.dt) + 1
-    arrays = {f.name: getattr(ref, f.name) for f in dataclasses.fields(ref)}
-    for key, value in arrays.items():
-        if isinstance(value, np.ndarray) and value.shape[:1] == ref.t.shape:
-            arrays[key] = value[:k]
-    return Reference(**arrays)
+    """The first ``seconds`` of ``ref`` (it ends in motion: the run gets no tail)."""
+    return ref.rows(np.arange(int(seconds / ref.dt) + 1))
 
 
 @pytest.mark.parametrize("name", ["straight_pass.yaml", "curved_pass.yaml", "pick_and_place.yaml"])
 def test_nominal_tracking_targets(robot, shipped_reference, name):
     ref = shipped_reference(name)
     run = simulate(robot, Plant(robot), ref, ltv_mpc(robot))
-    stats = summarize(robot, ref, run)
+    stats = summarize(robot, run)
     assert stats.errors.ee_pos_rms_mm <= 0.1  # measured 0.02 mm on the jerk-limited plans
     assert stats.errors.ee_pos_max_mm <= 0.5
     assert stats.grasp is not None and stats.grasp.ee_pos_max_mm <= 0.1
@@ -71,7 +67,7 @@ def test_recovers_from_initial_offset_within_limits(robot, shipped_reference):
     assert err[0] > 0.05  # the arm starts far off
     late = run.t[np.flatnonzero(err > 5e-3)[-1]]
     assert late <= 2.0
-    stats = summarize(robot, ref, run)
+    stats = summarize(robot, run)
     assert stats.violations == []
     assert stats.limits["tool_speed"].peak_pct <= 100.0
 
@@ -84,7 +80,7 @@ def test_prediction_linearization_and_smooth_basis_track(robot, shipped_referenc
         MPCConfig(basis="laguerre", basis_size=4),
     ):
         run = simulate(robot, Plant(robot), ref, ltv_mpc(robot, cfg), InitialOffset(0.02, 0, 0))
-        assert summarize(robot, ref, run).errors.ee_pos_rms_mm < 15, cfg  # 20 mm at start
+        assert summarize(robot, run).errors.ee_pos_rms_mm < 15, cfg  # 20 mm at start
         settled = (run.t > 0.6) & (run.t < 1.1)  # before the horizon sees the truncated end
         assert run.errors[settled, 0].max() < 2e-3, cfg
 
@@ -102,7 +98,7 @@ def test_solver_failure_falls_back_and_is_counted(robot, shipped_reference):
 
     ctrl.solver.qp.solve = flaky
     run = simulate(robot, Plant(robot), ref, ctrl)
-    assert summarize(robot, ref, run).solver.failures == calls["n"] // 3
+    assert summarize(robot, run).solver.failures == calls["n"] // 3
     settled = run.t < 1.1  # before the horizon sees the truncated end
     assert run.errors[settled, 0].max() < 2e-3  # one in three solves lost, tracking holds
 

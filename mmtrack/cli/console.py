@@ -164,6 +164,19 @@ def _duration(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
+def goal_line(stats: RunStatistics) -> str:
+    """Whether the run reached its goal, the tail it took and the final errors."""
+    g = stats.goal
+    if g.reached is None:
+        return "goal: not recorded (a file written before 0.3)"
+    tail = f" after a {g.tail_s:.2f} s tail" if g.tail_s else ""
+    verdict = f"reached{tail}" if g.reached else f"NOT reached ({g.reason})"
+    return (
+        f"goal {verdict}; final error EE {g.final_ee_pos_mm:.2f} mm, base "
+        f"{g.final_base_pos_mm:.2f} mm, heading {g.final_heading_deg:.2f} deg"
+    )
+
+
 def print_run_summary(stats: RunStatistics) -> None:
     """The run statistics as a table and a few lines (user text escaped)."""
     table = Table(
@@ -196,6 +209,7 @@ def print_run_summary(stats: RunStatistics) -> None:
             f"controlled stop {stop}",
             soft_wrap=True,
         )
+    stderr.print(goal_line(stats), soft_wrap=True)
     solver = stats.solver
     stderr.print(
         f"controller time per step: median {solver.median_ms:.3f} ms, p95 {solver.p95_ms:.3f} ms, "

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import json
+import shutil
 import sys
 from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.table import Table
 
 from mmtrack.cli.common import (
     ForceOption,
@@ -21,7 +21,7 @@ from mmtrack.cli.common import (
     read_binary_input,
     write_text,
 )
-from mmtrack.cli.console import plain_console, printable, stderr
+from mmtrack.cli.console import printable, stderr
 from mmtrack.errors import UsageError
 
 
@@ -107,7 +107,7 @@ def compare(
 
     def job() -> None:
         from mmtrack.jobs.export import compare as compare_runs
-        from mmtrack.report.compare import COMPARE_COLUMNS
+        from mmtrack.report.compare import render_table
         from mmtrack.report.writers import rows_csv, to_json
 
         rows = compare_runs(runs)
@@ -117,17 +117,10 @@ def compare(
         elif chosen == "csv":
             sys.stdout.write(rows_csv(rows))
         elif chosen == "table":
-            table = Table(title="runs", title_justify="left")
-            for name, unit, _ in COMPARE_COLUMNS:
-                table.add_column(f"{name} [{unit}]" if unit else name)
-            for row in rows:
-                table.add_row(
-                    *(
-                        f"{v:.3f}" if isinstance(v, float) else printable(str(v))
-                        for v in row.values()
-                    )
-                )
-            plain_console().print(table)
+            shown = [
+                {k: printable(v) if isinstance(v, str) else v for k, v in r.items()} for r in rows
+            ]
+            sys.stdout.write(render_table(shown, shutil.get_terminal_size().columns))
         else:
             raise UsageError(f"--format must be table, csv or json, got {chosen!r}")
 

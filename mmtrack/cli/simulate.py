@@ -110,7 +110,15 @@ def simulate(
         source = "<stdin>" if input_file == "-" else input_file
         with progress_bar("off" if quiet and progress == "auto" else progress) as update:
             result = run_simulate(
-                source, cfg, data, offset, update, scenario, seed, robot_given=robot is not None
+                source,
+                cfg,
+                data,
+                offset,
+                update,
+                scenario,
+                seed,
+                robot_given=robot is not None,
+                controller=controller,
             )
         statistics = result.statistics
         summary = statistics.to_dict()
@@ -131,4 +139,4 @@ def _write(result: SimulateJob, output: str, force: bool, summary: dict[str, Any
 
     meta = {**result.file_metadata(command_line()), "summary": summary}
     with hdf5_target(output, force) as tmp:
-        write_run(tmp, result.reference, result.datasets(), meta, result.plan)
+        write_run(tmp, result.run.reference, result.datasets(), meta, result.plan)

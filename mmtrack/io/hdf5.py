@@ -44,6 +44,7 @@ from mmtrack import __version__
 from mmtrack.errors import IOFailure
 from mmtrack.io.hdf5_guard import check_file
 from mmtrack.model.trajectory import PHASES, Plan, Reference
+from mmtrack.sim.metrics import SIGNED_ERRORS
 
 SCHEMA = "mmtrack/2"
 READABLE = ("mmtrack/1", SCHEMA)  # mmtrack/1: run facts only in the summary (see _upgrade)
@@ -65,7 +66,10 @@ RUN_DATASETS = (  # what every run file holds (both schemas), one row per contro
     "solver_ok",
     "solver_status",
 )
-OPTIONAL_RUN_DATASETS = ("limit_usage",)  # since 0.3: per-period peak usage at the plant rate
+OPTIONAL_RUN_DATASETS = (  # since 0.3: per-period peak usage at the plant rate, signed errors
+    "limit_usage",
+    *SIGNED_ERRORS,
+)
 JSON_ATTRIBUTES = (
     "config",
     "limits",
@@ -140,7 +144,14 @@ def _write_root(f: h5py.File, kind: str, meta: dict[str, Any]) -> None:
     f.attrs["kind"] = kind
     f.attrs["mmtrack_version"] = __version__
     f.attrs["versions"] = json.dumps(_versions())
-    for key in ("command_line", "input_sha256", "robot", "source", "controller"):
+    for key in (
+        "command_line",
+        "input_sha256",
+        "robot",
+        "source",
+        "controller",
+        "controller_config",
+    ):
         f.attrs[key] = str(meta.get(key, ""))
     f.attrs["seed"] = int(meta.get("seed", 0))
     f.attrs["wall_s"] = float(meta.get("wall_s", 0.0))

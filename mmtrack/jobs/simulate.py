@@ -32,6 +32,7 @@ from mmtrack.plan.validate import ImportConfig
 from mmtrack.report.run import Datasets, RunData, run_data, run_datasets, run_metadata
 from mmtrack.report.statistics import RunStatistics, run_statistics
 from mmtrack.sim.controller import Controller
+from mmtrack.sim.goal import GoalConfig
 from mmtrack.sim.loop import InitialOffset, Run, simulate
 from mmtrack.sim.plant import PlantConfig
 from mmtrack.sim.runtime import scenario_plant
@@ -51,6 +52,7 @@ class SimulateConfig(ConfigModel):
     classical: ClassicalConfig = Field(default_factory=ClassicalConfig)
     plant: PlantConfig = Field(default_factory=PlantConfig)
     localization: LocalizationConfig = Field(default_factory=LocalizationConfig)
+    goal: GoalConfig = Field(default_factory=GoalConfig)
 
     @model_validator(mode="after")
     def _check(self) -> Self:
@@ -125,6 +127,7 @@ class SimulateJob:
     scenario: Scenario = field(default_factory=Scenario)
     source: str = ""  # the plan behind the reference
     scene: dict[str, Any] = field(default_factory=dict)  # the plan's part and stations
+    controller_config: str = ""  # the --controller given (a shipped name or a YAML path)
 
     def file_metadata(self, command_line: str) -> dict[str, Any]:
         """Root metadata of the run file (the statistics go to ``summary/``)."""
@@ -141,11 +144,16 @@ class SimulateJob:
         }
 
     def _meta(self) -> dict[str, Any]:
-        return {"scenario": to_dict(self.scenario), "source": self.source, "scene": self.scene}
+        return {
+            "scenario": to_dict(self.scenario),
+            "source": self.source,
+            "scene": self.scene,
+            "controller_config": self.controller_config or self.config.controller,
+        }
 
     def data(self) -> RunData:
         """The run as its file holds it."""
-        return run_data(self.robot, self.reference, self.run, self._meta())
+        return run_data(self.robot, self.run, self._meta())
 
     @property
     def statistics(self) -> RunStatistics:
@@ -165,12 +173,14 @@ def run_simulate(
     scenarios: list[str] | None = None,
     seed: int = 0,
     robot_given: bool = False,
+    controller: str | None = None,
 ) -> SimulateJob:
     """Simulate a plan file (retimed on the way) or a reference HDF5 file from ``mmtrack plan``.
 
     ``data`` holds the input's bytes when it came from stdin. A reference file is tracked
     with the robot it records; ``robot_given`` (the user named ``cfg.robot``) must then
-    be that same robot.
+    be that same robot. ``controller`` is the ``--controller`` given (recorded as the run's
+    controller config; default: the shipped ``ltv_mpc``).
     """
     if not 0 <= seed < 2**63:
         raise UsageError(f"--seed must be an integer in [0, 2^63), got {seed}")
@@ -190,7 +200,10 @@ def run_simulate(
     scenario = load_scenarios([scenario_path(n) for n in scenarios]) if scenarios else Scenario()
     scenario = scenario.sampled(seed).placed(reference)  # also what the run file records
     run = track(robot, reference, cfg, scenario, seed, offset, progress)
-    return SimulateJob(robot, reference, plan, run, digest, cfg, scenario, plan_source, scene)
+    label = controller or "ltv_mpc"
+    return SimulateJob(
+        robot, reference, plan, run, digest, cfg, scenario, plan_source, scene, label
+    )
 
 
 def track(
@@ -213,7 +226,7 @@ def track(
         )
     plant = scenario_plant(robot, scenario, cfg.plant)
     controller = make_controller(robot, cfg, scenario)
-    return simulate(robot, plant, reference, controller, offset, progress, scenario, seed)
+    return simulate(robot, plant, reference, controller, offset, progress, scenario, seed, cfg.goal)
 
 
 def _reference_robot(

@@ -7,14 +7,19 @@ in the world frame. Arrays are read-only views once inside a frozen dataclass.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 
 PLAN_PHASES = ("approach", "grasp", "lift", "transport", "place", "retreat")
 """Phases a plan's rows may have."""
-PHASES = (*PLAN_PHASES, "settle")
-"""Phases of a reference: the plan's, then ``settle`` (the robot brought to rest at the end)."""
+PHASES = (*PLAN_PHASES, "settle", "tail")
+"""Phases of a reference: the plan's, then ``settle`` (the robot brought to rest at the end),
+then, in a run, ``tail`` (the final pose held past the reference's end until the robot has
+settled there, :mod:`mmtrack.sim.goal`)."""
+REST_RATES = ("v", "omega", "v_dot", "omega_dot", "qd", "qdd", "wheel_speed")
+"""Reference fields that are zero while a pose is held."""
 
 
 @dataclass(frozen=True)
@@ -132,3 +137,30 @@ class Reference:
     @property
     def duration(self) -> float:
         return float(self.t[-1] - self.t[0])
+
+    def rows(self, index: np.ndarray) -> Reference:
+        """The samples at ``index`` (indices into this reference's samples)."""
+        K = len(self.t)
+        picked = {
+            f.name: getattr(self, f.name)[index]
+            for f in dataclasses.fields(self)
+            if isinstance(getattr(self, f.name), np.ndarray) and len(getattr(self, f.name)) == K
+        }
+        return dataclasses.replace(self, **picked)
+
+    def held(self, samples: int) -> Reference:
+        """This reference and ``samples`` more holding its final pose at rest (phase ``tail``),
+        one period ``dt`` apart."""
+        if samples <= 0:
+            return self
+        K = len(self.t)
+        out = self.rows(np.r_[np.arange(K), np.full(samples, K - 1)])
+        t = np.r_[self.t, self.t[-1] + self.dt * np.arange(1, samples + 1)]
+        phase = out.phase.copy()
+        phase[K:] = PHASES.index("tail")
+        rest = {}
+        for name in REST_RATES:
+            values = getattr(out, name).copy()
+            values[K:] = 0.0
+            rest[name] = values
+        return dataclasses.replace(out, t=t, phase=phase, **rest)

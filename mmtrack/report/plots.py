@@ -17,8 +17,21 @@ from mmtrack.report.rosbag import run_obstacles
 from mmtrack.report.run import RunData, station_box
 from mmtrack.report.statistics import limit_usage
 
-PLOTS = ("top_view", "ee_error", "actuators", "controller_time", "joints", "clearance")
-PHASE_COLORS = {"grasp": "tab:green", "place": "tab:purple", "settle": "tab:gray"}
+PLOTS = (
+    "top_view",
+    "ee_error",
+    "actuators",
+    "controller_time",
+    "joints",
+    "clearance",
+    "signed_errors",
+)
+PHASE_COLORS = {
+    "grasp": "tab:green",
+    "place": "tab:purple",
+    "settle": "tab:gray",
+    "tail": "tab:orange",
+}
 
 
 FOOTPRINT_EVERY = 2.0  # s between footprints drawn on the top view
@@ -36,7 +49,7 @@ def _pyplot():  # type: ignore[no-untyped-def]
 
 
 def _phases(ax, run: RunData, labels: bool = True) -> None:  # type: ignore[no-untyped-def]
-    """The reference's phases along the time axis: bands (grasp, place, settle coloured) and
+    """The reference's phases along the time axis: bands (grasp, place, settle, tail coloured) and
     their names at the top."""
     ref = run.reference
     change = np.flatnonzero(np.diff(ref.phase)) + 1
@@ -190,6 +203,35 @@ def _ee_error(plt, run: RunData):  # type: ignore[no-untyped-def]
     return fig
 
 
+SIGNED_PANELS = (
+    ("ee_error_tool", "EE error in the tool frame [mm]", ("x", "y", "z")),
+    ("ee_error_world", "EE error in the world [mm]", ("x", "y", "z")),
+    ("base_error_track", "base error [mm]", ("along track", "cross track (left +)")),
+)
+
+
+def _signed(plt, run: RunData):  # type: ignore[no-untyped-def]
+    """The signed errors, measured minus reference: which way the robot is off."""
+    t, d = run.data["t"], run.data
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    for ax, (name, label, columns) in zip(axes, SIGNED_PANELS, strict=True):
+        _phases(ax, run, labels=ax is axes[0])
+        if name not in d:
+            ax.text(0.5, 0.5, "not recorded (a file written before 0.3)", transform=ax.transAxes)
+            continue
+        for j, column in enumerate(columns):
+            ax.plot(t, 1e3 * d[name][:, j], label=column)
+        ax.set_ylabel(label)
+        if name == "base_error_track":
+            twin = ax.twinx()
+            twin.plot(t, np.degrees(d[name][:, 2]), color="tab:gray", alpha=0.7)
+            twin.set_ylabel("heading error [deg]", color="tab:gray")
+        ax.legend(loc="upper left", fontsize=8)
+    axes[0].set_title("Signed tracking errors (measured − reference)\n")
+    axes[-1].set_xlabel("time [s]")
+    return fig
+
+
 def _actuators(plt, run: RunData):  # type: ignore[no-untyped-def]
     t, d, lim = run.data["t"], run.data, run.meta["limits"]
     joints = run.joints
@@ -282,7 +324,7 @@ def write_report(
     targets = [folder / f"{name}.{fmt}" for name in PLOTS]
     for target in targets:
         check_target(target, overwrite)
-    makers = (_top_view, _ee_error, _actuators, _controller_time, _joints, _clearance)
+    makers = (_top_view, _ee_error, _actuators, _controller_time, _joints, _clearance, _signed)
     for target, make in zip(targets, makers, strict=True):
         fig = make(plt, run)
         with atomic_path(target, overwrite) as tmp:

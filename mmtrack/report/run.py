@@ -16,7 +16,7 @@ from mmtrack.model.robot import Limits, RobotModel
 from mmtrack.model.state import StateLayout
 from mmtrack.model.trajectory import Reference
 from mmtrack.sim.loop import Run
-from mmtrack.sim.metrics import ERROR_NAMES, ERROR_UNITS
+from mmtrack.sim.metrics import ERROR_NAMES, ERROR_UNITS, SIGNED_ERRORS
 
 Datasets = dict[str, tuple[np.ndarray, str | list[str], list[str]]]  # array, units, names
 
@@ -76,6 +76,10 @@ def run_datasets(robot: RobotModel, run: Run) -> Datasets:
         "joint_velocity_setpoint": (run.setpoint[:, L.qd], "rad/s", joints),
         "torque_cmd": (run.command[:, L.tau], "N m", joints),
         "errors": (run.errors, list(ERROR_UNITS), list(ERROR_NAMES)),
+        **{
+            name: (values, list(SIGNED_ERRORS[name][1]), list(SIGNED_ERRORS[name][0]))
+            for name, values in run.signed.signed().items()
+        },
         "min_clearance": (run.min_clearance, "m", ["min_clearance"]),
         "true_part_error": (run.true_part_error, "m", ["true_part_error"]),
         "controller_time": (run.controller_seconds, "s", ["controller_time"]),
@@ -102,7 +106,7 @@ def run_metadata(robot: RobotModel, run: Run) -> dict[str, Any]:
     }
 
 
-def run_data(robot: RobotModel, reference: Reference, run: Run, meta: dict[str, Any]) -> RunData:
+def run_data(robot: RobotModel, run: Run, meta: dict[str, Any]) -> RunData:
     """``run`` as its file will hold it (``meta``: the job's root metadata)."""
     data = {name: array for name, (array, _, _) in run_datasets(robot, run).items()}
-    return RunData(reference, data, {**meta, **run_metadata(robot, run)})
+    return RunData(run.reference, data, {**meta, **run_metadata(robot, run)})

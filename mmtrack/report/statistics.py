@@ -94,6 +94,19 @@ class ScenarioOutcome:
 
 
 @dataclass(frozen=True)
+class GoalOutcome:
+    """Whether the robot settled on the reference's final pose (:mod:`mmtrack.sim.goal`),
+    how long it was tracked past the reference's end, and the errors at the last sample."""
+
+    reached: bool | None  # None: a file written before runs recorded it
+    reason: str  # why not ("" when reached)
+    tail_s: float
+    final_ee_pos_mm: float
+    final_base_pos_mm: float
+    final_heading_deg: float
+
+
+@dataclass(frozen=True)
 class SolverStats:
     median_ms: float
     p95_ms: float
@@ -106,7 +119,8 @@ class SolverStats:
 class RunStatistics:
     """Everything mmtrack reports about one run."""
 
-    controller: str
+    controller: str  # the controller's family (ltv_mpc, nmpc, classical)
+    controller_config: str  # the config it ran with (a shipped name or the YAML given)
     robot: str
     source: str
     duration_s: float
@@ -120,6 +134,7 @@ class RunStatistics:
     violations: list[str]  # hardware limits exceeded
     planning_exceeded: list[str]  # planning limits exceeded (model.limits.PLANNING_LIMITS)
     scenario: ScenarioOutcome
+    goal: GoalOutcome
     solver: SolverStats
     command_rate_rms: dict[str, float]  # per input channel: m/s³, rad/s³, N m/s
     wall_s: float
@@ -201,6 +216,19 @@ def _scenario(run: RunData, grasp: np.ndarray) -> ScenarioOutcome:
     )
 
 
+def _goal(run: RunData) -> GoalOutcome:
+    event = next((e for e in run.events if str(e["event"]).startswith("goal_")), None)
+    last, tail = run.data["errors"][-1], run.reference.phase == PHASES.index("tail")
+    return GoalOutcome(
+        reached=None if event is None else event["event"] == "goal_reached",
+        reason="" if event is None else str(event.get("reason", "")),
+        tail_s=float(run.reference.dt) * int(tail.sum()),
+        final_ee_pos_mm=MM * float(last[0]),
+        final_base_pos_mm=MM * float(last[2]),
+        final_heading_deg=DEG * float(last[3]),
+    )
+
+
 def run_statistics(run: RunData) -> RunStatistics:
     """The statistics of ``run`` (a run file's content, read or about to be written)."""
     ref, d = run.reference, run.data
@@ -221,6 +249,7 @@ def run_statistics(run: RunData) -> RunStatistics:
             phases[phase] = stats
     return RunStatistics(
         controller=str(run.meta.get("controller", "")),
+        controller_config=str(run.meta.get("controller_config", run.meta.get("controller", ""))),
         robot=str(run.meta.get("robot", "")),
         source=str(run.meta.get("source", "")),
         duration_s=duration,
@@ -237,6 +266,7 @@ def run_statistics(run: RunData) -> RunStatistics:
         violations=sorted(n for n in exceeded if not is_planning_limit(n)),
         planning_exceeded=sorted(n for n in exceeded if is_planning_limit(n)),
         scenario=_scenario(run, grasp),
+        goal=_goal(run),
         solver=SolverStats(
             float(np.median(ms)),
             float(np.percentile(ms, 95)),
@@ -261,6 +291,6 @@ def command_rate_rms(run: RunData) -> dict[str, float]:
     return {name: float(v) for name, v in zip(names, rms, strict=True)}
 
 
-def summarize(robot: RobotModel, reference: Reference, run: Run) -> RunStatistics:
+def summarize(robot: RobotModel, run: Run) -> RunStatistics:
     """The statistics of a run simulated in this process (as its file would report them)."""
-    return run_statistics(run_data(robot, reference, run, {"scenario": {"name": run.scenario}}))
+    return run_statistics(run_data(robot, run, {"scenario": {"name": run.scenario}}))

@@ -27,7 +27,7 @@ from scipy.interpolate import CubicHermiteSpline
 from mmtrack.errors import UsageError
 from mmtrack.model.trajectory import PHASES
 from mmtrack.report.run import RunData
-from mmtrack.sim.metrics import ERROR_NAMES, ERROR_UNITS
+from mmtrack.sim.metrics import ERROR_NAMES, ERROR_UNITS, SIGNED_ERRORS
 
 HOLD_PREFIXES = ("tau_",)
 MAX_ROWS = 10_000_000  # a resampled table longer than this is a mistake (~1 GB of CSV)
@@ -70,13 +70,24 @@ def command_table(run: RunData) -> Table:
 
 
 def error_table(run: RunData) -> Table:
-    """Per-step tracking errors at the controller rate (SI units) with the phase of each step."""
+    """Per-step tracking errors at the controller rate (SI units) with the phase of each step:
+    the magnitudes, then (files since 0.3) the signed components, measured minus reference
+    (:data:`mmtrack.sim.metrics.SIGNED_ERRORS`: EE in the world and the tool frame, its
+    rotation vector, the base along and across the track and its heading), and the
+    measured EE pose beside the reference one."""
     legend = ", ".join(f"{k} {name}" for k, name in enumerate(PHASES))
-    units = {"t": "s", **dict(zip(ERROR_NAMES, ERROR_UNITS)), "phase": f"index ({legend})"}
+    units = {"t": "s", **dict(zip(ERROR_NAMES, ERROR_UNITS))}
     cols = {"t": run.data["t"]}
     for k, name in enumerate(ERROR_NAMES):
         cols[name] = run.data["errors"][:, k]
-    cols["phase"] = run.reference.phase.astype(np.int64)
+    signed = {name: run.data[name] for name in SIGNED_ERRORS if name in run.data}
+    if signed:
+        signed["ee_reference_pose"] = run.reference.ee
+    for dataset, values in signed.items():
+        names, unit_list = SIGNED_ERRORS["ee_pose" if dataset == "ee_reference_pose" else dataset]
+        for j, (column, unit) in enumerate(zip(names, unit_list, strict=True)):
+            cols[f"{dataset}_{column}"], units[f"{dataset}_{column}"] = values[:, j], unit
+    cols["phase"], units["phase"] = run.reference.phase.astype(np.int64), f"index ({legend})"
     return Table(cols, units, {"phase": PHASES})
 
 

@@ -15,7 +15,8 @@ from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout, reference_trajectory
 from mmtrack.model.trajectory import Reference
 from mmtrack.sim.controller import Controller, ControlOutput
-from mmtrack.sim.metrics import tracking_errors
+from mmtrack.sim.goal import GoalConfig, GoalMonitor
+from mmtrack.sim.metrics import TrackingErrors, tracking_errors
 from mmtrack.sim.plant import Plant
 from mmtrack.sim.runtime import ScenarioRuntime
 from mmtrack.sim.scenario import Scenario
@@ -46,7 +47,8 @@ class Run:
     t : (K,) [s]; state : (K, 5 + 2n) plant state at each control instant
     command : (K, 2 + n) applied (saturated) input; setpoint : (K, 5 + 2n) the
     controller's predicted next state (joint position/velocity set-points)
-    errors : (K, 5) see :data:`mmtrack.sim.metrics.ERROR_NAMES`
+    errors : (K, 5) see :data:`mmtrack.sim.metrics.ERROR_NAMES`; signed : their signed
+        components and the measured EE pose (:class:`mmtrack.sim.metrics.TrackingErrors`)
     controller_seconds, solve_seconds : (K,) time per step [s]
     iterations : (K,); ok : (K,) bool; status : list of solver status strings
     limit_usage : (K, limits) peak usage of each limit within each control period, from the
@@ -65,6 +67,8 @@ class Run:
     status: list[str]
     controller: str
     wall_seconds: float
+    reference: Reference  # what was tracked: the input's reference, and its tail if any
+    signed: TrackingErrors  # the measured EE pose and the signed errors
     min_clearance: np.ndarray  # (K,) [m], inf while no obstacle is present
     true_part_error: np.ndarray  # (K,) EE distance to the true part pose [m]
     events: list[dict[str, Any]] = field(default_factory=list)
@@ -87,12 +91,16 @@ def simulate(
     progress: Callable[[int, int], None] | None = None,
     scenario: Scenario | None = None,
     seed: int = 0,
+    goal: GoalConfig | None = None,
 ) -> Run:
     """Track ``reference`` with ``controller`` on ``plant`` from the (offset) initial state.
 
     With a ``scenario`` (build ``plant`` with :func:`mmtrack.sim.runtime.scenario_plant`),
     its events, noise and delay apply (its ``vary`` parameters drawn for ``seed``, its
     anchored obstacles placed on ``reference``); every random draw comes from ``seed``.
+    Past the reference's end the loop goes on tracking its final pose until the robot has
+    settled there (``goal``, :mod:`mmtrack.sim.goal`); the run's ``reference`` is what it
+    tracked, that tail included.
 
     BLAS runs single-threaded meanwhile: the controllers' matrices are small, and
     OpenBLAS threads only add overhead there (measured: a 48-parameter LTV-MPC step
@@ -101,7 +109,17 @@ def simulate(
     # the scenario's parameters drawn for the seed, its anchored obstacles placed on the plan
     placed = (scenario or Scenario()).sampled(seed).placed(reference)
     with threadpool_limits(limits=1, user_api="blas"):
-        return _closed_loop(robot, plant, reference, controller, offset, progress, placed, seed)
+        return _closed_loop(
+            robot,
+            plant,
+            reference,
+            controller,
+            offset,
+            progress,
+            placed,
+            seed,
+            goal or GoalConfig(),
+        )
 
 
 class _Log:
@@ -149,53 +167,80 @@ def _closed_loop(
     progress: Callable[[int, int], None] | None,
     scenario: Scenario,
     seed: int,
+    goal_config: GoalConfig,
 ) -> Run:
     start = time.perf_counter()
-    X_ref, U_ref = reference_trajectory(reference)
-    K = len(reference.t)
+    goal = GoalMonitor(goal_config, robot, reference)
+    extended = reference.held(goal.tail_samples)  # what the tail, if any, tracks
+    X_ref, U_ref = reference_trajectory(extended)
+    K, K_max = len(reference.t), len(extended.t)
     x = X_ref[0] + (0.0 if offset is None else offset.state_shift(plant.layout))
-    controller.reset(reference)
+    controller.reset(extended)
     runtime = ScenarioRuntime(
-        scenario, robot, plant, controller, reference, np.random.default_rng(seed)
+        scenario, robot, plant, controller, extended, np.random.default_rng(seed)
     )
-    log = _Log(robot, K, plant.layout.nx, plant.layout.nu)
+    log = _Log(robot, K_max, plant.layout.nx, plant.layout.nu)
     u_prev = U_ref[0].copy()
-    for k in range(K):
+    for k in range(K_max):
         log.state[k] = x
-        measured, log.clearance[k] = runtime.before_step(float(reference.t[k]), x)
+        goal.observe(k, x)
+        measured, log.clearance[k] = runtime.before_step(float(extended.t[k]), x)
         tic = time.perf_counter()
         out = controller.step(k, measured, u_prev)
         seconds = time.perf_counter() - tic
         u = plant.saturate(runtime.delayed(out.u, U_ref[0]))
         log.record(k, u, out, seconds)
-        if k < K - 1:
+        stopped = any(e["event"] == "controlled_stop" for e in runtime.events)
+        last = goal.finished(k, stopped)
+        if not last:
             x = log.advance(plant, k, x, u, reference.dt)
-            _check_finite(robot, plant.layout.qd, x, float(reference.t[k + 1]), controller.name)
+            _check_finite(robot, plant.layout.qd, x, float(extended.t[k + 1]), controller.name)
         u_prev = u
         if progress is not None:
-            progress(k + 1, K)
-    log.usage.record(K - 1, x[None], plant.derivative(x, u_prev)[None], u_prev)  # last sample
-    errors, ee = tracking_errors(robot, reference, log.state)
+            progress(k + 1, K if k < K else K_max)
+        if last:
+            break
+    log.usage.record(k, x[None], plant.derivative(x, u_prev)[None], u_prev)  # last sample
+    tracked = extended.rows(np.arange(k + 1))
+    goal_event = goal.outcome(float(tracked.t[-1]), stopped)
+    return _finish(robot, log, tracked, runtime, controller.name, goal_event, seed, start)
+
+
+def _finish(
+    robot: RobotModel,
+    log: _Log,
+    tracked: Reference,
+    runtime: ScenarioRuntime,
+    controller: str,
+    goal_event: dict[str, Any],
+    seed: int,
+    start: float,
+) -> Run:
+    """The run of the first ``len(tracked.t)`` samples of ``log``."""
+    n = len(tracked.t)
+    errors = tracking_errors(robot, tracked, log.state[:n])
     usage_names, usage_peaks = log.usage.finish()
     return Run(
-        reference.t.copy(),
-        log.state,
-        log.command,
-        log.setpoint,
-        errors,
-        log.controller_seconds,
-        log.solve_seconds,
-        log.iterations,
-        log.ok,
+        tracked.t.copy(),
+        log.state[:n],
+        log.command[:n],
+        log.setpoint[:n],
+        errors.magnitudes,
+        log.controller_seconds[:n],
+        log.solve_seconds[:n],
+        log.iterations[:n],
+        log.ok[:n],
         log.status,
-        controller.name,
+        controller,
         time.perf_counter() - start,
-        min_clearance=log.clearance,
-        true_part_error=runtime.true_part_error(ee),
-        events=runtime.events,
+        reference=tracked,
+        signed=errors,
+        min_clearance=log.clearance[:n],
+        true_part_error=runtime.true_part_error(errors.ee_pose[:, :3]),
+        events=[*runtime.events, goal_event],
         collisions=runtime.collisions,
         scenario=runtime.scenario.name,
         seed=seed,
-        limit_usage=usage_peaks,
+        limit_usage=usage_peaks[:n],
         limit_usage_names=usage_names,
     )

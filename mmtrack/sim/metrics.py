@@ -1,7 +1,10 @@
 """Tracking errors of a run against its reference, per sample (their statistics:
-:mod:`mmtrack.report.statistics`)."""
+:mod:`mmtrack.report.statistics`): magnitudes, and their signed components in the frames an
+engineer reads them in."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -12,29 +15,70 @@ from mmtrack.model.trajectory import Reference
 
 ERROR_NAMES = ("ee_position", "ee_orientation", "base_position", "base_heading", "joint_max")
 ERROR_UNITS = ("m", "rad", "m", "rad", "rad")
+SIGNED_ERRORS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    # dataset: (column names, units)
+    "ee_pose": (("x", "y", "z", "qx", "qy", "qz", "qw"), ("m",) * 3 + ("1",) * 4),
+    "ee_error_world": (("x", "y", "z"), ("m",) * 3),
+    "ee_error_tool": (("x", "y", "z"), ("m",) * 3),
+    "ee_rotation_error_tool": (("rx", "ry", "rz"), ("rad",) * 3),
+    "base_error_track": (("along", "cross", "heading"), ("m", "m", "rad")),
+}
+"""The signed error datasets of a run file (and ``ee_pose``, the measured EE pose)."""
 
 
-def tracking_errors(
-    robot: RobotModel, reference: Reference, X: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Per-sample errors (K, 5) of states ``X`` (plant layout) against the reference, and the
-    end-effector positions (K, 3) [m] they were computed from.
+@dataclass(frozen=True)
+class TrackingErrors:
+    """Per-sample errors of a run (K samples), measured minus reference.
 
-    Columns: end-effector position [m], orientation angle [rad], base position [m],
-    |heading error| [rad], largest |joint error| [rad].
+    magnitudes : (K, 5) columns :data:`ERROR_NAMES`: EE position [m], EE orientation angle
+        [rad], base position [m], |heading error| [rad], largest |joint error| [rad]
+    ee_pose : (K, 7) measured EE position [m] and quaternion ``(x, y, z, w)``
+    ee_error_world : (K, 3) EE position error in the world frame [m]
+    ee_error_tool : (K, 3) the same in the reference's tool frame [m]
+    ee_rotation_error_tool : (K, 3) rotation vector ``log(R_refᵀ R)`` in the tool frame [rad]
+    base_error_track : (K, 3) base error along the reference heading and across it (left
+        positive) [m], and the heading error wrapped to (-π, π] [rad]
     """
+
+    magnitudes: np.ndarray
+    ee_pose: np.ndarray
+    ee_error_world: np.ndarray
+    ee_error_tool: np.ndarray
+    ee_rotation_error_tool: np.ndarray
+    base_error_track: np.ndarray
+
+    def signed(self) -> dict[str, np.ndarray]:
+        """The :data:`SIGNED_ERRORS` datasets by name."""
+        return {name: getattr(self, name) for name in SIGNED_ERRORS}
+
+
+def tracking_errors(robot: RobotModel, reference: Reference, X: np.ndarray) -> TrackingErrors:
+    """The errors of states ``X`` (plant layout, one per reference sample)."""
     L = StateLayout(robot.n_arm)
-    out = np.empty((len(X), len(ERROR_NAMES)))
-    ee = np.empty((len(X), 3))
+    K = len(X)
+    out = np.empty((K, len(ERROR_NAMES)))
+    pose, world, tool, rotation = (
+        np.empty((K, 7)),
+        np.empty((K, 3)),
+        np.empty((K, 3)),
+        np.empty((K, 3)),
+    )
     for k, x in enumerate(X):
         m = robot.ee_pose(x[L.pose], x[L.q])
-        ee[k] = m.translation
         target = pin.SE3(
             pin.Quaternion(reference.ee[k, 6], *reference.ee[k, 3:6]).matrix(), reference.ee[k, :3]
         )
+        pose[k, :3], pose[k, 3:] = m.translation, pin.Quaternion(m.rotation).coeffs()
+        world[k] = m.translation - target.translation
+        tool[k] = target.rotation.T @ world[k]
+        rotation[k] = pin.log3(target.rotation.T @ m.rotation)
         out[k, 0] = np.linalg.norm(m.translation - target.translation)
-        out[k, 1] = np.linalg.norm(pin.log3(target.rotation.T @ m.rotation))
+        out[k, 1] = np.linalg.norm(rotation[k])
     out[:, 2] = np.linalg.norm(X[:, :2] - reference.base[:, :2], axis=1)
-    out[:, 3] = np.abs(np.angle(np.exp(1j * (X[:, 2] - reference.base[:, 2]))))
+    heading = np.angle(np.exp(1j * (X[:, 2] - reference.base[:, 2])))
+    out[:, 3] = np.abs(heading)
     out[:, 4] = np.abs(X[:, L.q] - reference.q).max(axis=1)
-    return out, ee
+    c, s = np.cos(reference.base[:, 2]), np.sin(reference.base[:, 2])
+    dx, dy = X[:, 0] - reference.base[:, 0], X[:, 1] - reference.base[:, 1]
+    track = np.column_stack((c * dx + s * dy, -s * dx + c * dy, heading))
+    return TrackingErrors(out, pose, world, tool, rotation, track)

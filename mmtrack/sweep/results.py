@@ -28,8 +28,12 @@ NUMBERS = (
     "solver_failures",
     "step_median_ms",
     "step_p95_ms",
+    "final_ee_mm",
+    "tail_s",
 )
-"""The float columns of a row (NaN where a run has none: no grasp, no obstacle, no stop)."""
+"""The float columns of a row (NaN where a run has none: no grasp, no obstacle, no stop;
+``final_ee_mm`` and ``tail_s`` NaN in rows written before runs had a tail)."""
+ADDED_LATER = ("final_ee_mm", "tail_s", "goal_reached")  # rows of older files lack them
 
 SCHEMA = "mmtrack-sweep/1"
 COLUMNS = pa.schema(
@@ -44,6 +48,7 @@ COLUMNS = pa.schema(
         ("message", pa.string()),
         *[(name, pa.float64()) for name in NUMBERS],
         ("success", pa.bool_()),
+        ("goal_reached", pa.bool_()),
         ("wall_s", pa.float64()),
     ]
 )
@@ -61,10 +66,14 @@ def read_results(path: Path) -> list[dict[str, Any]]:
     meta = table.schema.metadata or {}
     if meta.get(b"schema") != SCHEMA.encode():
         raise InputError(f"{path}: not an mmtrack sweep results file (schema {SCHEMA})")
-    missing = set(COLUMNS.names) - set(table.column_names)
+    missing = set(COLUMNS.names) - set(table.column_names) - set(ADDED_LATER)
     if missing:
         raise InputError(f"{path}: results file lacks columns {', '.join(sorted(missing))}")
-    rows: list[dict[str, Any]] = table.select(COLUMNS.names).to_pylist()
+    present = [name for name in COLUMNS.names if name in table.column_names]
+    rows: list[dict[str, Any]] = table.select(present).to_pylist()
+    for row in rows:
+        for name in ADDED_LATER:
+            row.setdefault(name, None if name == "goal_reached" else float("nan"))
     return rows
 
 

@@ -56,7 +56,7 @@ def run_case(case: Case) -> dict[str, Any]:
         job_json = cfg.plan_job.model_dump_json()
         robot, reference = _planned(case.plan, case.plan_sha256, job_json)
         run = track(robot, reference, cfg, _scenario(case.scenario), case.seed)
-        row.update(_numbers(summarize(robot, reference, run), run.controller_seconds))
+        row.update(_numbers(summarize(robot, run), run.controller_seconds))
     except SolverError as exc:
         row.update(status="diverged" if "diverged" in str(exc) else "error", message=str(exc))
     except MmtrackError as exc:
@@ -88,6 +88,7 @@ def _identity(case: Case) -> dict[str, Any]:
         "message": "",
         **dict.fromkeys(NUMBERS, math.nan),
         "success": False,
+        "goal_reached": None,
     }
 
 
@@ -107,7 +108,10 @@ def _numbers(stats: RunStatistics, seconds: np.ndarray) -> dict[str, Any]:
         "solver_failures": float(stats.solver.failures),
         "step_median_ms": 1e3 * float(np.median(seconds)),
         "step_p95_ms": 1e3 * float(np.percentile(seconds, 95)),
+        "final_ee_mm": stats.goal.final_ee_pos_mm,
+        "tail_s": stats.goal.tail_s,
         "success": bool(success),
+        "goal_reached": stats.goal.reached,
         "message": "; ".join(stats.violations)[:500],
     }
 

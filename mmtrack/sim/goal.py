@@ -1,0 +1,113 @@
+"""When a run ends: at the reference's end if the robot has settled on its final pose, else
+after a tail that goes on tracking that pose (held at rest, phase ``tail``) until the robot
+has settled there or a time cap has passed.
+
+A robot *settled* on the goal is within the tolerances of :class:`GoalConfig` (end-effector
+position, base position and heading, base and joint speeds) for ``dwell`` seconds in a row,
+on its true state. A reference that ends in motion (cut short) gets no tail. The outcome is one event of the run, ``goal_reached`` or
+``goal_not_reached`` (with the reason), which the run statistics report.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Self
+
+import numpy as np
+from pydantic import model_validator
+
+from mmtrack.config import ConfigModel, NonNegative, Positive
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import StateLayout
+from mmtrack.model.trajectory import Reference
+
+MAX_TAIL_S = 600.0  # a longer tail is a mistake (bounded work)
+
+
+class GoalConfig(ConfigModel):
+    """When the robot has reached the reference's final pose, and how long to wait for it.
+
+    max_tail : time the loop may go on past the reference's end [s]; 0 ends every run
+        with the reference
+    ee_tolerance, base_tolerance : end-effector and base position error [m]
+    heading_tolerance : base heading error [rad]
+    base_speed_tolerance : |v| [m/s] and |ω| [rad/s]; joint_speed_tolerance : |q̇| [rad/s]
+    dwell : time the robot must stay within every tolerance [s]
+    """
+
+    max_tail: NonNegative = 10.0
+    ee_tolerance: Positive = 0.005
+    base_tolerance: Positive = 0.02
+    heading_tolerance: Positive = 0.02
+    base_speed_tolerance: Positive = 0.02
+    joint_speed_tolerance: Positive = 0.05
+    dwell: Positive = 0.2
+
+    @model_validator(mode="after")
+    def _check(self) -> Self:
+        if self.max_tail > MAX_TAIL_S:
+            raise ValueError(f"max_tail must be at most {MAX_TAIL_S:.0f} s")
+        if self.dwell > 10.0:
+            raise ValueError("dwell must be at most 10 s")
+        return self
+
+
+class GoalMonitor:
+    """Watches the true state over the last samples of a reference and its tail."""
+
+    def __init__(self, cfg: GoalConfig, robot: RobotModel, reference: Reference) -> None:
+        self.cfg, self.robot = cfg, robot
+        self.layout = StateLayout(robot.n_arm)
+        self.end = len(reference.t) - 1  # the reference's last sample
+        self.ends_at_rest = bool(
+            max(abs(reference.v[-1]), abs(reference.omega[-1])) <= cfg.base_speed_tolerance
+            and np.abs(reference.qd[-1]).max() <= cfg.joint_speed_tolerance
+        )
+        tail = cfg.max_tail if self.ends_at_rest else 0.0  # a pose held in motion is no goal
+        self.tail_samples = math.ceil(tail / reference.dt - 1e-9)
+        self.dwell_samples = max(1, round(cfg.dwell / reference.dt))
+        self.base_goal = reference.base[-1]
+        self.q_goal = reference.q[-1]
+        self.ee_goal = reference.ee[-1, :3]
+        self.streak = 0
+
+    def at_goal(self, x: np.ndarray) -> bool:
+        """Whether state ``x`` (plant layout) is within every tolerance of the final pose."""
+        cfg, L = self.cfg, self.layout
+        pose, twist = x[L.pose], x[L.twist]
+        heading = abs(math.remainder(float(pose[2] - self.base_goal[2]), 2 * math.pi))
+        if (
+            np.linalg.norm(pose[:2] - self.base_goal[:2]) > cfg.base_tolerance
+            or heading > cfg.heading_tolerance
+            or np.abs(twist).max() > cfg.base_speed_tolerance
+            or np.abs(x[L.qd]).max() > cfg.joint_speed_tolerance
+        ):
+            return False
+        ee = self.robot.ee_pose(pose, x[L.q]).translation
+        return bool(np.linalg.norm(ee - self.ee_goal) <= cfg.ee_tolerance)
+
+    def observe(self, k: int, x: np.ndarray) -> None:
+        """The true state at sample ``k`` (every sample, in order)."""
+        if k > self.end - self.dwell_samples:
+            self.streak = self.streak + 1 if self.at_goal(x) else 0
+
+    @property
+    def settled(self) -> bool:
+        return self.streak >= self.dwell_samples
+
+    def finished(self, k: int, stopped: bool) -> bool:
+        """Whether sample ``k`` is the run's last: from the reference's end on, once the
+        robot has settled, a controlled stop has held it, or the tail's cap is reached."""
+        return k >= self.end and (self.settled or stopped or k >= self.end + self.tail_samples)
+
+    def outcome(self, t: float, stopped: bool) -> dict[str, Any]:
+        """The run's goal event at its last sample's time ``t`` [s]."""
+        if self.settled:
+            return {"event": "goal_reached", "t": t}
+        if stopped:
+            reason = "controlled stop"
+        elif not self.ends_at_rest:
+            reason = "the reference ends in motion (no final pose to settle on)"
+        else:
+            reason = f"not settled within {self.cfg.max_tail:g} s past the reference's end"
+        return {"event": "goal_not_reached", "t": t, "reason": reason}
