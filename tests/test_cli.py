@@ -1,6 +1,12 @@
 """CLI through typer's runner: outputs, JSON, exit codes, no tracebacks, no clobbering."""
 
 import json
+import os
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -69,12 +75,18 @@ def test_refuses_to_overwrite(tmp_path):
     ("args", "code", "message"),
     [
         (["plan", "no/such/plan.csv"], 5, "cannot read plan"),
-        (["plan", PLAN, "--robot", "nobot"], 3, "not a shipped robot"),
+        (["plan", PLAN, "--robot", "nobot"], 2, "neither a shipped robot (smb_ur5)"),
+        (["simulate", PLAN, "--controller", "lqr"], 2, "neither a shipped controller"),
+        (["simulate", PLAN, "--scenario", "rain"], 2, "neither a shipped scenario"),
+        (["export", "run.h5", "--what", "everything"], 2, "'commands', 'errors'"),
+        (["export", "run.h5", "--format", "xlsx"], 2, "'hdf5', 'csv'"),
+        (["report", "run.h5", "--format", "gif"], 2, "'png', 'svg', 'pdf'"),
+        (["simulate", PLAN, "--progress", "fancy"], 2, "'auto', 'plain', 'off'"),
         (["plan", PLAN, "-o", "/no/such/dir/x.h5"], 5, "no such folder"),
         (["plan", PLAN, "-o", "-", "--json"], 2, "choose one"),
         (["plan", PLAN, "--set", "retime.window.base_speed=-1"], 3, "base_speed"),
         (["plan", PLAN, "--set", "robot=smb_ur5", "--set", "retime.dt=abc"], 3, "retime.dt"),
-        (["generate", "--shape", "zigzag"], 2, "shape"),
+        (["generate", "--shape", "zigzag"], 2, "'straight', 'curved', 'pick_place'"),
     ],
 )
 def test_errors_have_codes_and_no_traceback(args, code, message):
@@ -126,18 +138,6 @@ def test_generate_refuses_unreachable_part():
     assert result.exit_code == 3 and "not reachable" in result.stderr
 
 
-def test_an_unknown_choice_is_a_usage_error_listing_the_choices():
-    result = run("generate", "--shape", "zigzag")
-    assert result.exit_code == 2
-    assert "straight, curved, pick_place" in result.stderr and "zigzag" in result.stderr
-
-
-@pytest.mark.parametrize("command", ["plan", "simulate", "export", "compare", "report", "generate"])
-def test_short_help_on_every_command(command):
-    result = run(command, "-h")
-    assert result.exit_code == 0 and "Usage:" in result.stdout
-
-
 def test_version():
     result = run("--version")
     assert result.exit_code == 0 and result.stdout.startswith("mmtrack ")
@@ -180,14 +180,63 @@ def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
 
 def test_plain_progress_says_how_long_is_left(capsys, monkeypatch):
     """A line at the first step and every tenth, with the time left at the rate so far."""
-    from mmtrack.cli import console
+    from mmtrack.cli import progress
 
     clock = iter([100.0, *[100.0 + 2.0 * k for k in range(1, 11)]])
-    monkeypatch.setattr(console.time, "monotonic", lambda: next(clock))
-    with console.progress("plain") as update:
+    monkeypatch.setattr(progress.time, "monotonic", lambda: next(clock))
+    with progress.progress("plain") as update:
         for done in range(1, 11):
             update(done, 10)
     lines = capsys.readouterr().err.splitlines()
     assert lines[0] == "simulating 1/10"
     assert lines[4] == "simulating 5/10 (about 10 s left)"  # 10 s for 5, 5 to go
     assert lines[-1] == "simulating 10/10"
+
+
+COMMANDS = ("plan", "simulate", "export", "compare", "report", "generate", "sweep", "sweep-report")
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_is_conventional_with_examples(command):
+    """``-h`` works, no type tags (``<str>``, ``{plan_file}``), an example that parses, -q."""
+    result = run(command, "-h")
+    assert result.exit_code == 0
+    text = result.stdout
+    assert not re.search(r"<(str|int|float|bool|path|list)", text) and "{" not in text
+    assert "-q, --quiet" in text
+    examples = text.split("Examples:")[1].strip().splitlines()
+    assert examples and all(line.strip().startswith("mmtrack ") for line in examples)
+    first = shlex.split(examples[0].split("|")[0])[1:]
+    assert first[0] == command
+    parsed = app_command(command).make_context(command, first[1:], resilient_parsing=True)
+    assert parsed.params  # the example's options exist and parse
+
+
+def app_command(name):
+    import typer.main
+
+    return typer.main.get_command(app).commands[name]
+
+
+def test_stages_are_labelled_and_verbose_times_them():
+    """``--progress plain`` says which stage runs; ``-v`` adds the details, stamped."""
+    result = run("simulate", PLAN, "--progress", "plain", "-q", "--set", "goal.max_tail=0")
+    assert result.exit_code == 0
+    result = run("simulate", PLAN, "--progress", "plain")
+    lines = result.stderr.splitlines()
+    for stage in ("retiming", "building the controller", "simulating"):
+        assert any(line.endswith(stage) for line in lines), stage
+    assert "simulating 1/" in result.stderr
+    verbose = run("plan", PLAN, "-v")
+    assert re.search(r"\[ *\d+\.\d\d s\] retimed \d+ plan rows into \d+ samples", verbose.stderr)
+    assert "retiming" not in run("plan", PLAN, "-q").stderr
+
+
+def test_shell_completion_offers_shipped_names():
+    """Completion is on: ``--controller ltv`` completes to the shipped configs."""
+    words = {"COMP_WORDS": "mmtrack simulate x --controller ltv", "COMP_CWORD": "4"}
+    env = {**os.environ, "_MMTRACK_COMPLETE": "complete_bash", **words}
+    script = Path(sys.executable).with_name("mmtrack")  # the console script pip installed
+    done = subprocess.run([script], env=env, capture_output=True, text=True, timeout=60)
+    assert set(done.stdout.split()) == {"ltv_mpc", "ltv_mpc_full", "ltv_mpc_precise"}
+    assert "--install-completion" in run("-h").stdout

@@ -16,10 +16,11 @@ from mmtrack import __version__
 from mmtrack.cli import export, plan, simulate, sweep
 from mmtrack.cli.common import Terminated, handle_sigterm
 from mmtrack.cli.console import stderr
+from mmtrack.cli.help import EXAMPLES, Command
 from mmtrack.errors import EXIT_CODES
 
 app = typer.Typer(
-    add_completion=False,
+    add_completion=True,
     context_settings={"help_option_names": ["-h", "--help"]},
     no_args_is_help=True,
     pretty_exceptions_enable=False,
@@ -28,17 +29,17 @@ app = typer.Typer(
     + "Exit codes: "
     + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items()),
 )
-for command in (
-    plan.plan,
-    simulate.simulate,
-    export.export,
-    export.compare,
-    export.report,
-    plan.generate,
+for command, name in (
+    (plan.plan, "plan"),
+    (simulate.simulate, "simulate"),
+    (export.export, "export"),
+    (export.compare, "compare"),
+    (export.report, "report"),
+    (plan.generate, "generate"),
+    (sweep.sweep, "sweep"),
+    (sweep.sweep_report, "sweep-report"),
 ):
-    app.command()(command)
-app.command()(sweep.sweep)
-app.command(name="sweep-report")(sweep.sweep_report)
+    app.command(name=name, cls=Command, epilog=EXAMPLES[name])(command)
 
 
 def _version(value: bool) -> None:

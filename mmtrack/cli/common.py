@@ -15,6 +15,7 @@ import typer
 from rich.text import Text
 
 from mmtrack.cli.console import shorten_quoted, stderr
+from mmtrack.cli.help import shipped_or_file
 from mmtrack.errors import IOFailure, MmtrackError, UsageError
 from mmtrack.io.text import read_stream
 
@@ -22,7 +23,10 @@ SetOption = Annotated[
     list[str] | None, typer.Option("--set", help="Override a config key: key.path=value")
 ]
 RobotOption = Annotated[
-    str | None, typer.Option("--robot", help="Shipped robot name or path to a robot YAML")
+    str | None,
+    typer.Option(
+        "--robot", help="Shipped robot name or path to a robot YAML", **shipped_or_file("robots")
+    ),
 ]
 TopicOption = Annotated[
     str | None,
@@ -34,6 +38,10 @@ TopicOption = Annotated[
 ]
 ForceOption = Annotated[bool, typer.Option("--force", help="Overwrite an existing output file")]
 JsonOption = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout")]
+QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="Nothing on stderr but errors")]
+VerboseOption = Annotated[
+    bool, typer.Option("--verbose", "-v", help="Every stage and its details, timed, on stderr")
+]
 
 
 def with_topic(overrides: list[str] | None, topic: str | None) -> list[str]:

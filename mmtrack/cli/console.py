@@ -2,19 +2,13 @@
 
 from __future__ import annotations
 
-import contextlib
 import re
-import sys
-import time
 import unicodedata
-from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Any
 
 from rich.console import Console
 from rich.table import Table
 from rich.text import Text
-
-from mmtrack.errors import UsageError
 
 if TYPE_CHECKING:  # the CLI starts without the numerical stack
     from mmtrack.report.statistics import RunStatistics
@@ -104,64 +98,6 @@ def print_plan_summary(summary: dict[str, Any]) -> None:
             stderr.print(f"  {item['from_s']:7.2f} – {item['to_s']:7.2f} s  {item['limit']}")
         if len(active) > 20:
             stderr.print(f"  … {len(active) - 20} more intervals (see --json)")
-
-
-PROGRESS = ("auto", "plain", "off")
-PLAIN_EVERY = 0.1  # plain progress: a line per tenth of the run (and at its first step)
-
-
-@contextlib.contextmanager
-def progress(mode: str) -> Iterator[Callable[[int, int], None] | None]:
-    """Progress on stderr: ``auto`` a rich bar on a terminal (nothing elsewhere), ``plain``
-    one line (``simulating DONE/TOTAL (about T left)``) at the first step and every tenth of
-    the run, for logs and scripts waiting for the loop to start; ``off`` nothing."""
-    if mode not in PROGRESS:
-        raise UsageError(f"--progress must be one of {', '.join(PROGRESS)}, got {mode!r}")
-    if mode == "plain":
-        yield _plain_progress(time.monotonic())
-        return
-    if mode == "off" or not stderr.is_terminal:
-        yield None
-        return
-    from rich.progress import BarColumn, Progress, TimeRemainingColumn
-
-    with Progress(
-        "simulating",
-        BarColumn(),
-        "{task.completed}/{task.total}",
-        TimeRemainingColumn(),
-        console=stderr,
-        transient=True,
-    ) as bar:
-        task = bar.add_task("simulate", total=None)
-
-        def update(done: int, total: int) -> None:
-            if done % 10 == 0 or done == total:
-                bar.update(task, completed=done, total=total)
-
-        yield update
-
-
-def _plain_progress(start: float) -> Callable[[int, int], None]:
-    """Plain progress lines, with the time left estimated from the rate since ``start``."""
-
-    def update(done: int, total: int) -> None:
-        step = max(1, round(PLAIN_EVERY * total))
-        if done == 1 or done % step == 0 or done == total:
-            elapsed = time.monotonic() - start
-            left = elapsed * (total - done) / done if done < total else 0.0
-            eta = f" (about {_duration(left)} left)" if done < total and done > 1 else ""
-            print(f"simulating {done}/{total}{eta}", file=sys.stderr, flush=True)
-
-    return update
-
-
-def _duration(seconds: float) -> str:
-    if seconds < 90:
-        return f"{seconds:.0f} s"
-    if seconds < 5400:
-        return f"{seconds / 60:.0f} min"
-    return f"{seconds / 3600:.1f} h"
 
 
 def goal_line(stats: RunStatistics) -> str:

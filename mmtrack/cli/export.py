@@ -13,6 +13,7 @@ import typer
 from mmtrack.cli.common import (
     ForceOption,
     JsonOption,
+    QuietOption,
     check_output,
     command_line,
     guarded,
@@ -22,20 +23,19 @@ from mmtrack.cli.common import (
     write_text,
 )
 from mmtrack.cli.console import printable, stderr
+from mmtrack.cli.help import CompareFormat, ExportFormat, ExportWhat, FigureFormat
 from mmtrack.errors import UsageError
 
 
 def export(
     run_file: Annotated[str, typer.Argument(help="Run HDF5 from `mmtrack simulate`, - for stdin")],
-    what: Annotated[
-        str, typer.Option("--what", help="commands | errors | summary | all")
-    ] = "summary",
+    what: Annotated[ExportWhat, typer.Option("--what", help="What to write")] = "summary",
     fmt: Annotated[
-        str | None,
+        ExportFormat | None,
         typer.Option(
             "--format",
-            help="hdf5 | csv | json | ros | rosbag2 (a bag folder, MCAP) | rerun (.rrd; default: json, or "
-            "from -o suffix)",
+            help="rosbag2: a bag folder (MCAP); rerun: a .rrd recording (default: json, or "
+            "from the -o suffix)",
         ),
     ] = None,
     rate: Annotated[
@@ -47,6 +47,7 @@ def export(
     ] = None,
     output: Annotated[str, typer.Option("-o", "--output", help="Output file, - for stdout")] = "-",
     force: ForceOption = False,
+    quiet: QuietOption = False,
 ) -> None:
     """Export command sequences, error series or the error report of a run."""
 
@@ -56,8 +57,6 @@ def export(
 
         suffix = Path(output).suffix.lower() if output != "-" else ""
         chosen = output_format(output, fmt, _EXPORT_SUFFIXES, "json")
-        if chosen not in jobs.FORMATS:
-            raise UsageError(f"--format must be one of {', '.join(jobs.FORMATS)}, got {chosen!r}")
         if chosen in _WHOLE_RUN:  # a bag folder or a recording, never stdout
             if output == "-":
                 raise UsageError(f"--format {chosen} writes {_WHOLE_RUN[chosen]}")
@@ -66,6 +65,7 @@ def export(
             source, data = read_binary_input(run_file)
             writer = jobs.write_rosbag if chosen == "rosbag2" else jobs.write_rerun
             writer(jobs.load_run(source, data), source, Path(output), force)
+            _wrote(output, quiet)
             return
         check_output(output, False, force, binary=chosen == "hdf5")
         source, data = read_binary_input(run_file)
@@ -75,10 +75,16 @@ def export(
             meta = {**run.meta, "command_line": command_line()}
             with hdf5_target(output, force) as tmp:
                 write_export(tmp, groups, report, meta)
-            return
-        write_text(output, jobs.render_text(run, what, chosen, rate, suffix), force)
+        else:
+            write_text(output, jobs.render_text(run, what, chosen, rate, suffix), force)
+        _wrote(output, quiet)
 
     guarded(job)
+
+
+def _wrote(output: str, quiet: bool) -> None:
+    if output != "-" and not quiet:
+        stderr.print(f"wrote {output}")
 
 
 _WHOLE_RUN = {"rosbag2": "a bag folder: give -o DIR", "rerun": "a recording file: give -o FILE.rrd"}
@@ -96,14 +102,13 @@ _EXPORT_SUFFIXES: dict[str, tuple[str, ...]] = {
 def compare(
     runs: Annotated[list[str], typer.Argument(help="Run HDF5 files")],
     fmt: Annotated[
-        str | None,
-        typer.Option(
-            "--format", help="table | csv | json (default: table on a terminal, else CSV)"
-        ),
+        CompareFormat | None,
+        typer.Option("--format", help="Default: table on a terminal, else CSV"),
     ] = None,
     json_output: JsonOption = False,
+    quiet: QuietOption = False,
 ) -> None:
-    """Headline figures of several runs side by side."""
+    """Headline figures of several runs side by side (-q accepted: it writes only to stdout)."""
 
     def job() -> None:
         from mmtrack.jobs.export import compare as compare_runs
@@ -116,13 +121,11 @@ def compare(
             sys.stdout.write(to_json({"runs": rows}))
         elif chosen == "csv":
             sys.stdout.write(rows_csv(rows))
-        elif chosen == "table":
+        else:
             shown = [
                 {k: printable(v) if isinstance(v, str) else v for k, v in r.items()} for r in rows
             ]
             sys.stdout.write(render_table(shown, shutil.get_terminal_size().columns))
-        else:
-            raise UsageError(f"--format must be table, csv or json, got {chosen!r}")
 
     guarded(job)
 
@@ -132,10 +135,11 @@ def report(
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder for the plots")] = Path(
         "report"
     ),
-    fmt: Annotated[str, typer.Option("--format", help="png | svg | pdf")] = "png",
+    fmt: Annotated[FigureFormat, typer.Option("--format", help="Plot format")] = "png",
     dpi: Annotated[int, typer.Option("--dpi", help="Resolution of PNG (10..1200)")] = 100,
     force: ForceOption = False,
     json_output: JsonOption = False,
+    quiet: QuietOption = False,
 ) -> None:
     """Plots of a run: top view, errors, actuators vs limits, controller time, joints, clearance."""
 
@@ -146,7 +150,7 @@ def report(
         source, data = read_binary_input(run_file)
         run = load_run(source, data)
         files = write_report(run, output, force, fmt, dpi)
-        for path in files:
+        for path in files if not quiet else ():
             stderr.print(f"wrote {path}")
         if json_output:
             typer.echo(json.dumps({"files": [str(p) for p in files]}))

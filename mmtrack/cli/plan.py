@@ -11,9 +11,11 @@ import typer
 from mmtrack.cli.common import (
     ForceOption,
     JsonOption,
+    QuietOption,
     RobotOption,
     SetOption,
     TopicOption,
+    VerboseOption,
     check_output,
     command_line,
     guarded,
@@ -24,8 +26,9 @@ from mmtrack.cli.common import (
     write_text,
 )
 from mmtrack.cli.console import print_plan_summary, stderr
+from mmtrack.cli.help import PlanFormat, Shape
+from mmtrack.cli.progress import progress
 from mmtrack.config import apply_overrides, from_dict
-from mmtrack.errors import UsageError
 
 
 def plan(
@@ -46,7 +49,8 @@ def plan(
     topic: TopicOption = None,
     json_output: JsonOption = False,
     force: ForceOption = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary on stderr")] = False,
+    quiet: QuietOption = False,
+    verbose: VerboseOption = False,
 ) -> None:
     """Validate a plan and retime it with TOPP-RA under every limit of the robot."""
 
@@ -57,7 +61,8 @@ def plan(
         check_output(output, json_output, force)
         cfg = load_plan_config(config, with_topic(set_, topic), robot)
         source, data = read_binary_input(plan_file)
-        result = run_plan(source, cfg, data)
+        with progress("off" if quiet else "auto", verbose and not quiet):
+            result = run_plan(source, cfg, data)
         summary = result.summary()
         if output is not None:
             meta = result.file_metadata(command_line(), summary)
@@ -81,35 +86,30 @@ _PLAN_SUFFIXES: dict[str, tuple[str, ...]] = {
 
 
 def generate(
-    shape: Annotated[
-        str, typer.Option("--shape", help="straight | curved | pick_place")
-    ] = "straight",
+    shape: Annotated[Shape, typer.Option("--shape", help="The plan's shape")] = "straight",
     output: Annotated[str, typer.Option("-o", "--output", help="Plan file, - for stdout")] = "-",
     fmt: Annotated[
-        str | None, typer.Option("--format", help="yaml | json | csv (default: from suffix)")
+        PlanFormat | None, typer.Option("--format", help="Plan format (default: from suffix)")
     ] = None,
     robot: RobotOption = None,
     set_: SetOption = None,
     force: ForceOption = False,
     json_output: JsonOption = False,
+    quiet: QuietOption = False,
 ) -> None:
     """Make a USC-style pick-and-transport plan (base never stops during the pick)."""
 
     def job() -> None:
         from mmtrack.model.robot import load_robot
-        from mmtrack.plan.files import FORMATS, format_plan
-        from mmtrack.plan.generator import SHAPES, GeneratorConfig, generate_plan
+        from mmtrack.plan.files import format_plan
+        from mmtrack.plan.generator import GeneratorConfig, generate_plan
 
-        if shape not in SHAPES:
-            raise UsageError(f"--shape must be one of {', '.join(SHAPES)}, got {shape!r}")
         chosen = output_format(output, fmt, _PLAN_SUFFIXES, "yaml")
-        if chosen not in FORMATS:
-            raise UsageError(f"--format must be one of {', '.join(FORMATS)}, got {chosen!r}")
         check_output(output, json_output, force, binary=False)
         cfg = from_dict(GeneratorConfig, apply_overrides({"shape": shape}, set_ or []))
         plan = generate_plan(load_robot(robot), cfg)
         write_text(output, format_plan(plan, chosen), force)
-        if output != "-":
+        if output != "-" and not quiet:
             stderr.print(f"wrote {output}")
         if json_output:
             typer.echo(

@@ -13,9 +13,11 @@ import typer
 from mmtrack.cli.common import (
     ForceOption,
     JsonOption,
+    QuietOption,
     RobotOption,
     SetOption,
     TopicOption,
+    VerboseOption,
     check_output,
     command_line,
     guarded,
@@ -23,7 +25,8 @@ from mmtrack.cli.common import (
     with_topic,
 )
 from mmtrack.cli.console import print_run_summary
-from mmtrack.cli.console import progress as progress_bar
+from mmtrack.cli.help import ProgressMode, shipped_or_file
+from mmtrack.cli.progress import progress as progress_bar
 from mmtrack.configs import shipped
 from mmtrack.errors import UsageError
 from mmtrack.io.text import read_stream
@@ -58,6 +61,7 @@ ControllerOption = Annotated[
     typer.Option(
         "--controller",
         help=f"Shipped controller ({', '.join(shipped('controllers'))}) or a YAML file",
+        **shipped_or_file("controllers"),
     ),
 ]
 ConfigOption = Annotated[
@@ -72,13 +76,13 @@ ScenarioOption = Annotated[
     typer.Option(
         "--scenario",
         help=f"Shipped scenario ({', '.join(shipped('scenarios'))}) or a YAML file; repeat to merge",
+        **shipped_or_file("scenarios"),
     ),
 ]
 SeedOption = Annotated[int, typer.Option("--seed", help="Seed of every random draw")]
-QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="No progress or summary")]
 ProgressOption = Annotated[
-    str,
-    typer.Option("--progress", help="auto (a bar on a terminal) | plain (lines, for logs) | off"),
+    ProgressMode,
+    typer.Option("--progress", help="auto: a bar on a terminal; plain: lines, for logs"),
 ]
 
 
@@ -96,6 +100,7 @@ def simulate(
     json_output: JsonOption = False,
     force: ForceOption = False,
     quiet: QuietOption = False,
+    verbose: VerboseOption = False,
     progress: ProgressOption = "auto",
 ) -> None:
     """Track a retimed reference in closed loop (LTV-MPC on the kinodynamic plant)."""
@@ -108,7 +113,8 @@ def simulate(
         cfg = load_simulate_config(config, controller, with_topic(set_, topic), robot)
         data = read_stream(sys.stdin.buffer, "input") if input_file == "-" else None
         source = "<stdin>" if input_file == "-" else input_file
-        with progress_bar("off" if quiet and progress == "auto" else progress) as update:
+        shown = "off" if quiet and progress == "auto" else progress
+        with progress_bar(shown, verbose and not quiet) as update:
             result = run_simulate(
                 source,
                 cfg,

@@ -9,10 +9,17 @@ from typing import Annotated, Any
 import typer
 from rich.table import Table
 
-from mmtrack.cli.common import JsonOption, RobotOption, guarded, write_text
+from mmtrack.cli.common import (
+    JsonOption,
+    QuietOption,
+    RobotOption,
+    VerboseOption,
+    guarded,
+    write_text,
+)
 from mmtrack.cli.console import printable, stderr
-from mmtrack.cli.console import progress as progress_bar
-from mmtrack.cli.simulate import ProgressOption, QuietOption
+from mmtrack.cli.progress import progress as progress_bar
+from mmtrack.cli.simulate import ProgressOption
 from mmtrack.errors import UsageError
 
 SourcesArgument = Annotated[
@@ -59,6 +66,7 @@ def sweep(
     fresh: FreshOption = False,
     json_output: JsonOption = False,
     quiet: QuietOption = False,
+    verbose: VerboseOption = False,
     progress: ProgressOption = "auto",
 ) -> None:
     """Run a grid of closed-loop cases (plans × scenarios × controllers × settings × seeds)
@@ -80,7 +88,8 @@ def sweep(
             base = Path.cwd()
         if fresh and output.exists():
             _drop(output)
-        with progress_bar("off" if quiet and progress == "auto" else progress) as update:
+        shown = "off" if quiet and progress == "auto" else progress
+        with progress_bar(shown, verbose and not quiet, label="cases") as update:
             outcome = run_sweep(config, base, output, jobs, scheduler, update)
         summary = {
             "output": str(outcome.output),
@@ -122,6 +131,7 @@ def sweep_report(
         typer.Option("--plot", help="PNG: grasp-error CDF and success rates (needs [plot])"),
     ] = None,
     force: Annotated[bool, typer.Option("--force", help="Overwrite the outputs")] = False,
+    quiet: QuietOption = False,
 ) -> None:
     """Success rate (95 % Wilson interval) and tails of every group of a sweep."""
 
@@ -130,7 +140,8 @@ def sweep_report(
         from mmtrack.sweep.results import read_results
 
         groups = report(results)
-        _print_table(groups)
+        if not quiet:
+            _print_table(groups)
         if plot is not None:
             from mmtrack.report.plots import write_sweep_figure
 

@@ -7,6 +7,7 @@ from typing import Any
 
 import yaml
 
+from mmtrack.choices import EXPORT_FORMATS, EXPORT_WHAT
 from mmtrack.errors import InputError, IOFailure, UsageError
 from mmtrack.io.hdf5 import read_run
 from mmtrack.model.robot import RobotModel
@@ -16,8 +17,7 @@ from mmtrack.report.statistics import run_statistics
 from mmtrack.report.tables import Table, command_table, error_table, resample, ros_trajectory
 from mmtrack.report.writers import table_csv, table_dict, to_json
 
-WHAT = ("commands", "errors", "summary", "all")
-FORMATS = ("hdf5", "csv", "json", "ros", "rosbag2", "rerun")
+WHAT, FORMATS = EXPORT_WHAT, EXPORT_FORMATS
 
 
 def load_run(source: str, data: bytes | None = None) -> RunData:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import hashlib
+import logging
+import time
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -20,6 +22,8 @@ from mmtrack.plan.bag import BagImportConfig, read_bag_plan
 from mmtrack.plan.files import plan_metadata, read_plan_file
 from mmtrack.plan.retime import RetimeConfig, RetimeResult, retime
 from mmtrack.plan.validate import ImportConfig, build_plan
+
+log = logging.getLogger(__name__)  # stages (info) and their details (debug)
 
 
 class PlanJobConfig(ConfigModel):
@@ -109,5 +113,14 @@ def run_plan(plan_path: str, config: PlanJobConfig, data: bytes | None = None) -
         raw = read_plan_file(plan_path, data)
         digest = hashlib.sha256(data).hexdigest()  # of the file's bytes, as ``sha256sum`` says
     plan = build_plan(raw, robot, config.validation)
+    log.info("retiming")
+    start = time.perf_counter()
     result = retime(robot, plan, config.retime)
+    log.debug(
+        "retimed %d plan rows into %d samples (%.2f s of motion) in %.2f s",
+        plan.n_rows,
+        len(result.reference.t),
+        result.duration,
+        time.perf_counter() - start,
+    )
     return PlanJob(robot, plan, result, digest, config)

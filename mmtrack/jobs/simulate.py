@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import hashlib
+import logging
+import time
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -37,6 +39,8 @@ from mmtrack.sim.loop import InitialOffset, Run, simulate
 from mmtrack.sim.plant import PlantConfig
 from mmtrack.sim.runtime import scenario_plant
 from mmtrack.sim.scenario import Scenario, load_scenarios
+
+log = logging.getLogger(__name__)  # stages (info) and their details (debug)
 
 
 class SimulateConfig(ConfigModel):
@@ -224,9 +228,23 @@ def track(
         raise ConfigError(
             f"plant.dt {cfg.plant.dt} s is longer than the control period {reference.dt} s"
         )
+    log.info("building the controller")
+    start = time.perf_counter()
     plant = scenario_plant(robot, scenario, cfg.plant)
     controller = make_controller(robot, cfg, scenario)
-    return simulate(robot, plant, reference, controller, offset, progress, scenario, seed, cfg.goal)
+    log.debug(
+        "plant and controller %s built in %.2f s", cfg.controller, time.perf_counter() - start
+    )
+    log.info("simulating")
+    run = simulate(robot, plant, reference, controller, offset, progress, scenario, seed, cfg.goal)
+    tail = len(run.t) - len(reference.t)
+    log.debug(
+        "simulated %d steps (%d past the reference's end) in %.2f s",
+        len(run.t),
+        tail,
+        run.wall_seconds,
+    )
+    return run
 
 
 def _reference_robot(

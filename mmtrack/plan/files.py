@@ -30,12 +30,13 @@ from typing import Any
 
 import yaml
 
+from mmtrack.choices import PLAN_FORMATS
 from mmtrack.errors import InputError
 from mmtrack.io.text import decode_text, load_json_text, load_yaml_text, read_bytes
 from mmtrack.model.trajectory import Plan, Pose
 from mmtrack.plan.moveit import is_moveit, moveit_rows
 
-FORMATS = ("csv", "yaml", "json")
+FORMATS = PLAN_FORMATS
 METADATA_KEYS = ("joint_names", "part", "stations", "allow_reverse", "grasp_window", "notes")
 
 

@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 from pydantic import model_validator
 
+from mmtrack.choices import GENERATOR_SHAPES
 from mmtrack.config import ConfigModel
 from mmtrack.errors import InputError
 from mmtrack.model.robot import RobotModel
@@ -27,7 +28,7 @@ from mmtrack.model.trajectory import Part, Plan, Pose, Station
 from mmtrack.plan.blends import ends_curved, ends_with, smoothstep, starts_curved, starts_with
 from mmtrack.plan.ik import first_solution, solve_ik
 
-SHAPES = ("straight", "curved", "pick_place")
+SHAPES = GENERATOR_SHAPES
 MAX_ROWS = 1_000_000  # a plan of more rows is a mistake (IK at every row)
 IK_TOLERANCE = 1e-10  # SE(3) log error: rows 0.2 mm apart must not differ by IK noise
 

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from mmtrack.choices import FIGURE_FORMATS
 from mmtrack.errors import IOFailure, UsageError
 from mmtrack.io.atomic import atomic_path, check_target
 from mmtrack.model.collision import Obstacle
@@ -300,9 +301,6 @@ def _joints(plt, run: RunData):  # type: ignore[no-untyped-def]
     fig.suptitle("Arm joints vs reference")
     fig.subplots_adjust(left=0.08, right=0.98, top=0.93, bottom=0.07, hspace=0.3, wspace=0.22)
     return fig
-
-
-FIGURE_FORMATS = ("png", "svg", "pdf")
 
 
 def write_report(

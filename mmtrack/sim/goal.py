@@ -19,9 +19,11 @@ from pydantic import model_validator
 from mmtrack.config import ConfigModel, NonNegative, Positive
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout
-from mmtrack.model.trajectory import Reference
+from mmtrack.model.trajectory import REST_RATES, Reference
 
 MAX_TAIL_S = 600.0  # a longer tail is a mistake (bounded work)
+AT_REST = 1e-9  # a reference whose final rates are all below this ends at rest
+STALL_SPEED = 1e-3  # base [m/s, rad/s] and joint [rad/s] speeds below this: the robot is still
 
 
 class GoalConfig(ConfigModel):
@@ -33,22 +35,25 @@ class GoalConfig(ConfigModel):
     heading_tolerance : base heading error [rad]
     base_speed_tolerance : |v| [m/s] and |ω| [rad/s]; joint_speed_tolerance : |q̇| [rad/s]
     dwell : time the robot must stay within every tolerance [s]
+    stall_time : a robot still (every speed below 1e-3) this long [s] outside the
+        tolerances ends the run: it will not get there (a steady-state offset)
     """
 
     max_tail: NonNegative = 10.0
     ee_tolerance: Positive = 0.005
-    base_tolerance: Positive = 0.02
-    heading_tolerance: Positive = 0.02
+    base_tolerance: Positive = 0.05
+    heading_tolerance: Positive = 0.05
     base_speed_tolerance: Positive = 0.02
     joint_speed_tolerance: Positive = 0.05
     dwell: Positive = 0.2
+    stall_time: Positive = 1.0
 
     @model_validator(mode="after")
     def _check(self) -> Self:
         if self.max_tail > MAX_TAIL_S:
             raise ValueError(f"max_tail must be at most {MAX_TAIL_S:.0f} s")
-        if self.dwell > 10.0:
-            raise ValueError("dwell must be at most 10 s")
+        if max(self.dwell, self.stall_time) > 10.0:
+            raise ValueError("dwell and stall_time must be at most 10 s")
         return self
 
 
@@ -59,13 +64,13 @@ class GoalMonitor:
         self.cfg, self.robot = cfg, robot
         self.layout = StateLayout(robot.n_arm)
         self.end = len(reference.t) - 1  # the reference's last sample
-        self.ends_at_rest = bool(
-            max(abs(reference.v[-1]), abs(reference.omega[-1])) <= cfg.base_speed_tolerance
-            and np.abs(reference.qd[-1]).max() <= cfg.joint_speed_tolerance
-        )
+        last = np.concatenate([np.ravel(getattr(reference, name)[-1]) for name in REST_RATES])
+        self.ends_at_rest = bool(np.abs(last).max() <= AT_REST)
         tail = cfg.max_tail if self.ends_at_rest else 0.0  # a pose held in motion is no goal
         self.tail_samples = math.ceil(tail / reference.dt - 1e-9)
         self.dwell_samples = max(1, round(cfg.dwell / reference.dt))
+        self.stall_samples = max(1, round(cfg.stall_time / reference.dt))
+        self.still = 0  # samples in a row with the robot still
         self.base_goal = reference.base[-1]
         self.q_goal = reference.q[-1]
         self.ee_goal = reference.ee[-1, :3]
@@ -90,15 +95,25 @@ class GoalMonitor:
         """The true state at sample ``k`` (every sample, in order)."""
         if k > self.end - self.dwell_samples:
             self.streak = self.streak + 1 if self.at_goal(x) else 0
+        if k > self.end - self.stall_samples:
+            L = self.layout
+            speed = max(np.abs(x[L.twist]).max(), np.abs(x[L.qd]).max())
+            self.still = self.still + 1 if speed <= STALL_SPEED else 0
 
     @property
     def settled(self) -> bool:
         return self.streak >= self.dwell_samples
 
+    @property
+    def stalled(self) -> bool:
+        return not self.settled and self.still >= self.stall_samples
+
     def finished(self, k: int, stopped: bool) -> bool:
         """Whether sample ``k`` is the run's last: from the reference's end on, once the
-        robot has settled, a controlled stop has held it, or the tail's cap is reached."""
-        return k >= self.end and (self.settled or stopped or k >= self.end + self.tail_samples)
+        robot has settled, has stalled outside the tolerances, a controlled stop has held it,
+        or the tail's cap is reached."""
+        done = self.settled or self.stalled or stopped
+        return k >= self.end and (done or k >= self.end + self.tail_samples)
 
     def outcome(self, t: float, stopped: bool) -> dict[str, Any]:
         """The run's goal event at its last sample's time ``t`` [s]."""
@@ -106,6 +121,8 @@ class GoalMonitor:
             return {"event": "goal_reached", "t": t}
         if stopped:
             reason = "controlled stop"
+        elif self.stalled:
+            reason = "at rest outside the goal's tolerance"
         elif not self.ends_at_rest:
             reason = "the reference ends in motion (no final pose to settle on)"
         else:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -79,6 +80,7 @@ class Run:
     limit_usage_names: list[str] = field(default_factory=list)
 
 
+logger = logging.getLogger(__name__)
 RUNAWAY = 50.0  # joint speeds beyond this many times their limits: the loop has diverged
 
 
@@ -196,6 +198,8 @@ def _closed_loop(
             x = log.advance(plant, k, x, u, reference.dt)
             _check_finite(robot, plant.layout.qd, x, float(extended.t[k + 1]), controller.name)
         u_prev = u
+        if k == K - 1 and not last:
+            logger.info("holding the final pose until the robot settles")
         if progress is not None:
             progress(k + 1, K if k < K else K_max)
         if last:

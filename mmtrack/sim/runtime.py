@@ -167,5 +167,5 @@ class ScenarioRuntime:
     def true_part_error(self, ee_positions: np.ndarray) -> np.ndarray:
         """End-effector distance [m] to the true part pose (reference EE + true offset), at
         the reference's first ``len(ee_positions)`` samples."""
-        target = self.reference.ee[: len(ee_positions), :3] + self.part_offset
-        return np.linalg.norm(ee_positions - target, axis=1)
+        reference = self.reference.ee[: len(ee_positions), :3]
+        return np.linalg.norm(ee_positions - reference - self.part_offset, axis=1)

@@ -13,6 +13,7 @@ place atomically.
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import shlex
 import shutil
@@ -26,6 +27,9 @@ HERE = Path(__file__).resolve().parent
 GENERATED = "mm_generated"
 # no fused multiply-adds: the C must round as CasADi's virtual machine does (the fallback)
 FLAGS = ("-O2", "-ffp-contract=off", "-shared", "-fPIC")
+
+
+log = logging.getLogger(__name__)
 
 
 class BuildError(Exception):
@@ -81,6 +85,7 @@ def _build(functions: list[ca.Function], cc: list[str], driver: bytes) -> Path:
         if target.is_file():
             return target
         (work / "driver.c").write_bytes(driver)
+        log.info("compiling the dynamics (once per machine and robot structure)")
         command = [*cc, *FLAGS, "-o", "lib.so", f"{GENERATED}.c", "driver.c", "-lm"]
         try:
             done = subprocess.run(command, cwd=work, capture_output=True, text=True, timeout=600)
