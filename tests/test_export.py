@@ -224,7 +224,7 @@ def test_report_pngs(run_file, tmp_path):
     bad = runner.invoke(
         app, ["report", str(run_file), "-o", str(tmp_path / "x"), "--format", "gif"]
     )
-    assert bad.exit_code == 2 and "png, svg, pdf" in bad.stderr
+    assert bad.exit_code == 2 and "'png', 'svg', 'pdf'" in bad.stderr
 
 
 def test_pipeline_plan_simulate_export():
@@ -283,8 +283,9 @@ def test_signal_during_simulate_leaves_no_file(tmp_path, signum, code):
         preexec_fn=_default_signal_handlers,
     )
     assert proc.stderr is not None
-    started = proc.stderr.readline()  # the first progress line: the loop is running
-    assert started.startswith(b"simulating 1/"), started
+    lines = iter(proc.stderr.readline, b"")  # the stages, then the loop's first step
+    started = next((line for line in lines if line.startswith(b"simulating 1/")), b"")
+    assert started, "the loop never reported its first step"
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == code, (proc.returncode, err.decode()[-2000:])

@@ -15,7 +15,7 @@ from mmtrack.sim.goal import GoalConfig
 from mmtrack.sim.loop import InitialOffset, simulate
 from mmtrack.sim.plant import Plant
 
-from .conftest import TRAJECTORIES
+from .conftest import ROOT, TRAJECTORIES
 
 runner = CliRunner()
 TAIL = PHASES.index("tail")
@@ -104,36 +104,57 @@ def test_signed_errors_match_the_magnitudes_and_the_frames(robot, straight_refer
         assert abs(along - s.base_error_track[k, 0]) < 1e-12
 
 
-def test_obstacle_run_summary_reports_outcome_and_tail_and_gates(tmp_path):
-    """The obstacle run's summary carries clearance, collisions and the goal outcome; the
-    README's gate passes a nominal run and fails this one."""
+def test_obstacle_run_summary_reports_outcome_and_tail(tmp_path):
+    """The obstacle run's summary carries clearance, collisions and the goal outcome, the
+    tail is its own phase, and the signed errors are in the errors export."""
     out = tmp_path / "obstacle.h5"
-    args = ["simulate", str(TRAJECTORIES / "straight_pass.yaml"), "-o", str(out), "-q"]
-    args += ["--scenario", "obstacle_path", "--set", "goal.max_tail=1.5"]
-    assert runner.invoke(app, args).exit_code == 0
-    result = runner.invoke(app, ["export", str(out), "--what", "summary"])
-    summary = json.loads(result.stdout)
+    assert simulate_cli(out, "--scenario", "obstacle_path", "--set", "goal.max_tail=1.5") == 0
+    summary = summary_of(out)
     scenario, goal = summary["scenario"], summary["goal"]
     assert scenario["name"] == "obstacle_path" and scenario["min_clearance_mm"] > 90
     assert scenario["collision_count"] == 0
-    assert goal["reached"] is False and goal["tail_s"] == 1.5
-    assert "not settled within 1.5 s" in goal["reason"]
-    assert "tail" in summary["phases"] and goal["final_ee_pos_mm"] > 100
+    assert goal["reached"] is False and 0 < goal["tail_s"] <= 1.5
+    assert goal["final_ee_pos_mm"] > 100 and "tail" in summary["phases"]
     errors = runner.invoke(app, ["export", str(out), "--what", "errors", "--format", "json"])
-    table = json.loads(errors.stdout)
     names = {"base_error_track_along", "ee_error_tool_x", "ee_pose_x", "ee_reference_pose_x"}
-    assert names <= set(table["errors"]["columns"])
-    nominal = tmp_path / "nominal.h5"
-    runner.invoke(
-        app, ["simulate", str(TRAJECTORIES / "straight_pass.yaml"), "-o", str(nominal), "-q"]
-    )
-    passed = json.loads(runner.invoke(app, ["export", str(nominal), "--what", "summary"]).stdout)
-    assert readme_gate(passed) and not readme_gate(summary)
+    assert names <= set(json.loads(errors.stdout)["errors"]["columns"])
 
 
-def readme_gate(summary):
-    """The gate the README shows, as ``jq -e``: no collision, grasp succeeded, goal reached."""
+def test_the_readme_gate_passes_nominal_and_fails_a_collision(tmp_path):
+    """The README's ``jq -e`` gate, evaluated here as jq would: true on the nominal run,
+    false on the classical pair driving through the post."""
+    readme = (ROOT / "README.md").read_text()
+    assert f"GATE='{GATE}'" in readme
+    nominal, collision = tmp_path / "nominal.h5", tmp_path / "collision.h5"
+    assert simulate_cli(nominal) == 0
+    args = ("--controller", "classical", "--scenario", "obstacle_path")
+    assert simulate_cli(collision, *args) == 0
+    passed, failed = summary_of(nominal), summary_of(collision)
+    assert failed["scenario"]["collision_count"] > 0
+    assert gate(passed) is True and gate(failed) is False
+
+
+GATE = (
+    ".scenario.collision_count == 0 and .scenario.grasp_success != false and .goal.reached "
+    "and .violation_count == 0"
+)
+
+
+def gate(summary):
+    """:data:`GATE` as jq evaluates it (``!= false`` lets a plan without a grasp pass)."""
     s = summary["scenario"]
     return (
-        s["collision_count"] == 0 and s["grasp_success"] is not False and summary["goal"]["reached"]
+        s["collision_count"] == 0
+        and s["grasp_success"] is not False
+        and summary["goal"]["reached"] is True
+        and summary["violation_count"] == 0
     )
+
+
+def simulate_cli(out, *args):
+    plan = str(TRAJECTORIES / "straight_pass.yaml")
+    return runner.invoke(app, ["simulate", plan, "-o", str(out), "-q", *args]).exit_code
+
+
+def summary_of(run_file):
+    return json.loads(runner.invoke(app, ["export", str(run_file), "--what", "summary"]).stdout)

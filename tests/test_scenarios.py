@@ -150,7 +150,7 @@ def test_cli_scenarios_and_seed(tmp_path):
     bad = CliRunner().invoke(
         app, ["simulate", str(TRAJECTORIES / "straight_pass.yaml"), "--scenario", "meteor"]
     )
-    assert bad.exit_code == 3 and "not shipped" in bad.stderr
+    assert bad.exit_code == 2 and "neither a shipped scenario" in bad.stderr
 
 
 @pytest.mark.parametrize(

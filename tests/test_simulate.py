@@ -137,7 +137,7 @@ def test_plan_then_simulate_through_stdin(tmp_path):
         (["--set", "mpc.horizn=10"], 3, "unknown config key 'mpc.horizn'"),
         (["--set", "mpc.weight_growth=0.9"], 3, "non-decreasing"),
         (["--set", "mpc.solver=cplex"], 3, "unknown QP solver"),
-        (["--controller", "nope"], 3, "not shipped"),
+        (["--controller", "nope"], 2, "neither a shipped controller"),
     ],
 )
 def test_simulate_cli_errors(args, code, message):

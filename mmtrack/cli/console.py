@@ -138,7 +138,11 @@ def print_run_summary(stats: RunStatistics) -> None:
     if s.name != "nominal":
         grasp = "n/a" if s.grasp_error_max_mm is None else f"max {s.grasp_error_max_mm:.2f} mm"
         clearance = "n/a" if s.min_clearance_mm is None else f"{s.min_clearance_mm:.1f} mm"
-        stop = "none" if s.controlled_stop_s is None else f"at {s.controlled_stop_s:.2f} s"
+        stop = (
+            "none"
+            if s.controlled_stop_s is None
+            else f"at {s.controlled_stop_s:.2f} s ({s.controlled_stop_reason})"
+        )
         stderr.print(
             f"scenario {s.name} (seed {s.seed}): grasp to the true part {grasp}, success "
             f"{s.grasp_success}; min clearance {clearance}; collisions {s.collision_count}; "

@@ -117,8 +117,8 @@ def examples(*lines: str) -> str:
 EXAMPLES = {
     "plan": examples(
         "mmtrack plan trajectories/straight_pass.yaml -o straight.ref.h5",
-        "mmtrack plan trajectories/curved_pass.yaml --robot ur10.yaml --set retime.headroom=0.05",
-        "mmtrack plan examples/bags/display_trajectory --topic /display_planned_path -o ref.h5",
+        "mmtrack plan trajectories/curved_pass.yaml --robot my_robot.yaml --set retime.headroom=0.05",
+        "mmtrack plan examples/bags/straight_pass_display --topic /display_planned_path -o ref.h5",
     ),
     "simulate": examples(
         "mmtrack simulate straight.ref.h5 -o run.h5",

@@ -21,13 +21,13 @@ def _cell(text: str) -> str:
 
 def _parameter(param: Any, ctx: typer.Context) -> str:
     names = ", ".join(f"`{n}`" for n in (*param.opts, *param.secondary_opts))
-    kind = "flag" if getattr(param, "is_flag", False) else param.display_type(ctx).strip("<>")
+    kind = "flag" if getattr(param, "is_flag", False) else str(param.metavar)
     default = param.default if not callable(param.default) else None
     hidden = default is None or default is False or default == () or param.required
     shown = "" if hidden else f"`{default}`"
     text = getattr(param, "help", None) or ""
     required = "yes" if param.required else ""
-    return f"| {names} | {kind} | {required} | {_cell(shown)} | {_cell(text)} |"
+    return f"| {names} | {_cell(kind)} | {required} | {_cell(shown)} | {_cell(text)} |"
 
 
 def markdown() -> str:
@@ -51,10 +51,20 @@ def markdown() -> str:
         usage = " ".join(command.collect_usage_pieces(sub))
         lines += [f"## `mmtrack {name}`", "", (command.help or "").strip(), ""]
         lines += ["```", f"mmtrack {name} {usage}", "```", ""]
+        if command.epilog:  # the examples, as -h prints them
+            examples = command.epilog.replace("\b\n", "").split("\n\n", 1)[1]
+            lines += [
+                "Examples:",
+                "",
+                "```bash",
+                *(x.strip() for x in examples.splitlines()),
+                "```",
+                "",
+            ]
         params = [p for p in command.params if p.name != "help"]
         if params:
             lines += [
-                "| parameter | type | required | default | meaning |",
+                "| parameter | takes | required | default | meaning |",
                 "|---|---|---|---|---|",
             ]
             lines += [_parameter(p, sub) for p in params]

@@ -236,15 +236,7 @@ def track(
         "plant and controller %s built in %.2f s", cfg.controller, time.perf_counter() - start
     )
     log.info("simulating")
-    run = simulate(robot, plant, reference, controller, offset, progress, scenario, seed, cfg.goal)
-    tail = len(run.t) - len(reference.t)
-    log.debug(
-        "simulated %d steps (%d past the reference's end) in %.2f s",
-        len(run.t),
-        tail,
-        run.wall_seconds,
-    )
-    return run
+    return simulate(robot, plant, reference, controller, offset, progress, scenario, seed, cfg.goal)
 
 
 def _reference_robot(

@@ -194,7 +194,10 @@ def _ee_error(plt, run: RunData):  # type: ignore[no-untyped-def]
     fig, ax = plt.subplots(figsize=(10, 4.5))
     _phases(ax, run)
     ax.plot(t, 1e3 * e[:, 0], color="tab:blue", label="EE position error")
-    ax.set(title="End-effector tracking error\n", xlabel="time [s]", ylabel="position error [mm]")
+    goal = next((e for e in run.events if str(e["event"]).startswith("goal_")), None)
+    outcome = "" if goal is None else f" (goal {str(goal['event'])[5:].replace('_', ' ')})"
+    title = f"End-effector tracking error{outcome}\n"
+    ax.set(title=title, xlabel="time [s]", ylabel="position error [mm]")
     twin = ax.twinx()
     twin.plot(t, np.degrees(e[:, 1]), color="tab:orange", alpha=0.7, label="EE orientation error")
     twin.set_ylabel("orientation error [deg]")

@@ -90,6 +90,7 @@ class ScenarioOutcome:
     collision_count: int
     collisions: list[dict[str, Any]]
     controlled_stop_s: float | None
+    controlled_stop_reason: str | None
     events: list[dict[str, Any]]
 
 
@@ -202,7 +203,9 @@ def _scenario(run: RunData, grasp: np.ndarray) -> ScenarioOutcome:
     part = d["true_part_error"][grasp] if "true_part_error" in d else np.zeros(0)
     clearance = d["min_clearance"][np.isfinite(d["min_clearance"])]
     events = run.events
-    stop = next((e["t"] for e in events if e["event"] == "controlled_stop"), None)
+    stop_event = next((e for e in events if e["event"] == "controlled_stop"), None)
+    stop = None if stop_event is None else float(stop_event["t"])
+    why = None if stop_event is None else str(stop_event.get("reason", "collision unavoidable"))
     return ScenarioOutcome(
         name=str(run.meta.get("scenario", {}).get("name", "nominal")),
         seed=int(run.meta.get("seed", 0)),
@@ -212,6 +215,7 @@ def _scenario(run: RunData, grasp: np.ndarray) -> ScenarioOutcome:
         collision_count=len(run.collisions),
         collisions=run.collisions[:EVENTS_KEPT],
         controlled_stop_s=stop,
+        controlled_stop_reason=why,
         events=events,
     )
 

@@ -207,6 +207,12 @@ def _closed_loop(
     log.usage.record(k, x[None], plant.derivative(x, u_prev)[None], u_prev)  # last sample
     tracked = extended.rows(np.arange(k + 1))
     goal_event = goal.outcome(float(tracked.t[-1]), stopped)
+    logger.debug(
+        "simulated %d steps (%d past the reference's end) in %.2f s",
+        k + 1,
+        k + 1 - K,
+        time.perf_counter() - start,
+    )
     return _finish(robot, log, tracked, runtime, controller.name, goal_event, seed, start)
 
 

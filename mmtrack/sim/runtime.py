@@ -19,6 +19,10 @@ from mmtrack.sim.controller import CarriesPayload, Controller, SeesObstacles, Se
 from mmtrack.sim.plant import Plant
 from mmtrack.sim.scenario import Scenario
 
+STOP_REASON = (
+    "no input within the limits kept the robot clear of the obstacles within the stop horizon"
+)
+
 
 def scenario_plant(robot: RobotModel, scenario: Scenario, config: Any) -> Plant:
     """The simulated robot of ``scenario``: slip and model mismatch built in."""
@@ -128,7 +132,7 @@ class ScenarioRuntime:
                     self.events.append({"t": t, "event": f"payload_{key}", "mass_kg": mass})
         stopped = self.controller.stopped_at if isinstance(self.controller, Stops) else None
         if stopped is not None and self._once("stop", t, stopped):
-            self.events.append({"t": stopped, "event": "controlled_stop"})
+            self.events.append({"t": stopped, "event": "controlled_stop", "reason": STOP_REASON})
         clearance = self._clearance(t, x)
         measured = (
             x + self.rng.normal(0.0, 1.0, x.size) * self.noise_std if self.noise_std.any() else x
