@@ -4,7 +4,7 @@ A case is a shipped plan × a scenario × a controller, run through the CLI exac
 user would (``mmtrack plan`` once per plan, then ``mmtrack simulate``), so the harness
 does not depend on the library's internal layout. Every dataset of the run file
 (``reference/``, ``plan/``, ``run/``; the timing datasets excepted) and the summary (its
-timing keys excepted) is fingerprinted: a SHA-256 of its bytes, plus float sums for a
+timing keys and the plan path excepted) is fingerprinted: a SHA-256 of its bytes, plus float sums for a
 comparison to a tolerance on a platform other than the recording one (another BLAS kernel
 rounds differently; on the recording platform the comparison is bit for bit).
 
@@ -38,6 +38,7 @@ SEED = 7
 SCENARIO_PLANS = {"obstacle_path": ("straight_pass.yaml", "pick_and_place.yaml")}
 TIMING_DATASETS = ("run/controller_time", "run/solve_time")
 TIMING_SUMMARY_KEYS = ("wall_s", "real_time_factor")  # and every "*_ms"
+PATH_SUMMARY_KEYS = ("source",)  # the plan's path as given: differs between checkouts
 RELATIVE_TOLERANCE = 1e-6  # off the recording platform
 
 
@@ -109,12 +110,13 @@ def run_fingerprints(path: Path) -> dict[str, dict[str, Any]]:
 
 
 def _without_timing(value: Any) -> Any:
-    """``value`` without the wall-clock entries (``*_ms``, ``wall_s``, ``real_time_factor``)."""
+    """``value`` without the wall-clock entries (``*_ms``, ``wall_s``, ``real_time_factor``) and
+    the plan's path (``source``: as given, so it differs between checkouts)."""
     if isinstance(value, dict):
         return {
             k: _without_timing(v)
             for k, v in value.items()
-            if not (k.endswith("_ms") or k in TIMING_SUMMARY_KEYS)
+            if not (k.endswith("_ms") or k in TIMING_SUMMARY_KEYS or k in PATH_SUMMARY_KEYS)
         }
     return value
 

@@ -89,7 +89,8 @@ def test_damaged_run_files_are_io_failures(run_file, tmp_path, damage):
     for command in (["export", str(broken)], ["compare", str(broken)]):
         result = runner.invoke(app, command)
         assert result.exit_code == 5, result.output
-        assert "damaged run file" in result.stderr
+        named = "run/torque_cmd" if damage == "drop" else "run/errors: shape (10, 5)"
+        assert named in result.stderr
 
 
 @pytest.mark.parametrize(
@@ -272,7 +273,7 @@ def test_a_reference_with_a_nan_is_damaged(tmp_path):
         f["reference/q"][...] = q
     result = runner.invoke(app, ["simulate", str(ref), "-q"])
     assert result.exit_code == 5
-    assert "reference/q row 100 is not finite" in result.stderr
+    assert "reference/q: row 100 is not finite" in result.stderr
 
 
 def test_joint_names_must_be_the_robots(tmp_path):

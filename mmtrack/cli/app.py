@@ -14,7 +14,7 @@ import typer
 
 from mmtrack import __version__
 from mmtrack.cli import export, plan, simulate, sweep
-from mmtrack.cli.common import Terminated, handle_sigterm
+from mmtrack.cli.common import Terminated, handle_sigterm, open_missing_streams
 from mmtrack.cli.console import stderr
 from mmtrack.cli.help import EXAMPLES, Command
 from mmtrack.errors import EXIT_CODES
@@ -60,6 +60,7 @@ def main_callback(
 def main() -> None:
     """Console-script entry point."""
     handle_sigterm()
+    open_missing_streams()
     try:
         app()
     except KeyboardInterrupt:  # outside a command's own handling (argument parsing, startup)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -62,10 +63,52 @@ def handle_sigterm() -> None:
     signal.signal(signal.SIGTERM, _raise_terminated)
 
 
+class ClosedStream:
+    """Stands for a standard stream the shell closed (``>&-``, ``<&-``): any use of it is
+    an :class:`IOFailure` (exit 5) naming it, not an ``AttributeError`` on ``None``."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def _closed(self, *args: object) -> None:
+        raise IOFailure(f"{self.name} is closed: give the command a {self.name}")
+
+    write = read = fileno = _closed
+
+    @property
+    def buffer(self) -> None:
+        self._closed()
+
+    def flush(self) -> None:
+        pass
+
+    def isatty(self) -> bool:
+        return False
+
+
+def open_missing_streams() -> None:
+    """Put a :class:`ClosedStream` where the shell closed stdin or stdout."""
+    if sys.stdin is None:
+        sys.stdin = ClosedStream("stdin")
+    if sys.stdout is None:
+        sys.stdout = ClosedStream("stdout")
+
+
+def _flush_stdout() -> None:
+    """Flush stdout now, so a full disk or a closed reader is an exit 5 and not a Python
+    warning at exit (stdout then goes to the null device: nothing is flushed twice)."""
+    try:
+        sys.stdout.flush()
+    except OSError as exc:
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - lives until the process ends
+        raise IOFailure(f"stdout: write failed ({exc.strerror})") from exc
+
+
 def guarded(job: Callable[[], None]) -> None:
     """Run ``job``; turn our errors into a one-line message and their exit code."""
     try:
         job()
+        _flush_stdout()
     except Terminated:
         stderr.print("terminated")
         raise typer.Exit(143) from None
@@ -77,6 +120,12 @@ def guarded(job: Callable[[], None]) -> None:
     except KeyboardInterrupt:
         stderr.print("interrupted")
         raise typer.Exit(130) from None
+    except OSError as exc:  # writing to stdout or stderr failed (full disk, closed pipe)
+        with contextlib.suppress(OSError):
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - lives until the process ends
+        message = f"I/O failure ({exc.strerror or exc})"
+        stderr.print(Text("error: ", style="bold red"), message, sep="")
+        raise typer.Exit(5) from None
     except Exception as exc:
         if os.environ.get("MMTRACK_DEBUG"):
             raise
@@ -132,7 +181,23 @@ def hdf5_target(output: str, force: bool) -> AbstractContextManager[Path]:
 
 
 def command_line() -> str:
-    return " ".join(["mmtrack", *sys.argv[1:]])
+    """The command as typed, for file metadata (a name that is not UTF-8 shows its bytes as
+    escapes: HDF5 attributes are UTF-8)."""
+    return safe_text(" ".join(["mmtrack", *sys.argv[1:]]))
+
+
+def safe_text(text: str) -> str:
+    """``text`` with the undecodable bytes of a file name (surrogate escapes) as ``\\xNN``."""
+    return text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+
+
+def check_not_input(output: str | None, *inputs: str) -> None:
+    """Refuse an output that is one of the inputs: writing it would destroy what is read."""
+    if output in (None, "-") or not Path(output).exists():
+        return
+    for source in inputs:
+        if source != "-" and Path(source).exists() and os.path.samefile(output, source):
+            raise UsageError(f"-o {output} is the input {source}: choose another output file")
 
 
 def read_binary_input(name: str) -> tuple[str, bytes | None]:

@@ -14,6 +14,7 @@ from mmtrack.cli.common import (
     ForceOption,
     JsonOption,
     QuietOption,
+    check_not_input,
     check_output,
     command_line,
     guarded,
@@ -55,6 +56,7 @@ def export(
         from mmtrack.io.hdf5 import write_export
         from mmtrack.jobs import export as jobs
 
+        check_not_input(output, run_file)
         suffix = Path(output).suffix.lower() if output != "-" else ""
         chosen = output_format(output, fmt, _EXPORT_SUFFIXES, "json")
         if chosen in _WHOLE_RUN:  # a bag folder or a recording, never stdout

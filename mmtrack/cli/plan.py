@@ -16,6 +16,7 @@ from mmtrack.cli.common import (
     SetOption,
     TopicOption,
     VerboseOption,
+    check_not_input,
     check_output,
     command_line,
     guarded,
@@ -58,6 +59,7 @@ def plan(
         from mmtrack.io.hdf5 import write_reference
         from mmtrack.jobs.plan import load_plan_config, run_plan
 
+        check_not_input(output, plan_file)
         check_output(output, json_output, force)
         cfg = load_plan_config(config, with_topic(set_, topic), robot)
         source, data = read_binary_input(plan_file)

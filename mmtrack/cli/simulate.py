@@ -18,6 +18,7 @@ from mmtrack.cli.common import (
     SetOption,
     TopicOption,
     VerboseOption,
+    check_not_input,
     check_output,
     command_line,
     guarded,
@@ -108,6 +109,7 @@ def simulate(
     def job() -> None:
         from mmtrack.jobs.simulate import load_simulate_config, run_simulate
 
+        check_not_input(output, input_file)
         check_output(output, json_output, force)
         offset = _parse_offset(initial_offset)
         cfg = load_simulate_config(config, controller, with_topic(set_, topic), robot)

@@ -42,34 +42,14 @@ import numpy as np
 
 from mmtrack import __version__
 from mmtrack.errors import IOFailure
+from mmtrack.io import file_schema as schema
 from mmtrack.io.hdf5_guard import check_file
 from mmtrack.model.trajectory import PHASES, Plan, Reference
-from mmtrack.sim.metrics import SIGNED_ERRORS
 
 SCHEMA = "mmtrack/2"
 READABLE = ("mmtrack/1", SCHEMA)  # mmtrack/1: run facts only in the summary (see _upgrade)
-RUN_DATASETS = (  # what every run file holds (both schemas), one row per control step
-    "t",
-    "state",
-    "command",
-    "base_twist_cmd",
-    "wheel_speed_cmd",
-    "joint_position_setpoint",
-    "joint_velocity_setpoint",
-    "torque_cmd",
-    "errors",
-    "min_clearance",
-    "true_part_error",
-    "controller_time",
-    "solve_time",
-    "iterations",
-    "solver_ok",
-    "solver_status",
-)
-OPTIONAL_RUN_DATASETS = (  # since 0.3: per-period peak usage at the plant rate, signed errors
-    "limit_usage",
-    *SIGNED_ERRORS,
-)
+RUN_DATASETS = tuple(schema.RUN)  # what every run file holds (both schemas)
+OPTIONAL_RUN_DATASETS = tuple(schema.RUN_OPTIONAL)  # since 0.3: limit usage, signed errors
 JSON_ATTRIBUTES = (
     "config",
     "limits",
@@ -271,17 +251,35 @@ def _open(path: Path | bytes, name: str | None = None) -> h5py.File:
     return f
 
 
-def _window(w: np.ndarray) -> tuple[float, float] | None:
-    """A ``(t_start, t_end)`` attribute, NaN for none."""
-    return None if np.isnan(w).any() else (float(w[0]), float(w[1]))
+def _group_arrays(label: str, g: h5py.Group, names: Any, group: str) -> dict[str, np.ndarray]:
+    """The datasets ``names`` of group ``g`` (each one must be there)."""
+    missing = [name for name in names if name not in g or not isinstance(g[name], h5py.Dataset)]
+    if missing:
+        raise IOFailure(f"{label}: damaged file, no dataset {group}/{missing[0]}")
+    return {name: g[name][()] for name in names}
 
 
-def _check_finite(label: str, arrays: dict[str, np.ndarray]) -> None:
-    """A reference with a NaN or an infinity is damaged: tracking it is garbage."""
-    for name, array in arrays.items():
-        if array.dtype.kind == "f" and not np.isfinite(array).all():
-            row = int(np.argwhere(~np.isfinite(array))[0][0])
-            raise IOFailure(f"{label}: damaged reference, reference/{name} row {row} is not finite")
+def _reference(label: str, g: h5py.Group) -> Reference:
+    """The ``reference/`` group, checked against the schema (:mod:`mmtrack.io.file_schema`)."""
+    if "q" not in g:
+        raise IOFailure(f"{label}: damaged file, no dataset reference/q")
+    joints = schema.joint_names(label, g["q"].attrs.get("names"))
+    arrays = _group_arrays(label, g, schema.REFERENCE, "reference")
+    K = schema.sample_count(arrays)
+    schema.check_arrays(label, "reference", arrays, schema.REFERENCE, {"K": K, "n": len(joints)})
+    dt = schema.check_timing(label, arrays["t"], g.attrs.get("dt"))
+    schema.check_codes(label, arrays["gripper"], arrays["phase"], len(PHASES))
+    usage = json.loads(g.attrs["usage"])
+    if not isinstance(usage, dict):
+        raise IOFailure(f"{label}: the reference usage attribute is not a mapping")
+    return Reference(
+        dt=dt,
+        joint_names=joints,
+        usage=usage,
+        grasp_window=schema.window(label, "grasp_window", g.attrs.get("grasp_window")),
+        place_window=schema.window(label, "place_window", g.attrs.get("place_window")),
+        **arrays,
+    )
 
 
 def read_reference(path: Path | bytes, name: str | None = None) -> tuple[Reference, dict[str, Any]]:
@@ -290,19 +288,8 @@ def read_reference(path: Path | bytes, name: str | None = None) -> tuple[Referen
     with _open(path, name) as f:
         if "reference" not in f:
             raise IOFailure(f"{label}: no reference group")
-        g = f["reference"]
         try:
-            joints = tuple(json.loads(g["q"].attrs["names"]))
-            arrays = {name: g[name][()] for name in _columns(joints)}
-            _check_finite(label, arrays)
-            reference = Reference(
-                dt=float(g.attrs["dt"]),
-                joint_names=joints,
-                usage=json.loads(g.attrs["usage"]),
-                grasp_window=_window(g.attrs["grasp_window"]),
-                place_window=_window(g.attrs["place_window"]),
-                **arrays,
-            )
+            reference = _reference(label, f["reference"])
             meta = {k: f.attrs[k] for k in f.attrs}
             for key in JSON_ATTRIBUTES:
                 if key in meta:
@@ -334,19 +321,16 @@ def read_run(
     with _open(path, name) as f:
         if meta.get("kind") != "run" or "run" not in f:
             raise IOFailure(f"{label}: not a run file (kind {meta.get('kind')!r})")
-        missing = [name for name in RUN_DATASETS if name not in f["run"]]
-        if missing:
-            raise IOFailure(f"{label}: damaged run file, no dataset run/{missing[0]}")
+        g = f["run"]
         try:
-            data = {name: ds[()] for name, ds in f["run"].items()}
-        except (KeyError, OSError) as exc:
+            present = [n for n in OPTIONAL_RUN_DATASETS if n in g]
+            data = _group_arrays(label, g, [*RUN_DATASETS, *present], "run")
+            usage_names = json.loads(g["limit_usage"].attrs["names"]) if "limit_usage" in g else []
+        except (KeyError, ValueError, OSError) as exc:
             raise IOFailure(f"{label}: incomplete or damaged run file ({exc})") from exc
-    steps = {
-        name: len(data[name]) for name in (*RUN_DATASETS, *OPTIONAL_RUN_DATASETS) if name in data
-    }
-    if len(set(steps.values())) != 1:
-        short = min(steps, key=steps.get)  # type: ignore[arg-type]
-        raise IOFailure(
-            f"{label}: damaged run file, run/{short} has {steps[short]} of {len(data['t'])} steps"
-        )
+    n = len(reference.joint_names)
+    dims = {"K": len(reference.t), "n": n, "x": 5 + 2 * n, "u": 2 + n, "m": len(usage_names)}
+    schema.check_arrays(label, "run", data, {**schema.RUN, **schema.RUN_OPTIONAL}, dims)
+    schema.check_limits(label, meta.get("limits"), n)
+    schema.check_events(label, meta)
     return reference, data, meta
