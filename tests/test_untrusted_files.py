@@ -19,7 +19,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
@@ -63,6 +63,8 @@ def _damage(f: h5py.File, path: str, kind: str, row: int) -> bool:
         return False
     if kind == "nan" and values.dtype.kind != "f":
         return False
+    if kind in ("text", "complex") and values.dtype.kind in "OSU":
+        return False  # text stays text: not damage
     if kind == "extra_column" and values.ndim != 2:
         return False
     del f[path]
@@ -72,7 +74,7 @@ def _damage(f: h5py.File, path: str, kind: str, row: int) -> bool:
         "truncate": lambda v: v[: row % len(v)],
         "transpose": lambda v: v.T,
         "text": lambda v: np.array([b"1.0"] * len(v)),
-        "complex": lambda v: v.astype(np.complex128) if v.dtype.kind in "iuf" else v.astype("S8"),
+        "complex": lambda v: v.astype(np.complex128),
         "nan": lambda v: _with_nan(v, row),
         "extra_column": lambda v: np.column_stack((v, v[:, :1])),
     }[kind](values)
@@ -260,6 +262,7 @@ hostile = st.one_of(
     st.tuples(st.integers(4, 9), st.integers(6, 12)).map(lambda dw: ("bomb", _alias_bomb(*dw))),
     st.integers(2_000, 200_000).map(lambda n: ("nested", "[" * n + "]" * n)),
     st.sampled_from(["/dev/zero", "/dev/urandom"]).map(lambda p: ("device", p)),
+    st.sampled_from(["plan", "simulate", "export"]).map(lambda c: ("stdin forever", c)),
 )
 
 
@@ -267,9 +270,17 @@ hostile = st.one_of(
     max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(case=hostile)
+@example(case=("stdin forever", "plan"))
+@example(case=("device", "/dev/zero"))
 def test_inputs_that_imply_unbounded_work_are_refused_fast_and_small(tmp_path, case):
     """Refused within 10 s and 1 GiB, exit 3 or 5, no traceback."""
     kind, value = case
+    if kind == "stdin forever":  # `yes | mmtrack COMMAND -`
+        with subprocess.Popen(["yes", "0,0,0,0,0,0,0,0,0,0"], stdout=subprocess.PIPE) as feed:
+            done, seconds, peak = _child([value, "-", "-q"], stdin=feed.stdout)
+            feed.kill()
+        assert done.returncode == 5 and seconds < ANSWER_S and 0 < peak < PEAK_RSS
+        return
     if kind == "set":
         args = ["simulate", PLAN, "-q", "--set", value]
     elif kind == "device":
