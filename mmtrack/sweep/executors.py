@@ -16,6 +16,13 @@ from mmtrack.sweep.cases import Case
 from mmtrack.sweep.worker import failed_row
 
 Row = dict[str, Any]
+LOCAL_WORKERS = {
+    # forked from this process, mmtrack already imported (spawned workers import it again:
+    # +0.6 s a case on a 20-case worker), and without the statistical profiler, which
+    # samples the case's stack every 10 ms (8 % of a case; measured, benchmarks/RESULTS.md)
+    "distributed.worker.multiprocessing-method": "fork",
+    "distributed.worker.profile.enabled": False,
+}
 CaseFunction = Callable[[Case], Row]
 
 
@@ -62,18 +69,20 @@ class DaskCluster:
     single-threaded worker processes; an address (``tcp://host:8786``) joins a running one."""
 
     def __init__(self, address: str, jobs: int) -> None:
+        import dask
         from dask.distributed import Client, LocalCluster
 
         self._cluster: Any = None
         try:
             if address == "local":
-                self._cluster = LocalCluster(
-                    n_workers=jobs,
-                    threads_per_worker=1,
-                    processes=True,
-                    dashboard_address=None,
-                    silence_logs=logging.ERROR,
-                )
+                with dask.config.set(LOCAL_WORKERS):
+                    self._cluster = LocalCluster(
+                        n_workers=jobs,
+                        threads_per_worker=1,
+                        processes=True,
+                        dashboard_address=None,
+                        silence_logs=logging.ERROR,
+                    )
                 self._client = Client(self._cluster)
             else:
                 self._client = Client(address, timeout=10)
