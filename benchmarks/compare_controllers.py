@@ -1,234 +1,155 @@
-"""Every controller × shipped plan × (nominal + shipped scenarios), side by side.
+"""Every controller × shipped plan × (nominal + shipped scenarios), side by side: the sweep
+``configs/sweeps/controllers.yaml`` run on the process pool or Dask, and its table.
 
 Usage::
 
     python benchmarks/compare_controllers.py [--quick] [--controllers a,b] [--plans p,q]
-        [--scenarios nominal,part_offset,...] [--nmpc-scenarios ...] [--max-steps K]
-        [--seed N] [--json FILE]
+        [--max-steps K] [--jobs N] [--scheduler local|tcp://…] [-o RESULTS] [--json]
 
-Controllers are shipped controller configs (``configs/controllers``): ``ltv_mpc``
-(parametrized, p = 4, the default), ``ltv_mpc_precise`` (p = 10, knots dense
-near the start), ``ltv_mpc_full`` (p = N), ``nmpc`` (IPOPT, exact
-Hessian), ``nmpc_gn`` (IPOPT, Gauss–Newton Hessian), ``nmpc_sqp`` (sqpmethod) and
-``classical``. The NMPCs take seconds per step, so by default they run the nominal
-case only (``--nmpc-scenarios`` widens that). ``--max-steps K`` runs every controller
-on the first K control periods of each plan (the same truncated runs for all).
-``--quick``: straight_pass, nominal + part_offset (NMPCs nominal), first 25 steps.
+The cases are the sweep definition's (the LTV-MPCs and the classical pair in every shipped
+scenario, the NMPCs — seconds a step — nominal only), one row each in a Parquet results
+file (``benchmarks/results/controllers.parquet``, git-ignored): a rerun runs only the cases
+not in it yet, so an interrupted comparison resumes. ``--max-steps K`` cuts every run after
+K control periods (``goal.max_steps``: the controllers still see the whole reference);
+``--quick``: straight_pass, nominal and part_offset, the first 25 periods.
 
-Per run: end-effector RMS / max [mm] over the run and in the grasp window, grasp
-success (error to the true part ≤ 5 mm over the window), min clearance [m],
-collisions, controlled stop [s], limits exceeded (count of limits over 100 %),
-controller time per step median / p95 / max [ms], real-time factor, solver failures.
-The table goes to stdout; ``--json`` also writes every row.
+Per plan × scenario × controller (over the definition's seeds): EE RMS / max and the grasp
+error to the true part [mm], grasp and overall success, min clearance [mm], collisions,
+controlled stop, hardware limits exceeded, the goal reached, controller time per step
+median / p95 [ms], solver failures. Markdown on stdout (``--json``: the groups).
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import json
-import platform
-import sys
+import statistics
 import time
 from pathlib import Path
+from typing import Any
 
-import numpy as np
+from _rows import print_rows
 
-from mmtrack.errors import SolverError
-from mmtrack.jobs.simulate import load_simulate_config, make_controller, scenario_path
-from mmtrack.model.robot import RobotModel, load_robot
-from mmtrack.model.trajectory import Reference
-from mmtrack.plan.files import read_plan_file
-from mmtrack.plan.retime import retime
-from mmtrack.plan.validate import build_plan
-from mmtrack.report.statistics import summarize
-from mmtrack.sim.loop import simulate
-from mmtrack.sim.runtime import scenario_plant
-from mmtrack.sim.scenario import Scenario, load_scenarios
+from mmtrack.jobs.sweep import run_sweep, sweep_definition
+from mmtrack.sweep.cases import Grid, SweepConfig, expand
 
 ROOT = Path(__file__).resolve().parents[1]
-CONTROLLERS = (
-    "ltv_mpc",
-    "ltv_mpc_precise",
-    "ltv_mpc_full",
-    "nmpc",
-    "nmpc_gn",
-    "nmpc_sqp",
-    "classical",
-)
-NMPCS = ("nmpc", "nmpc_gn", "nmpc_sqp")
-SCENARIOS = tuple(
-    sorted(p.stem for p in (ROOT / "mmtrack" / "configs" / "scenarios").glob("*.yaml"))
-)
+DEFINITION = ROOT / "mmtrack" / "configs" / "sweeps" / "controllers.yaml"
+RESULTS = ROOT / "benchmarks" / "results" / "controllers.parquet"
+HEADER = [
+    "plan", "scenario", "controller", "runs", "EE RMS / max [mm]", "grasp err [mm]",
+    "success", "min clear [mm]", "coll", "stop", "limits", "goal", "step med / p95 [ms]",
+    "fail",
+]  # fmt: skip
 
 
-def head(reference: Reference, steps: int) -> Reference:
-    """The first ``steps`` samples of ``reference`` (windows kept only if they start inside)."""
-    K = len(reference.t)
-    if steps >= K:
-        return reference
-    cut = {
-        f.name: getattr(reference, f.name)[:steps]
-        for f in dataclasses.fields(reference)
-        if isinstance(getattr(reference, f.name), np.ndarray)
-        and getattr(reference, f.name).shape[:1] == (K,)
-    }
-    end = reference.t[steps - 1]
-    for name in ("grasp_window", "place_window"):
-        window = getattr(reference, name)
-        if window is not None and window[0] > end:
-            cut[name] = None
-    return dataclasses.replace(reference, **cut)
+def definition(args: argparse.Namespace) -> SweepConfig:
+    """The shipped definition, narrowed by the command line."""
+    config = sweep_definition(DEFINITION)
+    assert config is not None
+    plans = (
+        tuple(f"../../../trajectories/{p}.yaml" for p in args.plans.split(","))
+        if args.plans
+        else None
+    )
+    chosen = set(args.controllers.split(",")) if args.controllers else None
+    grids = []
+    for grid in config.subgrids():
+        controllers = tuple(c for c in grid.controllers if chosen is None or c in chosen)
+        scenarios = ("nominal", "part_offset") if args.quick else grid.scenarios
+        scenarios = tuple(s for s in scenarios if s in grid.scenarios)
+        if controllers and scenarios:
+            steps = {"goal.max_steps": (args.max_steps,)} if args.max_steps else {}
+            grids.append(Grid(controllers=controllers, scenarios=scenarios, settings=steps))
+    base = {"plans": plans} if plans else {}
+    return config.model_copy(update={**base, "grids": tuple(grids)})
 
 
-class FullLookahead:
-    """A controller that sees the whole reference while the run covers only its head, so a
-    truncated run tracks exactly as the first steps of the full run do (no stop at the cut)."""
+def groups(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The rows of each plan × scenario × controller × setting, summarized over the seeds."""
+    keyed: dict[tuple[str, ...], list[dict[str, Any]]] = {}
+    for row in rows:
+        keyed.setdefault(
+            (row["plan"], row["scenario"], row["controller"], row["setting"]), []
+        ).append(row)
+    out = []
+    for (plan, scenario, controller, setting), members in sorted(keyed.items()):
+        ok = [r for r in members if r["status"] == "ok"]
 
-    def __init__(self, controller: object, reference: Reference) -> None:
-        self._controller, self._reference = controller, reference
+        def values(key: str, members: list[dict[str, Any]] = ok) -> list[float]:
+            return [r[key] for r in members if r[key] == r[key]]  # NaN: not applicable
 
-    def reset(self, reference: Reference) -> None:
-        self._controller.reset(self._reference)  # type: ignore[attr-defined]
-
-    def __getattr__(self, name: str) -> object:
-        return getattr(self._controller, name)
-
-
-def run_row(
-    robot: RobotModel,
-    reference: Reference,
-    steps: int | None,
-    plan: str,
-    controller: str,
-    scenario: Scenario,
-    seed: int,
-) -> dict:
-    """One closed-loop run; ``steps`` limits it to the first control periods."""
-    cfg = load_simulate_config(None, controller, [])
-    plant = scenario_plant(robot, scenario, cfg.plant)
-    tic = time.perf_counter()
-    ctrl = make_controller(robot, cfg, scenario)
-    build = time.perf_counter() - tic
-    if steps:
-        ctrl = FullLookahead(ctrl, reference)  # type: ignore[assignment]
-        reference = head(reference, steps)
-    try:
-        run = simulate(robot, plant, reference, ctrl, scenario=scenario, seed=seed)
-    except SolverError as exc:  # a diverged loop is a result, not a crash of the table
-        return {
-            "controller": controller,
-            "plan": plan,
-            "scenario": scenario.name,
-            "error": str(exc),
-        }
-    s = summarize(robot, run)
-    grasp = s.grasp
-    return {
-        "controller": controller,
-        "plan": plan,
-        "scenario": scenario.name,
-        "steps": s.steps,
-        "ee_rms_mm": s.errors.ee_pos_rms_mm,
-        "ee_max_mm": s.errors.ee_pos_max_mm,
-        "grasp_rms_mm": None if grasp is None else grasp.ee_pos_rms_mm,
-        "grasp_max_mm": None if grasp is None else grasp.ee_pos_max_mm,
-        "grasp_success": s.scenario.grasp_success,
-        "grasp_true_part_max_mm": s.scenario.grasp_error_max_mm,
-        "min_clearance_m": None
-        if s.scenario.min_clearance_mm is None
-        else 1e-3 * s.scenario.min_clearance_mm,
-        "collisions": s.scenario.collision_count,
-        "controlled_stop_s": s.scenario.controlled_stop_s,
-        "limits_over_100pct": len(s.violations),
-        "ctrl_median_ms": s.solver.median_ms,
-        "ctrl_p95_ms": s.solver.p95_ms,
-        "ctrl_max_ms": s.solver.max_ms,
-        "real_time_factor": s.real_time_factor,
-        "solver_failures": s.solver.failures,
-        "build_s": build,
-        "error": None,
-    }
+        out.append(
+            {
+                "plan": plan.removesuffix(".yaml"), "scenario": scenario,
+                "controller": controller, "setting": setting, "runs": len(members),
+                "failed_runs": [f"{r['status']}: {r['message'][:80]}" for r in members if r["status"] != "ok"],
+                "ee_rms_mm": _median(values("ee_rms_mm")), "ee_max_mm": _max(values("ee_max_mm")),
+                "grasp_error_mm": _max(values("grasp_error_mm")),
+                "success": sum(bool(r["success"]) for r in members),
+                "min_clearance_mm": min(values("min_clearance_mm"), default=None),
+                "collisions": int(sum(values("collisions"))),
+                "stops": len(values("controlled_stop_s")),
+                "violations": int(max(values("violations"), default=0)),
+                "goal_reached": sum(r["goal_reached"] is True for r in ok),
+                "step_median_ms": _median(values("step_median_ms")),
+                "step_p95_ms": _median(values("step_p95_ms")),
+                "solver_failures": int(sum(values("solver_failures"))),
+            }
+        )  # fmt: skip
+    return out
 
 
-def _fmt(value: object, spec: str) -> str:
-    return "-" if value is None else format(value, spec)
+def _median(values: list[float]) -> float | None:
+    return statistics.median(values) if values else None
 
 
-def table(rows: list[dict]) -> list[str]:
-    """The table's header and one line per row."""
-    lines = [
-        f"{'controller':<16}{'plan':<15}{'scenario':<14}{'EE rms':>7}{'max':>7}{'grasp':>7}"
-        f"{'gmax':>7}{'ok':>4}{'clear':>7}{'coll':>5}{'stop':>6}{'>lim':>5}{'med ms':>9}"
-        f"{'p95':>9}{'max':>9}{'RTF':>7}{'fail':>5}"
-    ]
-    for r in rows:
-        head = f"{r['controller']:<16}{r['plan']:<15}{r['scenario']:<14}"
-        if r["error"]:
-            lines.append(head + r["error"])
-            continue
-        lines.append(
-            head + f"{r['ee_rms_mm']:7.2f}"
-            f"{r['ee_max_mm']:7.2f}{_fmt(r['grasp_rms_mm'], '7.2f'):>7}"
-            f"{_fmt(r['grasp_max_mm'], '7.2f'):>7}{'y' if r['grasp_success'] else 'n':>4}"
-            f"{_fmt(r['min_clearance_m'], '7.3f'):>7}{r['collisions']:5d}"
-            f"{_fmt(r['controlled_stop_s'], '6.1f'):>6}{r['limits_over_100pct']:5d}"
-            f"{r['ctrl_median_ms']:9.2f}{r['ctrl_p95_ms']:9.2f}{r['ctrl_max_ms']:9.1f}"
-            f"{r['real_time_factor']:7.2f}{r['solver_failures']:5d}"
-        )
-    return lines
+def _max(values: list[float]) -> float | None:
+    return max(values) if values else None
 
 
-def _machine() -> str:
-    model = platform.machine()
-    cpuinfo = Path("/proc/cpuinfo")
-    if cpuinfo.is_file():
-        names = [
-            ln.split(":", 1)[1].strip()
-            for ln in cpuinfo.read_text().splitlines()
-            if ln.startswith("model name")
-        ]
-        model = f"{names[0]} × {len(names)}" if names else model
-    return f"{model} · Python {platform.python_version()}"
+def _f(value: float | None, digits: int = 2) -> str:
+    return "–" if value is None else f"{value:.{digits}f}"
+
+
+def cells(g: dict[str, Any]) -> list[str]:
+    n = g["runs"]
+    if g["failed_runs"] and len(g["failed_runs"]) == n:
+        return [g["plan"], g["scenario"], g["controller"], str(n), "; ".join(g["failed_runs"])] + [
+            ""
+        ] * 9
+    return [
+        g["plan"], g["scenario"], g["controller"], str(n),
+        f"{_f(g['ee_rms_mm'], 3)} / {_f(g['ee_max_mm'])}", _f(g["grasp_error_mm"]),
+        f"{g['success']}/{n}", _f(g["min_clearance_mm"], 0), str(g["collisions"]),
+        str(g["stops"]), str(g["violations"]), f"{g['goal_reached']}/{n}",
+        f"{_f(g['step_median_ms'])} / {_f(g['step_p95_ms'])}", str(g["solver_failures"]),
+    ]  # fmt: skip
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--controllers", default=",".join(CONTROLLERS))
-    parser.add_argument("--plans", default="straight_pass,curved_pass,pick_and_place")
-    parser.add_argument("--scenarios", default=",".join(("nominal", *SCENARIOS)))
-    parser.add_argument("--nmpc-scenarios", default="nominal")
+    parser.add_argument("--controllers", default=None, help="a subset, comma-separated")
+    parser.add_argument("--plans", default=None, help="straight_pass,curved_pass,…")
     parser.add_argument("--max-steps", type=int, default=None)
-    parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--jobs", type=int, default=None)
+    parser.add_argument("--scheduler", default=None)
+    parser.add_argument("-o", "--output", type=Path, default=RESULTS)
+    parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     if args.quick:
-        args.plans, args.scenarios = "straight_pass", "nominal,part_offset"
-        args.nmpc_scenarios = "nominal"
+        args.plans = args.plans or "straight_pass"
         args.max_steps = args.max_steps or 25
-    robot = load_robot()
-    rows = []
-    for plan in args.plans.split(","):
-        reference = retime(
-            robot, build_plan(read_plan_file(ROOT / "trajectories" / f"{plan}.yaml"), robot)
-        ).reference
-        for name in args.scenarios.split(","):
-            scenario = Scenario() if name == "nominal" else load_scenarios([scenario_path(name)])
-            if scenario.plans and plan not in scenario.plans:
-                continue  # its obstacles are placed for other plans
-            for controller in args.controllers.split(","):
-                if controller in NMPCS and name not in args.nmpc_scenarios.split(","):
-                    continue
-                rows.append(
-                    run_row(robot, reference, args.max_steps, plan, controller, scenario, args.seed)
-                )
-                print(table(rows[-1:])[-1], file=sys.stderr, flush=True)  # progress
-    steps = f" · first {args.max_steps} steps" if args.max_steps else ""
-    print(f"# {time.strftime('%Y-%m-%d')} · {_machine()} · seed {args.seed}{steps}")
-    print("\n".join(table(rows)))
-    if args.json:
-        args.json.write_text(json.dumps(rows, indent=2))
+    config = definition(args)
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    outcome = run_sweep(config, DEFINITION.parent, args.output, args.jobs, args.scheduler)
+    ran = f"{outcome.ran} run, {outcome.skipped} from {args.output}"
+    print(
+        f"# {time.strftime('%Y-%m-%d')} · {outcome.workers} workers · {ran} · {time.perf_counter() - start:.0f} s"
+    )
+    ids = {case.case_id for case in expand(config, DEFINITION.parent)}  # the file may hold more
+    print_rows(groups([r for r in outcome.rows if r["case_id"] in ids]), args.json, HEADER, cells)
 
 
 if __name__ == "__main__":

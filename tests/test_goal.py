@@ -158,3 +158,13 @@ def simulate_cli(out, *args):
 
 def summary_of(run_file):
     return json.loads(runner.invoke(app, ["export", str(run_file), "--what", "summary"]).stdout)
+
+
+def test_max_steps_cuts_a_run_exactly_like_the_start_of_the_whole_one(robot, straight_reference):
+    ref = straight_reference
+    whole = simulate(robot, Plant(robot), ref, ltv_mpc(robot))
+    cut = simulate(robot, Plant(robot), ref, ltv_mpc(robot), goal=GoalConfig(max_steps=30))
+    assert len(cut.t) == 30
+    np.testing.assert_array_equal(cut.state, whole.state[:30])
+    np.testing.assert_array_equal(cut.command, whole.command[:30])
+    assert cut.events[-1]["reason"] == "cut after 30 steps"

@@ -187,7 +187,7 @@ def test_sweep_definition_file(tmp_path):
     assert result.exit_code == 3 and "seed" in result.stderr
 
 
-@pytest.mark.parametrize("name", ["shipped_plans", "realistic"])
+@pytest.mark.parametrize("name", ["shipped_plans", "realistic", "controllers"])
 def test_shipped_sweep_definitions_expand(name):
     from mmtrack.jobs.sweep import sweep_definition
 
@@ -197,6 +197,27 @@ def test_shipped_sweep_definitions_expand(name):
     cases = expand(definition, path.parent)
     assert cases and all(Path(c.plan).is_file() for c in cases)
     assert len({c.case_id for c in cases}) == len(cases)
+
+
+def test_grids_are_a_union_of_grids(tmp_path):
+    """``grids:`` replace the keys they give; a case in two grids runs once; a grid's bad
+    seeds are refused like the definition's."""
+    from mmtrack.config import from_dict
+    from mmtrack.sweep.cases import SweepConfig
+
+    base = {"plans": [PLAN], "seeds": [0, 2]}
+    grids = [
+        {"controllers": ["ltv_mpc", "classical"], "scenarios": ["nominal", "part_offset"]},
+        {"controllers": ["nmpc_gn"], "scenarios": ["nominal"], "seeds": [0, 1]},
+        {"controllers": ["ltv_mpc"], "scenarios": ["nominal"]},  # already in the first
+    ]
+    cases = expand(from_dict(SweepConfig, {**base, "grids": grids}), tmp_path)
+    assert len(cases) == 2 * 2 * 2 + 1
+    assert {(c.controller, c.scenario, c.seed) for c in cases if c.controller == "nmpc_gn"} == {
+        ("nmpc_gn", "nominal", 0)
+    }
+    with pytest.raises(ConfigError, match="seeds"):
+        from_dict(SweepConfig, {**base, "grids": [{"seeds": [3, 1]}]})
 
 
 def test_a_case_is_the_run_simulate_gives(tmp_path):

@@ -11,10 +11,10 @@ on its true state. A reference that ends in motion (cut short) gets no tail. The
 from __future__ import annotations
 
 import math
-from typing import Any, Self
+from typing import Annotated, Any, Self
 
 import numpy as np
-from pydantic import model_validator
+from pydantic import Field, model_validator
 
 from mmtrack.config import ConfigModel, NonNegative, Positive
 from mmtrack.model.robot import RobotModel
@@ -37,6 +37,9 @@ class GoalConfig(ConfigModel):
     dwell : time the robot must stay within every tolerance [s]
     stall_time : a robot still (every speed below 1e-3) this long [s] outside the
         tolerances ends the run: it will not get there (a steady-state offset)
+    max_steps : end every run after this many control periods (None: no cut); the
+        controller still sees the whole reference, so a cut run tracks exactly like the
+        start of the whole one (comparisons of slow controllers on the first periods)
     """
 
     max_tail: NonNegative = 10.0
@@ -47,6 +50,7 @@ class GoalConfig(ConfigModel):
     joint_speed_tolerance: Positive = 0.05
     dwell: Positive = 0.2
     stall_time: Positive = 1.0
+    max_steps: Annotated[int, Field(ge=1)] | None = None
 
     @model_validator(mode="after")
     def _check(self) -> Self:
@@ -112,11 +116,15 @@ class GoalMonitor:
         """Whether sample ``k`` is the run's last: from the reference's end on, once the
         robot has settled, has stalled outside the tolerances, a controlled stop has held it,
         or the tail's cap is reached."""
+        if self.cfg.max_steps is not None and k >= self.cfg.max_steps - 1:
+            return True
         done = self.settled or self.stalled or stopped
         return k >= self.end and (done or k >= self.end + self.tail_samples)
 
-    def outcome(self, t: float, stopped: bool) -> dict[str, Any]:
-        """The run's goal event at its last sample's time ``t`` [s]."""
+    def outcome(self, k: int, t: float, stopped: bool) -> dict[str, Any]:
+        """The run's goal event at its last sample ``k``, time ``t`` [s]."""
+        if k < self.end:  # cut by max_steps
+            return {"event": "goal_not_reached", "t": t, "reason": f"cut after {k + 1} steps"}
         if self.settled:
             return {"event": "goal_reached", "t": t}
         if stopped:

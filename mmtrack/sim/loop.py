@@ -206,7 +206,7 @@ def _closed_loop(
             break
     log.usage.record(k, x[None], plant.derivative(x, u_prev)[None], u_prev)  # last sample
     tracked = extended.rows(np.arange(k + 1))
-    goal_event = goal.outcome(float(tracked.t[-1]), stopped)
+    goal_event = goal.outcome(k, float(tracked.t[-1]), stopped)
     logger.debug(
         "simulated %d steps (%d past the reference's end) in %.2f s",
         k + 1,

@@ -25,6 +25,16 @@ NOMINAL = "nominal"  # the scenario name of "no scenario"
 MAX_CASES = 1_000_000
 
 
+class Grid(ConfigModel):
+    """One more grid of a sweep: its keys replace the definition's (``grids:``)."""
+
+    plans: Annotated[tuple[str, ...], Field(min_length=1)] | None = None
+    scenarios: Annotated[tuple[str, ...], Field(min_length=1)] | None = None
+    controllers: Annotated[tuple[str, ...], Field(min_length=1)] | None = None
+    settings: dict[str, tuple[Any, ...]] | None = None
+    seeds: tuple[int, int] | None = None
+
+
 class SweepConfig(ConfigModel):
     """A sweep definition (``mmtrack sweep SWEEP.yaml``).
 
@@ -36,6 +46,8 @@ class SweepConfig(ConfigModel):
     settings : ``key.path`` → the values to sweep (every combination is a setting)
     seeds : ``[start, stop)`` of the seeds of every group
     robot : the robot (a shipped name or a robot YAML)
+    grids : when given, the cases are the union of these grids, each the definition with
+        the keys the grid gives replaced (e.g. the slow NMPCs on the nominal case only)
     """
 
     plans: Annotated[tuple[str, ...], Field(min_length=1)]
@@ -44,16 +56,28 @@ class SweepConfig(ConfigModel):
     settings: dict[str, tuple[Any, ...]] = Field(default_factory=dict)
     seeds: tuple[int, int] = (0, 10)
     robot: str = "smb_ur5"
+    grids: tuple[Grid, ...] = ()
 
     @model_validator(mode="after")
     def _check(self) -> SweepConfig:
-        start, stop = self.seeds
-        if not 0 <= start < stop < 2**63:
-            raise ValueError("seeds must be [start, stop) with 0 <= start < stop < 2^63")
-        for key, values in self.settings.items():
-            if not values:
-                raise ValueError(f"settings.{key}: give at least one value")
+        for grid in self.subgrids():
+            start, stop = grid.seeds
+            if not 0 <= start < stop < 2**63:
+                raise ValueError("seeds must be [start, stop) with 0 <= start < stop < 2^63")
+            for key, values in grid.settings.items():
+                if not values:
+                    raise ValueError(f"settings.{key}: give at least one value")
         return self
+
+    def subgrids(self) -> list[SweepConfig]:
+        """The grids whose union is the sweep (itself when it has no ``grids``)."""
+        if not self.grids:
+            return [self]
+        base = self.model_dump(exclude={"grids"})
+        return [
+            self.model_construct(**{**base, **grid.model_dump(exclude_none=True)})
+            for grid in self.grids
+        ]
 
 
 @dataclass(frozen=True)
@@ -92,7 +116,18 @@ def _text(value: Any) -> str:
 
 
 def expand(config: SweepConfig, base: Path) -> list[Case]:
-    """Every case of ``config``; plan paths relative to ``base`` (the sweep file's folder)."""
+    """Every case of ``config`` (each once, grids in order); plan paths relative to
+    ``base`` (the sweep file's folder)."""
+    cases: dict[str, Case] = {}
+    for grid in config.subgrids():
+        for case in _expand_grid(grid, base):
+            cases.setdefault(case.case_id, case)
+        if len(cases) > MAX_CASES:
+            raise ConfigError(f"the sweep has more than {MAX_CASES} cases")
+    return list(cases.values())
+
+
+def _expand_grid(config: SweepConfig, base: Path) -> list[Case]:
     plans = []
     for name in config.plans:
         path = (Path(name) if Path(name).is_absolute() else base / name).absolute()
