@@ -3,6 +3,8 @@
 
 import json
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
@@ -182,6 +184,15 @@ def test_sweep_definition_file(tmp_path):
     result = runner.invoke(app, ["sweep", str(definition), "-o", str(out), "-q", "--jobs", "1"])
     assert result.exit_code == 0, result.output
     assert len(read_results(out)) == 1
+    # plain progress: the cases, not every case's stages (the workers write to the real
+    # stderr: a child process, not the runner)
+    out2 = tmp_path / "r2.parquet"
+    args = ["sweep", str(definition), "-o", str(out2), "--progress", "plain", "--jobs", "1"]
+    plain = subprocess.run(
+        [sys.executable, "-m", "mmtrack", *args], capture_output=True, text=True, timeout=300
+    )
+    assert plain.returncode == 0 and "cases 1/1" in plain.stderr, plain.stderr
+    assert "building the controller" not in plain.stderr
     definition.write_text(f"plans: [{PLAN}]\nseed: [0, 1]\n")  # unknown key
     result = runner.invoke(app, ["sweep", str(definition), "-o", str(out), "-q"])
     assert result.exit_code == 3 and "seed" in result.stderr

@@ -51,12 +51,13 @@ def _listening(handler: _Stages, verbose: bool) -> Iterator[None]:
 
 @contextlib.contextmanager
 def progress(
-    mode: str, verbose: bool = False, label: str = "simulating"
+    mode: str, verbose: bool = False, label: str = "simulating", stages: bool = True
 ) -> Iterator[Update | None]:
     """Progress on stderr: ``auto`` a bar labelled with the current stage on a terminal
     (nothing elsewhere), ``plain`` a line per stage and, while ``label`` runs, at its first
     step and every tenth (``simulating DONE/TOTAL (about T left)``), ``off`` nothing.
-    ``verbose`` prints every stage and detail as a line, whatever the mode."""
+    ``verbose`` prints every stage and detail as a line, whatever the mode. Without
+    ``stages`` (a sweep: its workers' stages are per case) only ``verbose`` shows them."""
     if mode not in PROGRESS_MODES:
         raise UsageError(f"--progress must be one of {', '.join(PROGRESS_MODES)}, got {mode!r}")
     start = time.monotonic()
@@ -69,23 +70,23 @@ def progress(
 
     quiet_line: Callable[[str], None] = line if verbose else lambda message: None
     if mode == "auto" and stderr.is_terminal:
-        with (
-            _bar(stamped if verbose else None) as (update, on_stage, on_detail),
-            _listening(_Stages(on_stage, on_detail), verbose),
-        ):
-            yield update
+        with _bar(stamped if verbose else None, "starting" if stages else label) as bar:
+            update, on_stage, on_detail = bar
+            with _listening(_Stages(on_stage if stages else on_detail, on_detail), verbose):
+                yield update
         return
     plain = mode == "plain"
-    on_stage = line if plain or verbose else quiet_line
+    on_stage = line if (plain and stages) or verbose else quiet_line
     with _listening(_Stages(on_stage, quiet_line), verbose):
         yield _plain_progress(start, label) if plain else None
 
 
 @contextlib.contextmanager
 def _bar(
-    stamped: Callable[[str], str] | None,
+    stamped: Callable[[str], str] | None, first: str
 ) -> Iterator[tuple[Update, Callable[[str], None], Callable[[str], None]]]:
-    """A bar labelled with the stage; ``stamped`` (verbose) also prints every message."""
+    """A bar labelled ``first``, then with each stage; ``stamped`` (verbose) also prints
+    every message."""
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -96,7 +97,7 @@ def _bar(
 
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn())
     with Progress(*columns, TimeRemainingColumn(), console=stderr, transient=True) as bar:
-        task = bar.add_task("starting", total=None)
+        task = bar.add_task(first, total=None)
 
         def update(done: int, total: int) -> None:
             if done % 10 == 0 or done == total:

@@ -89,7 +89,7 @@ def sweep(
         if fresh and output.exists():
             _drop(output)
         shown = "off" if quiet and progress == "auto" else progress
-        with progress_bar(shown, verbose and not quiet, label="cases") as update:
+        with progress_bar(shown, verbose and not quiet, label="cases", stages=False) as update:
             outcome = run_sweep(config, base, output, jobs, scheduler, update)
         summary = {
             "output": str(outcome.output),
