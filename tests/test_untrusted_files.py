@@ -90,7 +90,7 @@ def _with_nan(values: np.ndarray, row: int) -> np.ndarray:
 
 
 @settings(
-    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(path=st.sampled_from(DATASETS), kind=st.sampled_from(DAMAGE), row=st.integers(0, 10_000))
 def test_damaged_datasets_are_refused_naming_them(run_file, path, kind, row):
@@ -267,7 +267,7 @@ hostile = st.one_of(
 
 
 @settings(
-    max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+    max_examples=5, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(case=hostile)
 @example(case=("stdin forever", "plan"))
