@@ -324,3 +324,52 @@ def test_urdf_entities_are_not_resolved(tmp_path):
     )
     model = parse_urdf(tmp_path / "arm.urdf", text)
     assert "content" not in model.name
+
+
+def _shipped_robot_text() -> str:
+    from mmtrack.model.robot import robot_config_path
+
+    return robot_config_path("smb_ur5").read_text()
+
+
+@settings(
+    max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    content=st.text(alphabet=st.characters(blacklist_categories=("Cs",)), min_size=20, max_size=400)
+)
+def test_a_robot_urdf_pointing_at_another_file_never_echoes_it(tmp_path, content):
+    """Whatever the file a robot YAML's ``urdf:`` names holds, the message names the file
+    and never prints its content."""
+    with tempfile.TemporaryDirectory() as tmp:
+        other = Path(tmp) / "notes.txt"
+        other.write_text(content)
+        robot = Path(tmp) / "robot.yaml"
+        robot.write_text(_shipped_robot_text().replace("ur5.urdf", str(other)))
+        result = runner.invoke(app, ["plan", PLAN, "--robot", str(robot), "-q"])
+    assert result.exit_code == 3, result.output
+    assert "notes.txt" in result.stderr and "Traceback" not in result.output
+    for line in (line.strip() for line in content.splitlines()):
+        if len(line) >= 12:  # a run of the file's text long enough to mean "echoed"
+            assert line not in result.stderr
+
+
+@settings(
+    max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    option=st.sampled_from(["--controller", "--scenario", "--config", "--robot"]),
+    raw=st.binary(min_size=1, max_size=300)
+    | st.text(min_size=1, max_size=100).map(lambda t: t.encode("latin-1", "replace")),
+)
+def test_binary_or_latin1_config_files_are_input_errors(option, raw):
+    """A config, controller, scenario or robot file that is binary or not UTF-8: exit 3
+    (bad input) or 2, never a crash."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "given.yaml"
+        path.write_bytes(raw)
+        result = runner.invoke(
+            app, ["simulate", PLAN, option, str(path), "-q", "--set", "goal.max_steps=1"]
+        )
+    assert result.exit_code in (0, 2, 3), (option, raw, result.output)
+    assert "Traceback" not in result.output and "internal error" not in result.stderr
