@@ -60,8 +60,6 @@ METAVARS = {
     "seeds": "START:STOP",
     "scheduler": "ADDRESS",
     "initial_offset": "DX,DY,DTHETA",
-    "rows": "N",
-    "row_spacing": "M",
 }
 """What each option takes, by parameter name (choices show their values)."""
 TYPE_NAMES = {"str": "TEXT", "int": "INTEGER", "float": "FLOAT", "path": "PATH"}

@@ -76,7 +76,6 @@ class GoalMonitor:
         self.stall_samples = max(1, round(cfg.stall_time / reference.dt))
         self.still = 0  # samples in a row with the robot still
         self.base_goal = reference.base[-1]
-        self.q_goal = reference.q[-1]
         self.ee_goal = reference.ee[-1, :3]
         self.streak = 0
 
