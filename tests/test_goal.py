@@ -77,7 +77,7 @@ def test_signed_errors_match_the_magnitudes_and_the_frames(robot, straight_refer
     ref = straight_reference
     assert abs(ref.base[0, 2]) < 1e-12  # the plan starts heading along +x
     run = simulate(robot, Plant(robot), ref, ltv_mpc(robot), InitialOffset(0.03, -0.02, 0.05))
-    s, e = run.signed, run.errors
+    s, e = run.tracking, run.errors
     np.testing.assert_allclose(np.linalg.norm(s.ee_error_world, axis=1), e[:, 0], atol=1e-12)
     np.testing.assert_allclose(np.linalg.norm(s.ee_error_tool, axis=1), e[:, 0], atol=1e-12)
     np.testing.assert_allclose(

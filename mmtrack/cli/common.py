@@ -94,21 +94,11 @@ def open_missing_streams() -> None:
         sys.stdout = ClosedStream("stdout")
 
 
-def _flush_stdout() -> None:
-    """Flush stdout now, so a full disk or a closed reader is an exit 5 and not a Python
-    warning at exit (stdout then goes to the null device: nothing is flushed twice)."""
-    try:
-        sys.stdout.flush()
-    except OSError as exc:
-        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - lives until the process ends
-        raise IOFailure(f"stdout: write failed ({exc.strerror})") from exc
-
-
 def guarded(job: Callable[[], None]) -> None:
     """Run ``job``; turn our errors into a one-line message and their exit code."""
     try:
         job()
-        _flush_stdout()
+        sys.stdout.flush()  # now: a full disk or a gone reader is exit 5, not a warning at exit
     except Terminated:
         stderr.print("terminated")
         raise typer.Exit(143) from None
@@ -121,7 +111,7 @@ def guarded(job: Callable[[], None]) -> None:
         stderr.print("interrupted")
         raise typer.Exit(130) from None
     except OSError as exc:  # writing to stdout or stderr failed (full disk, closed pipe)
-        with contextlib.suppress(OSError):
+        with contextlib.suppress(OSError):  # what is left in stdout's buffer is not retried
             sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - lives until the process ends
         message = f"I/O failure ({exc.strerror or exc})"
         stderr.print(Text("error: ", style="bold red"), message, sep="")

@@ -20,7 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from mmtrack.errors import IOFailure
+from mmtrack.config import from_dict
+from mmtrack.errors import ConfigError, IOFailure
+from mmtrack.model.robot import Limits
 
 Dim = int | str  # a fixed size, or "K" (samples), "n" (joints), "x" (5 + 2n), "u" (2 + n)
 
@@ -176,26 +178,15 @@ def check_codes(label: str, gripper: np.ndarray, phase: np.ndarray, phases: int)
         raise IOFailure(f"{label}: reference/phase holds an index outside 0..{phases - 1}")
 
 
-def check_limits(label: str, limits: Any, n: int) -> None:
-    """The limits a run file records: every present value positive, the arm's ``n`` long."""
+def check_limits(label: str, limits: Any, joints: tuple[str, ...]) -> None:
+    """The limits a run file records: a valid :class:`~mmtrack.model.robot.Limits`, one
+    value per joint of ``joints`` (:meth:`~mmtrack.model.robot.Limits.check_arm`)."""
     if not isinstance(limits, dict) or not limits:
         raise IOFailure(f"{label}: the limits attribute is not a mapping of limits")
-    for name, value in limits.items():
-        if value is None:
-            continue
-        values = value if isinstance(value, list) else [value]
-        if isinstance(value, list) and len(values) != n:
-            raise IOFailure(
-                f"{label}: limits attribute: {name} has {len(values)} values for {n} joints"
-            )
-        if name.startswith("joint_position"):
-            ok = all(_is_number(v) for v in values)
-        else:
-            ok = all(_is_number(v) and v > 0 for v in values)
-        if not ok:
-            raise IOFailure(
-                f"{label}: limits attribute: {name} must be positive, got {value!r}"[:200]
-            )
+    try:
+        from_dict(Limits, limits, "limits").check_arm(joints)
+    except (ConfigError, ValueError) as exc:
+        raise IOFailure(f"{label}: limits attribute: {exc}") from None
 
 
 def _is_number(value: Any) -> bool:

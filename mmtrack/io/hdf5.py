@@ -48,8 +48,6 @@ from mmtrack.model.trajectory import PHASES, Plan, Reference
 
 SCHEMA = "mmtrack/2"
 READABLE = ("mmtrack/1", SCHEMA)  # mmtrack/1: run facts only in the summary (see _upgrade)
-RUN_DATASETS = tuple(schema.RUN)  # what every run file holds (both schemas)
-OPTIONAL_RUN_DATASETS = tuple(schema.RUN_OPTIONAL)  # since 0.3: limit usage, signed errors
 JSON_ATTRIBUTES = (
     "config",
     "limits",
@@ -323,14 +321,14 @@ def read_run(
             raise IOFailure(f"{label}: not a run file (kind {meta.get('kind')!r})")
         g = f["run"]
         try:
-            present = [n for n in OPTIONAL_RUN_DATASETS if n in g]
-            data = _group_arrays(label, g, [*RUN_DATASETS, *present], "run")
+            present = [n for n in schema.RUN_OPTIONAL if n in g]  # older files lack them
+            data = _group_arrays(label, g, [*schema.RUN, *present], "run")
             usage_names = json.loads(g["limit_usage"].attrs["names"]) if "limit_usage" in g else []
         except (KeyError, ValueError, OSError) as exc:
             raise IOFailure(f"{label}: incomplete or damaged run file ({exc})") from exc
     n = len(reference.joint_names)
     dims = {"K": len(reference.t), "n": n, "x": 5 + 2 * n, "u": 2 + n, "m": len(usage_names)}
     schema.check_arrays(label, "run", data, {**schema.RUN, **schema.RUN_OPTIONAL}, dims)
-    schema.check_limits(label, meta.get("limits"), n)
+    schema.check_limits(label, meta.get("limits"), reference.joint_names)
     schema.check_events(label, meta)
     return reference, data, meta

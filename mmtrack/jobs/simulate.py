@@ -131,7 +131,8 @@ class SimulateJob:
     scenario: Scenario = field(default_factory=Scenario)
     source: str = ""  # the plan behind the reference
     scene: dict[str, Any] = field(default_factory=dict)  # the plan's part and stations
-    controller_config: str = ""  # the --controller given (a shipped name or a YAML path)
+    controller_config: str = ""  # the --controller given (a YAML path or a shipped name;
+    # none: the default config, named as its controller)
 
     def file_metadata(self, command_line: str) -> dict[str, Any]:
         """Root metadata of the run file (the statistics go to ``summary/``)."""
@@ -184,7 +185,7 @@ def run_simulate(
     ``data`` holds the input's bytes when it came from stdin. A reference file is tracked
     with the robot it records; ``robot_given`` (the user named ``cfg.robot``) must then
     be that same robot. ``controller`` is the ``--controller`` given (recorded as the run's
-    controller config; default: the shipped ``ltv_mpc``).
+    controller config).
     """
     if not 0 <= seed < 2**63:
         raise UsageError(f"--seed must be an integer in [0, 2^63), got {seed}")
@@ -204,9 +205,8 @@ def run_simulate(
     scenario = load_scenarios([scenario_path(n) for n in scenarios]) if scenarios else Scenario()
     scenario = scenario.sampled(seed).placed(reference)  # also what the run file records
     run = track(robot, reference, cfg, scenario, seed, offset, progress)
-    label = controller or "ltv_mpc"
     return SimulateJob(
-        robot, reference, plan, run, digest, cfg, scenario, plan_source, scene, label
+        robot, reference, plan, run, digest, cfg, scenario, plan_source, scene, controller or ""
     )
 
 

@@ -85,6 +85,37 @@ class Limits(ConfigModel):
                 )
         return self.model_copy(update=scaled)
 
+    def check_arm(self, joints: tuple[str, ...]) -> None:
+        """Each per-joint limit given has one value per arm joint (``joints``), the rate
+        limits are positive and the position limits ordered; a ValueError says which not."""
+        n, jerk = len(joints), self.joint_jerk
+        if jerk is not None and (len(jerk) != n or min(jerk) <= 0):
+            raise ValueError(f"limits.joint_jerk: expected {n} positive values, got {list(jerk)}")
+        for name in ARM_LIMITS:
+            values = getattr(self, name)
+            if values is None:
+                continue
+            if len(values) != n:
+                raise ValueError(
+                    f"limits.{name}: expected {n} values (arm joints {', '.join(joints)}), "
+                    f"got {len(values)}"
+                )
+            if not name.startswith("joint_position") and min(values) <= 0:
+                raise ValueError(f"limits.{name}: values must be positive")
+        lower, upper = self.joint_position_lower, self.joint_position_upper
+        if lower is not None and upper is not None and any(a >= b for a, b in zip(lower, upper)):
+            raise ValueError("limits: joint_position_lower must be below joint_position_upper")
+
+
+ARM_LIMITS = (
+    "joint_velocity",
+    "joint_acceleration",
+    "joint_torque",
+    "joint_position_lower",
+    "joint_position_upper",
+)
+"""The per-joint limits of :class:`Limits` (one value per arm joint; the jerk is optional)."""
+
 
 class Poses(ConfigModel):
     """Named arm configurations [rad]."""
@@ -193,21 +224,10 @@ def _arrays(limits: Limits) -> dict[str, np.ndarray]:
 def _check(robot: RobotModel) -> None:
     """The robot file's limits, poses and collision frames against the model."""
     n = robot.n_arm
-    jerk = robot.limits.joint_jerk
-    if jerk is not None and (len(jerk) != n or min(jerk) <= 0):
-        raise ConfigError(f"limits.joint_jerk: expected {n} positive values, got {list(jerk)}")
-    for name in ("qd_max", "qdd_max", "tau_max", "q_lower", "q_upper"):
-        field_name = getattr(RobotModel, name).field_name
-        arr = getattr(robot, name)
-        if arr.shape != (n,):
-            raise ConfigError(
-                f"limits.{field_name}: expected {n} values (arm joints "
-                f"{', '.join(robot.joint_names)}), got {arr.size}"
-            )
-        if not field_name.startswith("joint_position") and (arr <= 0).any():
-            raise ConfigError(f"limits.{field_name}: values must be positive")
-    if (robot.q_lower >= robot.q_upper).any():
-        raise ConfigError("limits: joint_position_lower must be below joint_position_upper")
+    try:
+        robot.limits.check_arm(robot.joint_names)  # positions resolved from the URDF
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
     transport = robot.config.poses.transport
     if transport is not None and len(transport) != n:
         raise ConfigError(f"poses.transport: expected {n} values")

@@ -9,6 +9,7 @@ columns no cell is ever cut.
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -84,37 +85,18 @@ def render_table(rows: list[dict[str, Any]], width: int = 80) -> str:
     columns = [
         [f"#{k + 1}", *(cell_text(row[key]) for key, _, _ in FIGURES)] for k, row in enumerate(rows)
     ]
-    blocks: list[list[list[str]]] = []
-    block: list[list[str]] = []
+    widths = [max(len(text) for text in column) for column in columns]
+    blocks: list[list[int]] = [[]]  # the runs of each block, by index
     used = first
-    for column in columns:
-        size = 2 + max(len(text) for text in column)
-        if block and used + size > width:
-            blocks.append(block)
-            block, used = [], first
-        block.append(column)
-        used += size
-    blocks.append(block)
-    lines = [*_wrapped(legend, width), ""]
+    for k, size in enumerate(widths):
+        if blocks[-1] and used + 2 + size > width:
+            blocks.append([])
+            used = first
+        blocks[-1].append(k)
+        used += 2 + size
+    lines = [*(part for line in legend for part in textwrap.wrap(line, width, subsequent_indent="    ")), ""]
     for block in blocks:
-        sizes = [max(len(text) for text in column) for column in block]
         for i, label in enumerate(["run", *labels]):
-            cells = "".join(
-                "  " + column[i].rjust(size) for column, size in zip(block, sizes, strict=True)
-            )
-            lines.append(label.ljust(first) + cells)
+            lines.append(label.ljust(first) + "".join("  " + columns[k][i].rjust(widths[k]) for k in block))
         lines.append("")
     return "\n".join(lines)
-
-
-def _wrapped(lines: list[str], width: int) -> list[str]:
-    """``lines`` broken at spaces to ``width`` (continuations indented)."""
-    out = []
-    for line in lines:
-        while len(line) > width:
-            cut = line.rfind(" ", 0, width)
-            cut = cut if cut > 4 else width
-            out.append(line[:cut])
-            line = "    " + line[cut:].lstrip()
-        out.append(line)
-    return out

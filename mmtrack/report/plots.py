@@ -17,6 +17,7 @@ from mmtrack.model.trajectory import PHASES
 from mmtrack.report.rosbag import run_obstacles
 from mmtrack.report.run import RunData, station_box
 from mmtrack.report.statistics import limit_usage
+from mmtrack.sim.goal import REACHED
 
 PLOTS = (
     "top_view",
@@ -194,8 +195,9 @@ def _ee_error(plt, run: RunData):  # type: ignore[no-untyped-def]
     fig, ax = plt.subplots(figsize=(10, 4.5))
     _phases(ax, run)
     ax.plot(t, 1e3 * e[:, 0], color="tab:blue", label="EE position error")
-    goal = next((e for e in run.events if str(e["event"]).startswith("goal_")), None)
-    outcome = "" if goal is None else f" (goal {str(goal['event'])[5:].replace('_', ' ')})"
+    goal = run.goal_event
+    reached = goal is not None and goal["event"] == REACHED
+    outcome = "" if goal is None else f" (goal {'reached' if reached else 'not reached'})"
     title = f"End-effector tracking error{outcome}\n"
     ax.set(title=title, xlabel="time [s]", ylabel="position error [mm]")
     twin = ax.twinx()

@@ -15,6 +15,7 @@ from mmtrack.config import from_dict, to_dict
 from mmtrack.model.robot import Limits, RobotModel
 from mmtrack.model.state import StateLayout
 from mmtrack.model.trajectory import Reference
+from mmtrack.sim.goal import NOT_REACHED, REACHED
 from mmtrack.sim.loop import Run
 from mmtrack.sim.metrics import ERROR_NAMES, ERROR_UNITS, SIGNED_ERRORS
 
@@ -45,6 +46,12 @@ class RunData:
     @property
     def collisions(self) -> list[dict[str, Any]]:
         return list(self.meta.get("collisions", []))
+
+    @property
+    def goal_event(self) -> dict[str, Any] | None:
+        """``goal_reached`` or ``goal_not_reached`` (:mod:`mmtrack.sim.goal`); None in files
+        written before runs recorded it."""
+        return next((e for e in self.events if e["event"] in (REACHED, NOT_REACHED)), None)
 
 
 STATION_FOOTPRINT = (0.4, 0.4)  # m, a station's length and width when its file gives no size
@@ -78,7 +85,7 @@ def run_datasets(robot: RobotModel, run: Run) -> Datasets:
         "errors": (run.errors, list(ERROR_UNITS), list(ERROR_NAMES)),
         **{
             name: (values, list(SIGNED_ERRORS[name][1]), list(SIGNED_ERRORS[name][0]))
-            for name, values in run.signed.signed().items()
+            for name, values in run.tracking.signed().items()
         },
         "min_clearance": (run.min_clearance, "m", ["min_clearance"]),
         "true_part_error": (run.true_part_error, "m", ["true_part_error"]),

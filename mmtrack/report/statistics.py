@@ -27,6 +27,7 @@ from mmtrack.model.state import StateLayout
 from mmtrack.model.trajectory import PHASES, Reference
 from mmtrack.report.run import RunData, run_data
 from mmtrack.sim.loop import Run
+from mmtrack.sim.goal import REACHED
 
 STATISTICS_SCHEMA = "mmtrack-run-statistics/1"
 GRASP_TOLERANCE_MM = 5.0  # grasp success: the EE within this of the true part all through
@@ -221,10 +222,10 @@ def _scenario(run: RunData, grasp: np.ndarray) -> ScenarioOutcome:
 
 
 def _goal(run: RunData) -> GoalOutcome:
-    event = next((e for e in run.events if str(e["event"]).startswith("goal_")), None)
+    event = run.goal_event
     last, tail = run.data["errors"][-1], run.reference.phase == PHASES.index("tail")
     return GoalOutcome(
-        reached=None if event is None else event["event"] == "goal_reached",
+        reached=None if event is None else event["event"] == REACHED,
         reason="" if event is None else str(event.get("reason", "")),
         tail_s=float(run.reference.dt) * int(tail.sum()),
         final_ee_pos_mm=MM * float(last[0]),

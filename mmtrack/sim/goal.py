@@ -23,6 +23,7 @@ from mmtrack.model.trajectory import REST_RATES, Reference
 
 MAX_TAIL_S = 600.0  # a longer tail is a mistake (bounded work)
 AT_REST = 1e-9  # a reference whose final rates are all below this ends at rest
+REACHED, NOT_REACHED = "goal_reached", "goal_not_reached"  # the run's goal event
 STALL_SPEED = 1e-3  # base [m/s, rad/s] and joint [rad/s] speeds below this: the robot is still
 
 
@@ -123,9 +124,9 @@ class GoalMonitor:
     def outcome(self, k: int, t: float, stopped: bool) -> dict[str, Any]:
         """The run's goal event at its last sample ``k``, time ``t`` [s]."""
         if k < self.end:  # cut by max_steps
-            return {"event": "goal_not_reached", "t": t, "reason": f"cut after {k + 1} steps"}
+            return {"event": NOT_REACHED, "t": t, "reason": f"cut after {k + 1} steps"}
         if self.settled:
-            return {"event": "goal_reached", "t": t}
+            return {"event": REACHED, "t": t}
         if stopped:
             reason = "controlled stop"
         elif self.stalled:
@@ -134,4 +135,4 @@ class GoalMonitor:
             reason = "the reference ends in motion (no final pose to settle on)"
         else:
             reason = f"not settled within {self.cfg.max_tail:g} s past the reference's end"
-        return {"event": "goal_not_reached", "t": t, "reason": reason}
+        return {"event": NOT_REACHED, "t": t, "reason": reason}

@@ -48,8 +48,9 @@ class Run:
     t : (K,) [s]; state : (K, 5 + 2n) plant state at each control instant
     command : (K, 2 + n) applied (saturated) input; setpoint : (K, 5 + 2n) the
     controller's predicted next state (joint position/velocity set-points)
-    errors : (K, 5) see :data:`mmtrack.sim.metrics.ERROR_NAMES`; signed : their signed
-        components and the measured EE pose (:class:`mmtrack.sim.metrics.TrackingErrors`)
+    tracking : the tracking errors, magnitudes and signed components, and the measured EE
+        pose (:class:`mmtrack.sim.metrics.TrackingErrors`); errors : (K, 5) their
+        magnitudes, see :data:`mmtrack.sim.metrics.ERROR_NAMES`
     controller_seconds, solve_seconds : (K,) time per step [s]
     iterations : (K,); ok : (K,) bool; status : list of solver status strings
     limit_usage : (K, limits) peak usage of each limit within each control period, from the
@@ -60,7 +61,7 @@ class Run:
     state: np.ndarray
     command: np.ndarray
     setpoint: np.ndarray
-    errors: np.ndarray
+    tracking: TrackingErrors
     controller_seconds: np.ndarray
     solve_seconds: np.ndarray
     iterations: np.ndarray
@@ -69,7 +70,6 @@ class Run:
     controller: str
     wall_seconds: float
     reference: Reference  # what was tracked: the input's reference, and its tail if any
-    signed: TrackingErrors  # the measured EE pose and the signed errors
     min_clearance: np.ndarray  # (K,) [m], inf while no obstacle is present
     true_part_error: np.ndarray  # (K,) EE distance to the true part pose [m]
     events: list[dict[str, Any]] = field(default_factory=list)
@@ -78,6 +78,11 @@ class Run:
     seed: int = 0
     limit_usage: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     limit_usage_names: list[str] = field(default_factory=list)
+
+    @property
+    def errors(self) -> np.ndarray:
+        """(K, 5) the tracking errors' magnitudes (:data:`mmtrack.sim.metrics.ERROR_NAMES`)."""
+        return self.tracking.magnitudes
 
 
 logger = logging.getLogger(__name__)
@@ -192,8 +197,7 @@ def _closed_loop(
         seconds = time.perf_counter() - tic
         u = plant.saturate(runtime.delayed(out.u, U_ref[0]))
         log.record(k, u, out, seconds)
-        stopped = any(e["event"] == "controlled_stop" for e in runtime.events)
-        last = goal.finished(k, stopped)
+        last = goal.finished(k, runtime.stopped)
         if not last:
             x = log.advance(plant, k, x, u, reference.dt)
             _check_finite(robot, plant.layout.qd, x, float(extended.t[k + 1]), controller.name)
@@ -206,7 +210,7 @@ def _closed_loop(
             break
     log.usage.record(k, x[None], plant.derivative(x, u_prev)[None], u_prev)  # last sample
     tracked = extended.rows(np.arange(k + 1))
-    goal_event = goal.outcome(k, float(tracked.t[-1]), stopped)
+    goal_event = goal.outcome(k, float(tracked.t[-1]), runtime.stopped)
     logger.debug(
         "simulated %d steps (%d past the reference's end) in %.2f s",
         k + 1,
@@ -235,7 +239,7 @@ def _finish(
         log.state[:n],
         log.command[:n],
         log.setpoint[:n],
-        errors.magnitudes,
+        errors,
         log.controller_seconds[:n],
         log.solve_seconds[:n],
         log.iterations[:n],
@@ -244,7 +248,6 @@ def _finish(
         controller,
         time.perf_counter() - start,
         reference=tracked,
-        signed=errors,
         min_clearance=log.clearance[:n],
         true_part_error=runtime.true_part_error(errors.ee_pose[:, :3]),
         events=[*runtime.events, goal_event],

@@ -72,13 +72,13 @@ def tracking_errors(robot: RobotModel, reference: Reference, X: np.ndarray) -> T
         world[k] = m.translation - target.translation
         tool[k] = target.rotation.T @ world[k]
         rotation[k] = pin.log3(target.rotation.T @ m.rotation)
-        out[k, 0] = np.linalg.norm(m.translation - target.translation)
+        out[k, 0] = np.linalg.norm(world[k])
         out[k, 1] = np.linalg.norm(rotation[k])
-    out[:, 2] = np.linalg.norm(X[:, :2] - reference.base[:, :2], axis=1)
+    d = X[:, :2] - reference.base[:, :2]  # base position error in the world [m]
+    out[:, 2] = np.linalg.norm(d, axis=1)
     heading = np.angle(np.exp(1j * (X[:, 2] - reference.base[:, 2])))
     out[:, 3] = np.abs(heading)
     out[:, 4] = np.abs(X[:, L.q] - reference.q).max(axis=1)
     c, s = np.cos(reference.base[:, 2]), np.sin(reference.base[:, 2])
-    dx, dy = X[:, 0] - reference.base[:, 0], X[:, 1] - reference.base[:, 1]
-    track = np.column_stack((c * dx + s * dy, -s * dx + c * dy, heading))
+    track = np.column_stack((c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], heading))
     return TrackingErrors(out, pose, world, tool, rotation, track)

@@ -88,6 +88,11 @@ class ScenarioRuntime:
             )
         )
 
+    @property
+    def stopped(self) -> bool:
+        """Whether the controlled stop has been recorded (an event, from the next step on)."""
+        return "stop" in self._fired
+
     def _once(self, key: str, t: float, due: float) -> bool:
         if key in self._fired or t + 1e-9 < due:
             return False
