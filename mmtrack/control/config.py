@@ -102,7 +102,7 @@ class MPCConfig(ConfigModel):
         return self
 
 
-NLP_SOLVERS = ("ipopt", "sqpmethod")
+NLP_SOLVERS = ("ipopt", "sqpmethod", "fatrop", "rti")
 
 
 class NMPCConfig(ConfigModel):
@@ -110,13 +110,16 @@ class NMPCConfig(ConfigModel):
 
     Attributes
     ----------
-    solver : ``ipopt`` (interior point) or ``sqpmethod`` (SQP with a QP solver)
+    solver : ``ipopt`` (interior point), ``sqpmethod`` (SQP with a QP solver), ``fatrop``
+        (interior point exploiting the stage structure) — each converged every step — or
+        ``rti`` (real-time iteration: one Gauss–Newton SQP step a step, its QP solved by
+        HPIPM; :mod:`mmtrack.control.solvers.rti`)
     hessian : ``exact`` (Lagrangian Hessian, second derivatives of the dynamics) or
         ``gauss_newton`` (the cost's Hessian only: exact for the quadratic cost, drops the
         dynamics' curvature; cheap and positive semi-definite)
     qp_solver : QP solver of ``sqpmethod`` (a CasADi conic plugin: daqp, qrqp, osqp, …)
-    max_iterations : NLP iterations per control step
-    tolerance : NLP convergence tolerance
+    max_iterations : NLP iterations per control step (``rti``: QP iterations)
+    tolerance : NLP convergence tolerance (``rti``: the QP's)
     """
 
     solver: str = "ipopt"
@@ -131,6 +134,8 @@ class NMPCConfig(ConfigModel):
             raise ValueError(f"nmpc.solver must be one of {', '.join(NLP_SOLVERS)}")
         if self.hessian not in ("exact", "gauss_newton"):
             raise ValueError("nmpc.hessian must be 'exact' or 'gauss_newton'")
+        if self.solver == "rti" and self.hessian != "gauss_newton":
+            raise ValueError("nmpc.solver 'rti' takes nmpc.hessian: gauss_newton")
         if not 1 <= self.max_iterations <= 10_000 or self.tolerance <= 0:
             raise ValueError("nmpc.max_iterations must be in 1..10000 and nmpc.tolerance > 0")
         return self

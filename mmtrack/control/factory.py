@@ -10,7 +10,9 @@ from mmtrack.control.layers.localization import Localized, PoseFilter
 from mmtrack.control.layers.payload import PayloadLayer
 from mmtrack.control.mpc import MPCController
 from mmtrack.control.solvers.ltv_qp import LTVQPSolver
+from mmtrack.control.solvers.base import Solver
 from mmtrack.control.solvers.nmpc import NMPCSolver
+from mmtrack.control.solvers.rti import RTISolver
 from mmtrack.model.robot import RobotModel
 from mmtrack.sim.controller import Controller
 from mmtrack.sim.plant import Plant, PlantConfig
@@ -46,7 +48,13 @@ def nmpc(
     payload = PayloadLayer(
         model, robot, estimate=False, release_on_open=False, tolerance=config.payload_tolerance
     )
-    return MPCController(robot, config, model, NMPCSolver(model, config, options), payload, None)
+    options = options or NMPCConfig()
+    solver: Solver = (
+        RTISolver(model, config, options)
+        if options.solver == "rti"
+        else NMPCSolver(model, config, options)
+    )
+    return MPCController(robot, config, model, solver, payload, None)
 
 
 def make_controller(
