@@ -115,7 +115,7 @@ class HPIPMSolver:
             "inf": INFINITY,
             "error_on_fail": False,
             "hpipm": {
-                "mode": "balance",
+                "mode": "speed",
                 "iter_max": max_iterations,
                 "res_g_max": tolerance,
                 "res_b_max": tolerance,

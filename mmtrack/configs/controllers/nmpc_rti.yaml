@@ -9,5 +9,6 @@ nmpc:
   max_iterations: 50         # HPIPM iterations per QP
   tolerance: 1.0e-6          # HPIPM residuals
 mpc:
+  horizon: 20                # 0.4 s: within 10 ms a step on 2 cores (benchmarks/RESULTS.md)
   basis: identity            # one free input per stage (no input parametrization)
   clearance_rows_per_stage: 4  # the closest obstacle rows per stage (as nmpc.yaml)

@@ -14,8 +14,8 @@ where available) and the cost's exact Hessian (it is quadratic: Gauss–Newton d
 the dynamics' curvature). The QP keeps the stage structure so that HPIPM's Riccati
 recursion solves it (:mod:`mmtrack.control.ocp_qp`): the previous input deviation is
 lifted into the state, ``z_i = (δx_i, δu_{i−1})``, so that the input-rate cost is a stage
-cost, and each stage has its own three slacks (state bounds, clearance, tool speed) as
-inputs, ``v_i = (δu_i, ε_i)``; the rows bounding ``x_{i+1}`` are written on ``(z_i, v_i)``
+cost, and each stage has its own slacks (one for the state bounds, one for the clearance
+rows, one for the tool-speed row, where there are such rows) as inputs, ``v_i = (δu_i, ε_i)``; the rows bounding ``x_{i+1}`` are written on ``(z_i, v_i)``
 through the stage's dynamics. As in the LTV-MPC, only the states whose reference (or
 guess) uses enough of their range are bounded (``mpc.constraint_screen``), and the
 clearance and tool-speed rows are there only while they exist; the solver is built once
@@ -35,7 +35,6 @@ from mmtrack.control.solvers.nmpc import clearance_parameters
 from mmtrack.model.state import state_difference
 from mmtrack.sim.plant import Plant
 
-SLACKS = 3  # per stage: state bounds, clearance rows, tool-speed row
 
 
 class RTISolver:
@@ -55,7 +54,7 @@ class RTISolver:
         self.model, self.config = model, config
         self.nmpc = nmpc or NMPCConfig(solver="rti", hessian="gauss_newton")
         self.name = "nmpc_rti"
-        self._solvers: dict[int, HPIPMSolver] = {}
+        self._solvers: dict[tuple[int, int], HPIPMSolver] = {}
 
     def reset(self, problem: TrackingProblem) -> None:
         L, N = self.model.layout, problem.horizon
@@ -69,12 +68,14 @@ class RTISolver:
     def follow(self, du: np.ndarray) -> None:
         self._dU[0] += du
 
-    def _solver(self, ng: int, N: int) -> HPIPMSolver:
-        if ng not in self._solvers:
+    def _solver(self, rows: _StageRows, N: int) -> HPIPMSolver:
+        """HPIPM for the QPs with ``rows`` (built once per row and slack count)."""
+        key = rows.count, rows.slacks
+        if key not in self._solvers:
             L = self.model.layout
-            dims = OCPDims(N, L.nx + L.nu, L.nu + SLACKS, ng)
-            self._solvers[ng] = HPIPMSolver(dims, self.nmpc.tolerance, self.nmpc.max_iterations)
-        return self._solvers[ng]
+            dims = OCPDims(N, L.nx + L.nu, L.nu + rows.slacks, rows.count)
+            self._solvers[key] = HPIPMSolver(dims, self.nmpc.tolerance, self.nmpc.max_iterations)
+        return self._solvers[key]
 
     def _linearize(
         self, problem: TrackingProblem, k: int, dX: np.ndarray, dU: np.ndarray, d: np.ndarray
@@ -115,7 +116,7 @@ class RTISolver:
         rows = _StageRows(problem, k, dX_guess[1:], self.config.clearance_rows_per_stage)
         du_prev = u_prev - problem.U[max(k - 1, 0)]
         qp = _lifted_qp(problem, k, (A, B, c), rows, np.concatenate((dx0, du_prev)))
-        result = self._solver(rows.count, N).solve(qp)
+        result = self._solver(rows, N).solve(qp)
         if result.ok:
             dX, dU = result.x[:, : L.nx], result.u[:, : L.nu]
         else:  # keep the shifted previous plan (counted as a failure)
@@ -164,13 +165,15 @@ class _StageRows:
             Tc[tool_stage, 0], Tl[tool_stage, 0] = tool_coeff, tool_lower
             blocks.append((Tc, Tl, np.full_like(Tl, np.inf), 2, 1.0))
         self.count = sum(block[0].shape[1] for block in blocks)
-        self.G, self.E = np.zeros((N, self.count, nx)), np.zeros((self.count, SLACKS))
+        kinds = sorted({block[3] for block in blocks})
+        self.slacks = len(kinds)  # one per kind of row present
+        self.G, self.E = np.zeros((N, self.count, nx)), np.zeros((self.count, self.slacks))
         self.lower, self.upper = np.zeros((N, self.count)), np.zeros((N, self.count))
         start = 0
         for G, lo, hi, slack, sign in blocks:
             block = slice(start, start + G.shape[1])
             self.G[:, block], self.lower[:, block], self.upper[:, block] = G, lo, hi
-            self.E[block, slack] = sign
+            self.E[block, kinds.index(slack)] = sign
             start = block.stop
 
 
@@ -184,7 +187,8 @@ def _lifted_qp(
     """The stage-wise QP in ``z_i = (δx_i, δu_{i−1})``, ``v_i = (δu_i, ε_i)``."""
     A, B, c = model
     N, nx, nu = problem.horizon, problem.layout.nx, problem.layout.nu
-    nz, nv, cfg = nx + nu, nu + SLACKS, problem.config
+    slacks = rows.slacks
+    nz, nv, cfg = nx + nu, nu + slacks, problem.config
     w, R, R_rate = problem.w, problem.R, problem.R_rate
     Abar, Bbar = np.zeros((N, nz, nz)), np.zeros((N, nz, nv))
     Abar[:, :nx, :nx], Bbar[:, :nx, :nu], Bbar[:, nx:, :nu] = A, B, np.eye(nu)
@@ -199,7 +203,7 @@ def _lifted_qp(
     S[:, :nu, nx:] = -2.0 * w[:, None, None] * R_rate
     Rv = np.zeros((N, nv, nv))
     Rv[:, :nu, :nu] = 2.0 * w[:, None, None] * (R + R_rate)
-    Rv[:, nu:, nu:] = 2.0 * cfg.slack_weight * np.eye(SLACKS)
+    Rv[:, nu:, nu:] = 2.0 * cfg.slack_weight * np.eye(slacks)
     q = np.zeros((N + 1, nz))
     target = problem.target_window(k)
     if target is not None:
@@ -217,8 +221,8 @@ def _lifted_qp(
     x_lb, x_ub = np.full((N + 1, nz), -np.inf), np.full((N + 1, nz), np.inf)
     x_lb[0] = x_ub[0] = z0
     U = problem.U[k : k + N]
-    u_lb = np.concatenate((-problem.u_max - U, np.zeros((N, SLACKS))), axis=1)
-    u_ub = np.concatenate((problem.u_max - U, np.full((N, SLACKS), np.inf)), axis=1)
+    u_lb = np.concatenate((-problem.u_max - U, np.zeros((N, slacks))), axis=1)
+    u_ub = np.concatenate((problem.u_max - U, np.full((N, slacks), np.inf)), axis=1)
     return OCPQP(
         Abar, Bbar, bbar, Q, S, Rv, q, r, C, D,
         rows.lower - shift, rows.upper - shift, x_lb, x_ub, u_lb, u_ub,
