@@ -9,8 +9,8 @@ from mmtrack.control.layers.governor import SpeedGovernor
 from mmtrack.control.layers.localization import Localized, PoseFilter
 from mmtrack.control.layers.payload import PayloadLayer
 from mmtrack.control.mpc import MPCController
-from mmtrack.control.solvers.ltv_qp import LTVQPSolver
 from mmtrack.control.solvers.base import Solver
+from mmtrack.control.solvers.ltv_qp import LTVQPSolver
 from mmtrack.control.solvers.nmpc import NMPCSolver
 from mmtrack.control.solvers.rti import RTISolver
 from mmtrack.model.robot import RobotModel

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -107,7 +108,7 @@ class HPIPMSolver:
         gap = np.arange(dims.N)[:, None] * (dims.nx + dims.ng)
         self._gap_rows = (gap + np.arange(dims.nx)).ravel()
         self._stage_rows = (gap + dims.nx + np.arange(dims.ng)).ravel()
-        options = {
+        options: dict[str, Any] = {
             "N": dims.N,
             "nx": [dims.nx] * (dims.N + 1),
             "nu": [dims.nu] * dims.N + [0],
@@ -266,7 +267,9 @@ class _Buffers:
         n, m = A.size2(), A.size1()
         sizes = (H.nnz(), A.nnz(), n, n, n, m, m)
         self.inputs = {name: np.zeros(size) for name, size in zip(self.NAMES, sizes, strict=True)}
-        symbols = {name: ca.MX.sym(name, size) for name, size in zip(self.NAMES, sizes, strict=True)}
+        symbols = {
+            name: ca.MX.sym(name, size) for name, size in zip(self.NAMES, sizes, strict=True)
+        }
         given = symbols | {"h": ca.MX(H, symbols["h"]), "a": ca.MX(A, symbols["a"])}
         # every input and output given: the plugin reads and writes them unchecked
         zeros = {"x0": ca.MX.zeros(n), "lam_x0": ca.MX.zeros(n), "lam_a0": ca.MX.zeros(m)}
@@ -277,9 +280,9 @@ class _Buffers:
         self.x = np.zeros(n)
         self._unused = (np.zeros(1), np.zeros(m), np.zeros(n))
         for i, values in enumerate(self.inputs.values()):
-            self._buffer.set_arg(i, memoryview(values))
+            self._buffer.set_arg(i, memoryview(values))  # type: ignore[call-arg, arg-type]
         for i, values in enumerate((self.x, *self._unused)):
-            self._buffer.set_res(i, memoryview(values))
+            self._buffer.set_res(i, memoryview(values))  # type: ignore[call-arg, arg-type]
 
     def evaluate(self) -> np.ndarray:
         """Solve with the values in :attr:`inputs`: the primal solution."""

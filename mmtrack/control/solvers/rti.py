@@ -28,13 +28,12 @@ import numpy as np
 
 from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.linearize import rk4_step_jacobians
-from mmtrack.control.ocp_qp import HPIPMSolver, OCPDims, OCPQP
+from mmtrack.control.ocp_qp import OCPQP, HPIPMSolver, OCPDims
 from mmtrack.control.problem import TrackingProblem
 from mmtrack.control.solvers.base import FirstStage, Solution
 from mmtrack.control.solvers.nmpc import clearance_parameters
 from mmtrack.model.state import state_difference
 from mmtrack.sim.plant import Plant
-
 
 
 class RTISolver:
@@ -67,6 +66,13 @@ class RTISolver:
 
     def follow(self, du: np.ndarray) -> None:
         self._dU[0] += du
+
+    def start_from(self, dX: np.ndarray, dU: np.ndarray) -> None:
+        """Linearize the next solve about this plan, ``(N + 1, nx)`` state and ``(N, nu)``
+        input deviations from the reference at the next solve's sample (not shifted)."""
+        self._dX, self._dU = np.vstack((dX[:1], dX[:-1])), np.vstack((dU[:1], dU[:-1]))
+        self._dX[-1], self._dU[-1] = dX[-1], dU[-1]
+        self._started = True
 
     def _solver(self, rows: _StageRows, N: int) -> HPIPMSolver:
         """HPIPM for the QPs with ``rows`` (built once per row and slack count)."""
