@@ -10,6 +10,7 @@ from mmtrack.control.layers.localization import Localized, PoseFilter
 from mmtrack.control.layers.payload import PayloadLayer
 from mmtrack.control.mpc import MPCController
 from mmtrack.control.solvers.base import Solver
+from mmtrack.control.solvers.fatrop import FatropSolver
 from mmtrack.control.solvers.ltv_qp import LTVQPSolver
 from mmtrack.control.solvers.nmpc import NMPCSolver
 from mmtrack.control.solvers.rti import RTISolver
@@ -20,12 +21,9 @@ from mmtrack.sim.plant import Plant, PlantConfig
 CONTROLLERS = ("ltv_mpc", "nmpc", "classical")
 
 
-def ltv_mpc(robot: RobotModel, config: MPCConfig | None = None) -> MPCController:
-    """The parametrized LTV-MPC: condensed QP, disturbance observer, payload estimate,
-    speed governor (if configured) and controlled stop."""
-    config = config or MPCConfig()
-    model = Plant(robot, PlantConfig(saturate=False))
-    payload = PayloadLayer(
+def _payload_layer(model: Plant, robot: RobotModel, config: MPCConfig) -> PayloadLayer:
+    """The payload estimate of a solver that takes the model's changes at every step."""
+    return PayloadLayer(
         model,
         robot,
         config.estimate_payload,
@@ -33,28 +31,47 @@ def ltv_mpc(robot: RobotModel, config: MPCConfig | None = None) -> MPCController
         tolerance=config.payload_tolerance,
         radius=config.payload_radius,
     )
+
+
+def ltv_mpc(robot: RobotModel, config: MPCConfig | None = None) -> MPCController:
+    """The parametrized LTV-MPC: condensed QP, disturbance observer, payload estimate,
+    speed governor (if configured) and controlled stop."""
+    config = config or MPCConfig()
+    model = Plant(robot, PlantConfig(saturate=False))
     governor = SpeedGovernor(model, robot) if config.speed_governor else None
-    return MPCController(robot, config, model, LTVQPSolver(model, config), payload, governor)
+    solver = LTVQPSolver(model, config)
+    return MPCController(
+        robot, config, model, solver, _payload_layer(model, robot, config), governor
+    )
 
 
 def nmpc(
     robot: RobotModel, config: MPCConfig | None = None, options: NMPCConfig | None = None
 ) -> MPCController:
-    """The multiple-shooting NMPC on the same problem (one free input per stage). Its NLP is
-    built for one payload (a known one, told through ``set_payload``): no online estimate,
-    which would change only the model around the NLP, and no governor."""
+    """The multiple-shooting NMPC on the same problem (one free input per stage).
+
+    Converged (IPOPT, ``sqpmethod``, FATROP): its NLP is built for one payload (a known one,
+    told through ``set_payload``), so no online estimate — it would change only the model
+    around the NLP — and no governor. The real-time iteration linearizes the current model
+    every step: it has the LTV-MPC's layers (payload estimate, speed governor)."""
     config = (config or MPCConfig()).model_copy(update={"basis": "identity"})
     model = Plant(robot, PlantConfig(saturate=False))
+    options = options or NMPCConfig()
+    if options.solver == "rti":
+        governor = SpeedGovernor(model, robot) if config.speed_governor else None
+        rti = RTISolver(model, config, options)
+        return MPCController(
+            robot, config, model, rti, _payload_layer(model, robot, config), governor
+        )
     payload = PayloadLayer(
         model, robot, estimate=False, release_on_open=False, tolerance=config.payload_tolerance
     )
-    options = options or NMPCConfig()
-    solver: Solver = (
-        RTISolver(model, config, options)
-        if options.solver == "rti"
+    converged: Solver = (
+        FatropSolver(model, config, options)
+        if options.solver == "fatrop"
         else NMPCSolver(model, config, options)
     )
-    return MPCController(robot, config, model, solver, payload, None)
+    return MPCController(robot, config, model, converged, payload, None)
 
 
 def make_controller(

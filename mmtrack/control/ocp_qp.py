@@ -14,6 +14,7 @@ fills its values. Failures come back as ``ok = False``, never raised.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -108,30 +109,37 @@ class HPIPMSolver:
         gap = np.arange(dims.N)[:, None] * (dims.nx + dims.ng)
         self._gap_rows = (gap + np.arange(dims.nx)).ravel()
         self._stage_rows = (gap + dims.nx + np.arange(dims.ng)).ravel()
+        self._max_iterations = max_iterations
+        self._fast = self._conic("speed", max_iterations)
+        self._robust: _Buffers | None = None  # built on the first failure
+
+    def _conic(self, mode: str, iterations: int) -> _Buffers:
+        """HPIPM in ``mode`` (``speed``: fewer checks per iteration; ``robust``: more care
+        near the boundary) with at most ``iterations`` iterations."""
+        d, tolerance = self.dims, self.tolerance
         options: dict[str, Any] = {
-            "N": dims.N,
-            "nx": [dims.nx] * (dims.N + 1),
-            "nu": [dims.nu] * dims.N + [0],
-            "ng": [dims.ng] * dims.N + [0],
+            "N": d.N,
+            "nx": [d.nx] * (d.N + 1),
+            "nu": [d.nu] * d.N + [0],
+            "ng": [d.ng] * d.N + [0],
             "inf": INFINITY,
             "error_on_fail": False,
             "hpipm": {
-                "mode": "speed",
-                "iter_max": max_iterations,
+                "mode": mode,
+                "iter_max": iterations,
                 "res_g_max": tolerance,
                 "res_b_max": tolerance,
                 "res_d_max": tolerance,
                 "res_m_max": tolerance,
             },
         }
+        patterns = {"h": self._H_sparsity, "a": self._A_sparsity}
         try:
             with quiet_stdout():
-                self._conic = ca.conic(
-                    "ocp_qp", "hpipm", {"h": self._H_sparsity, "a": self._A_sparsity}, options
-                )
+                conic = ca.conic(f"ocp_qp_{mode}", "hpipm", patterns, options)
         except RuntimeError as exc:
             raise SolverError(f"cannot build the HPIPM solver: {exc}") from exc
-        self._buffers = _Buffers(self._conic, self._H_sparsity, self._A_sparsity)
+        return _Buffers(conic, self._H_sparsity, self._A_sparsity)
 
     def solve(self, qp: OCPQP) -> OCPResult:
         """Solve ``qp`` (no warm start: HPIPM's interior point starts from its own point)."""
@@ -165,21 +173,32 @@ class HPIPMSolver:
         lba, uba = np.empty(d.rows), np.empty(d.rows)
         lba[self._gap_rows] = uba[self._gap_rows] = -qp.b.ravel()  # A x + B u − x⁺ = −b
         lba[self._stage_rows], uba[self._stage_rows] = qp.lg.ravel(), qp.ug.ravel()
-        values = self._buffers.inputs
+        values = self._fast.inputs
         values["h"][:] = H_values[self._H_order]
         values["a"][:] = A_values[self._A_order]
         values["g"][:] = g
         for name, bound in (("lbx", lbx), ("ubx", ubx), ("lba", lba), ("uba", uba)):
             np.clip(bound, -INFINITY, INFINITY, out=values[name])
         tic = time.perf_counter()
+        result = self._attempt(qp, self._fast, "solved")
+        if not result.ok:  # once more, carefully
+            if self._robust is None:
+                self._robust = self._conic("robust", 4 * self._max_iterations)
+            for name, array in self._robust.inputs.items():
+                array[:] = values[name]
+            result = self._attempt(qp, self._robust, "solved in robust mode")
+        return dataclasses.replace(result, seconds=time.perf_counter() - tic)
+
+    def _attempt(self, qp: OCPQP, conic: _Buffers, solved: str) -> OCPResult:
+        """One solve by ``conic`` of the values in its inputs, checked on ``qp``."""
+        d = self.dims
         with quiet_stdout():
-            w = self._buffers.evaluate()
-        seconds = time.perf_counter() - tic
-        x, u = w[self._x_index].reshape(N + 1, d.nx), w[self._u_index].reshape(N, d.nu)
-        residual = _primal_residual(qp, x, u)
-        ok = bool(np.isfinite(w).all()) and residual <= self.tolerance * 100.0
-        status = "solved" if ok else f"primal residual {residual:.2g}"
-        return OCPResult(x, u, ok, status, 1, seconds)
+            w = conic.evaluate()
+        x, u = w[self._x_index].reshape(d.N + 1, d.nx), w[self._u_index].reshape(d.N, d.nu)
+        residual = _primal_residual(qp, x, u) if np.isfinite(w).all() else np.inf
+        ok = residual <= self.tolerance * 100.0
+        status = solved if ok else f"primal residual {residual:.2g}"
+        return OCPResult(x, u, ok, status, 1, 0.0)
 
 
 def _primal_residual(qp: OCPQP, x: np.ndarray, u: np.ndarray) -> float:

@@ -22,6 +22,22 @@ from mmtrack.sim.plant import Plant, rk4
 SLACKS = 3  # state bounds, clearance rows, tool-speed row
 
 
+def discrete_model(model: Plant, dt: float) -> ca.Function:
+    """``F(x, u)``: one RK4 step of one control period of ``model`` (the LTV-MPC's
+    discretization) in CasADi SX."""
+    L = model.layout
+    arm = CasadiArmDynamics(model.robot, model.pinocchio_model)
+    x, u = ca.SX.sym("x", L.nx), ca.SX.sym("u", L.nu)
+
+    def f(x: ca.SX) -> ca.SX:
+        theta, v, omega = x[2], x[3], x[4]
+        q, qd = x[L.q], x[L.qd]
+        qdd = arm.forward(q, qd, ca.vertcat(v, omega, u[0], u[1]), u[L.tau])
+        return ca.vertcat(v * ca.cos(theta), v * ca.sin(theta), omega, u[0], u[1], qd, qdd)
+
+    return ca.Function("F", [x, u], [rk4(f, x, dt)])
+
+
 class TrackingNLP:
     """The NLP of the tracking problem on ``model`` (its payload included), and the CasADi
     solver ``options`` name; ``solver``, ``lbw``, ``ubw``, ``lbg``, ``ubg`` once built."""
@@ -30,20 +46,6 @@ class TrackingNLP:
         self.model, self.config, self.nmpc = model, config, options
         self.solver: ca.Function | None = None
         self._built_for: tuple[float, tuple[float, float]] | None = None  # dt, payload
-
-    def _discrete_model(self, dt: float) -> ca.Function:
-        """``F(x, u)``: one RK4 step of one control period (the LTV-MPC's discretization)."""
-        L = self.model.layout
-        arm = CasadiArmDynamics(self.model.robot, self.model.pinocchio_model)
-        x, u = ca.SX.sym("x", L.nx), ca.SX.sym("u", L.nu)
-
-        def f(x: ca.SX) -> ca.SX:
-            theta, v, omega = x[2], x[3], x[4]
-            q, qd = x[L.q], x[L.qd]
-            qdd = arm.forward(q, qd, ca.vertcat(v, omega, u[0], u[1]), u[L.tau])
-            return ca.vertcat(v * ca.cos(theta), v * ca.sin(theta), omega, u[0], u[1], qd, qdd)
-
-        return ca.Function("F", [x, u], [rk4(f, x, dt)])
 
     def build(self, problem: TrackingProblem) -> None:
         """Formulate the NLP once per (period, payload); parameters carry the tables."""
@@ -55,7 +57,7 @@ class TrackingNLP:
         X1 = ca.SX.sym("X", L.nx, N)  # X_1 … X_N; X_0 is the measured state (a parameter)
         U = ca.SX.sym("U", L.nu, N)
         eps = ca.SX.sym("eps", SLACKS)  # slacks: state bounds, clearance, tool speed
-        p = _Parameters(L.nx, L.nu, N, rows)
+        p = NLPParameters(L.nx, L.nu, N, rows)
         J, g = self._objective_and_constraints(problem, X1, U, eps, p)
         w = ca.vertcat(ca.vec(X1), ca.vec(U), eps)
         nlp = {"x": w, "p": p.vector, "f": J, "g": ca.vertcat(*g)}
@@ -72,12 +74,12 @@ class TrackingNLP:
         self._built_for = key
 
     def _objective_and_constraints(
-        self, problem: TrackingProblem, X1: ca.SX, U: ca.SX, eps: ca.SX, p: _Parameters
+        self, problem: TrackingProblem, X1: ca.SX, U: ca.SX, eps: ca.SX, p: NLPParameters
     ) -> tuple[ca.SX, list[ca.SX]]:
         """The stage costs and the shooting, state-bound, clearance and tool-speed
         constraints (their bounds in ``lbg``, ``ubg``)."""
         cfg, nx, N, rows = self.config, self.model.layout.nx, problem.horizon, p.rows
-        F = self._discrete_model(problem.dt)
+        F = discrete_model(self.model, problem.dt)
         R, R_rate, b = ca.DM(problem.R), ca.DM(problem.R_rate), problem.bounded
         J = ca.SX(0)
         X = ca.horzcat(p.x0, X1)
@@ -164,7 +166,7 @@ class TrackingNLP:
         }
 
 
-class _Parameters:
+class NLPParameters:
     """The NLP's parameters: measured state, reference window, tables, disturbance, rows."""
 
     def __init__(self, nx: int, nu: int, N: int, rows: int) -> None:

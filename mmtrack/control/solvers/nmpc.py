@@ -80,16 +80,7 @@ class NMPCSolver:
 
     # -- the step ----------------------------------------------------------
     def _guess(self, problem: TrackingProblem, k: int, x0: np.ndarray) -> tuple[np.ndarray, ...]:
-        """The previous solution one stage on (the reference on the first step), from ``x0``."""
-        N = problem.horizon
-        X_prev, U_prev = self._solution
-        if not self._started:
-            X_guess, U_guess = problem.X[k : k + N + 1].copy(), problem.U[k : k + N].copy()
-        else:
-            X_guess = np.vstack((X_prev[1:], X_prev[-1:]))
-            U_guess = np.vstack((U_prev[1:], U_prev[-1:]))
-        X_guess[0] = x0
-        return X_guess, U_guess
+        return shifted_guess(problem, k, x0, self._solution if self._started else None)
 
     def _warm_start(self) -> dict[str, np.ndarray]:
         """The previous multipliers shifted by one stage."""
@@ -119,7 +110,7 @@ class NMPCSolver:
         x0 = problem.X[k] + state_difference(x, problem.X[k])
         Xr = problem.X[k : k + N + 1]
         X_guess, U_guess = self._guess(problem, k, x0)
-        rows, p = _parameters(
+        rows, p = nlp_parameters(
             problem, k, x0, X_guess, u_prev, disturbance, self.config.clearance_rows_per_stage
         )
         w0 = np.concatenate((X_guess[1:].ravel(), U_guess.ravel(), np.zeros(SLACKS)))
@@ -154,7 +145,26 @@ class NMPCSolver:
         return Solution(U_sol[0], X_sol[1], dX, rows, seconds, iterations, status, ok)
 
 
-def _parameters(
+def shifted_guess(
+    problem: TrackingProblem,
+    k: int,
+    x0: np.ndarray,
+    solution: tuple[np.ndarray, np.ndarray] | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The previous ``solution`` (states, inputs) one stage on, or the reference from ``k``
+    when there is none, starting at ``x0``."""
+    N = problem.horizon
+    if solution is None:
+        X_guess, U_guess = problem.X[k : k + N + 1].copy(), problem.U[k : k + N].copy()
+    else:
+        X_prev, U_prev = solution
+        X_guess = np.vstack((X_prev[1:], X_prev[-1:]))
+        U_guess = np.vstack((U_prev[1:], U_prev[-1:]))
+    X_guess[0] = x0
+    return X_guess, U_guess
+
+
+def nlp_parameters(
     problem: TrackingProblem,
     k: int,
     x0: np.ndarray,
