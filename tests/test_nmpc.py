@@ -23,6 +23,7 @@ SOLVERS = {
     "ipopt": NMPCConfig(),
     "ipopt_gn": NMPCConfig(hessian="gauss_newton"),
     "sqp_gn": NMPCConfig(solver="sqpmethod", hessian="gauss_newton", qp_solver="daqp"),
+    "fatrop": NMPCConfig(solver="fatrop"),  # the stage-wise layout of the same NLP
 }
 
 
@@ -82,7 +83,9 @@ def test_agrees_with_the_ltv_mpc_near_the_reference(controllers, ltv_full, refer
     assert np.linalg.norm(du_nmpc - du_ltv) <= 0.02 * np.linalg.norm(du_ltv)
 
 
-def test_exact_and_gauss_newton_hessians_reach_the_same_optimum(controllers, reference):
+def test_every_converged_solver_reaches_the_same_optimum(controllers, reference):
+    """Exact and Gauss–Newton Hessians, IPOPT, SQP and FATROP (its stage-wise layout with a
+    slack per stage: the same optimum while every soft constraint holds)."""
     X, U = reference_trajectory(reference)
     k = len(X) // 3
     x = X[k].copy()

@@ -125,3 +125,4 @@ class FatropSolver:
         dX = X_sol[1:] - Xr[1:] if ok else None
         iterations = int(stats.get("iter_count", 0))
         return Solution(U_sol[0], X_sol[1], dX, rows, seconds, iterations, status, ok)
+
