@@ -48,6 +48,7 @@ def fatrop_profile(plan: str, steps: int) -> dict[str, float]:
     """FATROP's own time split per step [s], averaged over ``steps`` closed-loop steps."""
     from mmtrack.control.config import MPCConfig, NMPCConfig
     from mmtrack.control.factory import nmpc
+    from mmtrack.control.solvers.fatrop import FatropSolver
     from mmtrack.jobs.plan import load_plan_config, run_plan
     from mmtrack.model.state import reference_trajectory
 
@@ -55,15 +56,15 @@ def fatrop_profile(plan: str, steps: int) -> dict[str, float]:
     reference, robot = planned.result.reference, planned.robot
     controller = nmpc(robot, MPCConfig(clearance_rows_per_stage=4), NMPCConfig(solver="fatrop"))
     controller.reset(reference)
+    assert isinstance(controller.solver, FatropSolver)
     X, U = reference_trajectory(reference)
     totals: dict[str, float] = {}
     u = U[0]
     for k in range(steps):
         u = controller.step(k, X[k], u).u
-        solver = controller.solver._solver  # noqa: SLF001 - the benchmark reads FATROP's stats
-        for key, value in solver.stats()["fatrop"].items():
+        for key, value in controller.solver.statistics.items():
             if key.endswith("_time") or key in ("time_total", "iterations_count"):
-                totals[key] = totals.get(key, 0.0) + float(value) / steps
+                totals[key] = totals.get(key, 0.0) + value / steps
     return totals
 
 

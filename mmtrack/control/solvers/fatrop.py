@@ -62,6 +62,13 @@ class FatropSolver:
             raise SolverError(f"cannot build the FATROP NMPC: {exc}") from exc
         self._nlp, self._built_for = nlp, key
 
+    @property
+    def statistics(self) -> dict[str, float]:
+        """FATROP's own account of the last solve (its times [s] and counts)."""
+        if self._solver is None:
+            return {}
+        return {key: float(value) for key, value in self._solver.stats()["fatrop"].items()}
+
     def reset(self, problem: TrackingProblem) -> None:
         self._build(problem)
         self._started = False
