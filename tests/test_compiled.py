@@ -158,7 +158,7 @@ def _assert_same_run(robot, fast, slow):
     assert (np.abs(fast.command - slow.command) / robot.u_max).max() <= 1e-9
 
 
-SLOW_NMPC = {"nmpc", "nmpc_sqp"}  # 35-45 s each (IPOPT, SQP builds): run with -m slow
+SLOW_NMPC = {"nmpc", "nmpc_sqp", "nmpc_fatrop"}  # 35-50 s each (exact Hessians, SQP): -m slow
 
 
 @pytest.mark.parametrize(
