@@ -81,14 +81,18 @@ class FatropSolver:
     def follow(self, du: np.ndarray) -> None:
         """Nothing to do: the next solve warm-starts from its own solution."""
 
-    def _pack(self, problem: TrackingProblem, k: int, X: np.ndarray, U: np.ndarray, du_prev: np.ndarray) -> np.ndarray:
+    def _pack(
+        self, problem: TrackingProblem, k: int, X: np.ndarray, U: np.ndarray, du_prev: np.ndarray
+    ) -> np.ndarray:
         """The variables ``(z_0, v_0, …, z_N)`` of the states ``X`` and inputs ``U``."""
         N = problem.horizon
         dU = U - problem.U[k : k + N]
         lag = np.vstack((du_prev, dU))
         z = np.hstack((X, lag))
         v = np.hstack((U, np.zeros((N, SLACKS))))
-        return np.concatenate([*(np.concatenate(pair) for pair in zip(z[:-1], v, strict=True)), z[-1]])
+        return np.concatenate(
+            [*(np.concatenate(pair) for pair in zip(z[:-1], v, strict=True)), z[-1]]
+        )
 
     def solve(
         self,
@@ -132,4 +136,3 @@ class FatropSolver:
         dX = X_sol[1:] - Xr[1:] if ok else None
         iterations = int(stats.get("iter_count", 0))
         return Solution(U_sol[0], X_sol[1], dX, rows, seconds, iterations, status, ok)
-
