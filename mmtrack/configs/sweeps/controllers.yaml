@@ -14,5 +14,5 @@ grids:
   - controllers: [ltv_mpc, ltv_mpc_precise, ltv_mpc_full, nmpc_rti, classical]
     scenarios: [nominal, part_offset, payload, payload_known, slip, noise_delay, mismatch,
                 obstacle_path, obstacle_arm, obstacle_wall, everything]
-  - controllers: [nmpc, nmpc_gn, nmpc_sqp]
+  - controllers: [nmpc, nmpc_gn, nmpc_sqp, nmpc_fatrop]
     scenarios: [nominal]
