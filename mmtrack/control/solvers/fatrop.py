@@ -71,7 +71,6 @@ class FatropSolver:
 
     def reset(self, problem: TrackingProblem) -> None:
         self._build(problem)
-        self._started = False
         self._solution: tuple[np.ndarray, np.ndarray] | None = None
 
     def model_changed(self) -> None:
