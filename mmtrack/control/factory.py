@@ -21,9 +21,12 @@ from mmtrack.sim.plant import Plant, PlantConfig
 CONTROLLERS = ("ltv_mpc", "nmpc", "classical")
 
 
-def _payload_layer(model: Plant, robot: RobotModel, config: MPCConfig) -> PayloadLayer:
-    """The payload estimate of a solver that takes the model's changes at every step."""
-    return PayloadLayer(
+def _with_estimate(
+    robot: RobotModel, config: MPCConfig, model: Plant, solver: Solver
+) -> MPCController:
+    """``solver`` (one that takes the model's changes at every step) with the payload
+    estimate and, if configured, the speed governor."""
+    payload = PayloadLayer(
         model,
         robot,
         config.estimate_payload,
@@ -31,6 +34,8 @@ def _payload_layer(model: Plant, robot: RobotModel, config: MPCConfig) -> Payloa
         tolerance=config.payload_tolerance,
         radius=config.payload_radius,
     )
+    governor = SpeedGovernor(model, robot) if config.speed_governor else None
+    return MPCController(robot, config, model, solver, payload, governor)
 
 
 def ltv_mpc(robot: RobotModel, config: MPCConfig | None = None) -> MPCController:
@@ -38,11 +43,7 @@ def ltv_mpc(robot: RobotModel, config: MPCConfig | None = None) -> MPCController
     speed governor (if configured) and controlled stop."""
     config = config or MPCConfig()
     model = Plant(robot, PlantConfig(saturate=False))
-    governor = SpeedGovernor(model, robot) if config.speed_governor else None
-    solver = LTVQPSolver(model, config)
-    return MPCController(
-        robot, config, model, solver, _payload_layer(model, robot, config), governor
-    )
+    return _with_estimate(robot, config, model, LTVQPSolver(model, config))
 
 
 def nmpc(
@@ -58,11 +59,7 @@ def nmpc(
     model = Plant(robot, PlantConfig(saturate=False))
     options = options or NMPCConfig()
     if options.solver == "rti":
-        governor = SpeedGovernor(model, robot) if config.speed_governor else None
-        rti = RTISolver(model, config, options)
-        return MPCController(
-            robot, config, model, rti, _payload_layer(model, robot, config), governor
-        )
+        return _with_estimate(robot, config, model, RTISolver(model, config, options))
     payload = PayloadLayer(
         model, robot, estimate=False, release_on_open=False, tolerance=config.payload_tolerance
     )

@@ -73,13 +73,13 @@ class OCPQP:
 
 @dataclass(frozen=True)
 class OCPResult:
-    """States ``(N + 1, nx)`` and inputs ``(N, nu)`` of one solve, and its statistics."""
+    """States ``(N + 1, nx)`` and inputs ``(N, nu)`` of one solve, whether it is accepted,
+    its status and its time [s]."""
 
     x: np.ndarray
     u: np.ndarray
     ok: bool
     status: str
-    iterations: int
     seconds: float
 
 
@@ -198,7 +198,7 @@ class HPIPMSolver:
         residual = _primal_residual(qp, x, u) if np.isfinite(w).all() else np.inf
         ok = residual <= self.tolerance * 100.0
         status = solved if ok else f"primal residual {residual:.2g}"
-        return OCPResult(x, u, ok, status, 1, 0.0)
+        return OCPResult(x, u, ok, status, 0.0)
 
 
 def _primal_residual(qp: OCPQP, x: np.ndarray, u: np.ndarray) -> float:

@@ -9,7 +9,6 @@ previous solution shifted by one stage (primal: FATROP takes no multiplier guess
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import casadi as ca
@@ -19,7 +18,7 @@ from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.problem import TrackingProblem
 from mmtrack.control.qp import quiet_stdout
 from mmtrack.control.solvers.base import Solution
-from mmtrack.control.solvers.nmpc import nlp_parameters, shifted_guess
+from mmtrack.control.solvers.nmpc import call_nlp_solver, nlp_parameters, shifted_guess
 from mmtrack.control.solvers.stage_nlp import SLACKS, StageNLP
 from mmtrack.errors import SolverError
 from mmtrack.model.state import state_difference
@@ -113,14 +112,7 @@ class FatropSolver:
         du_prev = u_prev - problem.U[max(k - 1, 0)]
         w0 = self._pack(problem, k, X_guess, U_guess, du_prev)
         args = {"x0": w0, "p": p, "lbx": nlp.lbw, "ubx": nlp.ubw, "lbg": nlp.lbg, "ubg": nlp.ubg}
-        tic = time.perf_counter()
-        with quiet_stdout():
-            try:
-                sol = solver(**args)
-            except RuntimeError as exc:
-                raise SolverError(f"FATROP failed: {exc}") from exc
-        seconds = time.perf_counter() - tic
-        stats = solver.stats()
+        sol, seconds, stats = call_nlp_solver(solver, args, "FATROP")
         status = str(stats.get("return_status", ""))
         w = np.asarray(sol["x"]).ravel()
         ok = bool(stats.get("success", False)) and bool(np.isfinite(w).all())

@@ -23,7 +23,9 @@ one stage (primal and dual).
 from __future__ import annotations
 
 import time
+from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from mmtrack.control.config import MPCConfig, NMPCConfig
@@ -117,16 +119,8 @@ class NMPCSolver:
         nlp = self.nlp
         args = {"x0": w0, "p": p, "lbx": nlp.lbw, "ubx": nlp.ubw, "lbg": nlp.lbg, "ubg": nlp.ubg}
         args |= self._warm_start()
-        solver = nlp.solver
-        assert solver is not None
-        tic = time.perf_counter()
-        with quiet_stdout():
-            try:
-                sol = solver(**args)
-            except RuntimeError as exc:
-                raise SolverError(f"NMPC solver failed: {exc}") from exc
-        seconds = time.perf_counter() - tic
-        stats = solver.stats()
+        assert nlp.solver is not None
+        sol, seconds, stats = call_nlp_solver(nlp.solver, args, "NMPC solver")
         status = str(stats["return_status"])
         ok = bool(stats["success"]) or status in CONVERGED
         z = np.asarray(sol["x"]).ravel()
@@ -143,6 +137,20 @@ class NMPCSolver:
         dX = X_sol[1:] - Xr[1:] if ok else None
         iterations = int(stats.get("iter_count", 0))
         return Solution(U_sol[0], X_sol[1], dX, rows, seconds, iterations, status, ok)
+
+
+def call_nlp_solver(
+    solver: ca.Function, args: dict[str, np.ndarray], what: str
+) -> tuple[dict[str, Any], float, dict[str, Any]]:
+    """``solver(**args)`` with its banners kept off stdout: the solution, the seconds it took
+    and the solver's statistics; CasADi's failure raised as a :class:`SolverError`."""
+    tic = time.perf_counter()
+    with quiet_stdout():
+        try:
+            solution = solver(**args)
+        except RuntimeError as exc:
+            raise SolverError(f"{what} failed: {exc}") from exc
+    return solution, time.perf_counter() - tic, solver.stats()
 
 
 def shifted_guess(

@@ -136,7 +136,7 @@ class RTISolver:
             dX[1:] if result.ok else None,
             rows.clearance,
             result.seconds,
-            result.iterations,
+            1,  # one SQP iteration a step
             result.status,
             result.ok,
             first,

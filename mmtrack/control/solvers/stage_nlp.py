@@ -21,10 +21,8 @@ import numpy as np
 
 from mmtrack.control.config import MPCConfig
 from mmtrack.control.problem import TrackingProblem
-from mmtrack.control.solvers.nlp import NLPParameters, discrete_model
+from mmtrack.control.solvers.nlp import SLACKS, NLPParameters, discrete_model
 from mmtrack.sim.plant import Plant
-
-SLACKS = 3  # per stage: state bounds, clearance rows, tool-speed row
 
 
 class StageNLP:
