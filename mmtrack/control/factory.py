@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from mmtrack.control.classical import ClassicalConfig, ClassicalController
 from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.layers.delay import DelayCompensated
 from mmtrack.control.layers.governor import SpeedGovernor
 from mmtrack.control.layers.localization import Localized, PoseFilter
 from mmtrack.control.layers.payload import PayloadLayer
+from mmtrack.control.layers.state_filter import Filtered, StateFilter, StateFilterConfig
 from mmtrack.control.mpc import MPCController
 from mmtrack.control.solvers.base import Solver
 from mmtrack.control.solvers.fatrop import FatropSolver
@@ -79,19 +82,26 @@ def make_controller(
     classical: ClassicalConfig,
     delay_periods: int = 0,
     pose_filter: PoseFilter | None = None,
+    sensor_noise: tuple[np.ndarray, StateFilterConfig] | None = None,
 ) -> Controller:
     """The controller of ``family`` (:data:`CONTROLLERS`) with its options, wrapped in a
-    delay compensation when the actuator delay ``delay_periods`` is known to it, and fed
-    the base pose ``pose_filter`` estimates when given (a noisy localization)."""
+    delay compensation when the actuator delay ``delay_periods`` is known to it, fed the
+    states a :class:`StateFilter` estimates when ``sensor_noise`` (the measured state's
+    noise, nx, and the filter's options) is given, and the base pose ``pose_filter``
+    estimates when given (a noisy localization)."""
     controller: Controller
+    model: Plant | None = None
     if family == "classical":
         controller = ClassicalController(robot, classical)
-    elif family == "nmpc":
-        controller = nmpc(robot, mpc, nmpc_options)
     else:
-        controller = ltv_mpc(robot, mpc)
+        predictive = nmpc(robot, mpc, nmpc_options) if family == "nmpc" else ltv_mpc(robot, mpc)
+        controller, model = predictive, predictive.model
     if delay_periods:
         controller = DelayCompensated(controller, robot, delay_periods, mpc.disturbance_gain)
+    if sensor_noise is not None:
+        noise_std, options = sensor_noise
+        model = model or Plant(robot, PlantConfig())
+        controller = Filtered(controller, StateFilter(model, robot.n_arm, noise_std, options))
     if pose_filter is not None:
         controller = Localized(controller, robot.n_arm, pose_filter)
     return controller

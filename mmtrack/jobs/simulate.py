@@ -19,6 +19,7 @@ from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.factory import CONTROLLERS
 from mmtrack.control.factory import make_controller as build_controller
 from mmtrack.control.layers.localization import LocalizationConfig, PoseFilter
+from mmtrack.control.layers.state_filter import StateFilterConfig
 from mmtrack.errors import ConfigError, InputError, UsageError
 from mmtrack.io.hdf5 import HDF5_SIGNATURE, read_reference
 from mmtrack.io.rosbag import is_bag
@@ -56,6 +57,7 @@ class SimulateConfig(ConfigModel):
     classical: ClassicalConfig = Field(default_factory=ClassicalConfig)
     plant: PlantConfig = Field(default_factory=PlantConfig)
     localization: LocalizationConfig = Field(default_factory=LocalizationConfig)
+    state_filter: StateFilterConfig = Field(default_factory=StateFilterConfig)
     goal: GoalConfig = Field(default_factory=GoalConfig)
 
     @model_validator(mode="after")
@@ -109,14 +111,26 @@ def make_controller(
 ) -> Controller:
     """The controller ``cfg.controller`` names, with its options; wrapped in a delay
     compensation when the ``scenario``'s actuator delay is known to the controller, and fed
-    the filtered base pose when its localization is noisy (:mod:`mmtrack.control.layers.localization`)."""
+    the filtered base pose when its localization is noisy (:mod:`mmtrack.control.layers.localization`)
+    and the filtered twist and joints when those are (:mod:`mmtrack.control.layers.state_filter`)."""
     known_delay = scenario.delay_periods if scenario and scenario.delay_known_to_controller else 0
     noise = scenario.noise if scenario is not None else None
     pose_filter = None
     if cfg.localization.enabled and noise is not None and (noise.position or noise.heading):
         pose_filter = PoseFilter(noise.position, noise.heading, noise.twist, cfg.localization)
+    sensor_noise = None
+    noisy_states = noise is not None and bool(noise.twist or noise.joint or noise.joint_velocity)
+    if cfg.state_filter.enabled and noise is not None and noisy_states:
+        sensor_noise = (noise.std(robot.n_arm), cfg.state_filter)
     return build_controller(
-        robot, cfg.controller, cfg.mpc, cfg.nmpc, cfg.classical, known_delay, pose_filter
+        robot,
+        cfg.controller,
+        cfg.mpc,
+        cfg.nmpc,
+        cfg.classical,
+        known_delay,
+        pose_filter,
+        sensor_noise,
     )
 
 

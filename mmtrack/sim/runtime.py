@@ -76,17 +76,7 @@ class ScenarioRuntime:
         self._fired: set[str] = set()
         self._queue: deque[np.ndarray] = deque()
         self.spheres = robot_spheres(self.robot) if s.obstacles else None
-        n = self.robot.n_arm
-        s_noise = s.noise
-        self.noise_std = np.concatenate(
-            (
-                [s_noise.position] * 2,
-                [s_noise.heading],
-                [s_noise.twist] * 2,
-                [s_noise.joint] * n,
-                [s_noise.joint_velocity] * n,
-            )
-        )
+        self.noise_std = s.noise.std(self.robot.n_arm)
 
     @property
     def stopped(self) -> bool:

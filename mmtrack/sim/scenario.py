@@ -66,6 +66,12 @@ class Noise(ConfigModel):
     joint: NonNegative = 0.0  # rad
     joint_velocity: NonNegative = 0.0  # rad/s
 
+    def std(self, n_arm: int) -> np.ndarray:
+        """The standard deviation of every entry of the measured state (nx,)."""
+        n = n_arm
+        base = [self.position] * 2 + [self.heading] + [self.twist] * 2
+        return np.array(base + [self.joint] * n + [self.joint_velocity] * n)
+
 
 class Distribution(ConfigModel):
     """One random scenario parameter, drawn per seed: exactly one of ``uniform: [low,
