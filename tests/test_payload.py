@@ -146,6 +146,6 @@ def test_estimate_learns_from_measurements_behind_a_delay(robot, shipped_referen
     summary = summarize(robot, run)
     assert summary.errors.ee_pos_rms_mm <= 10
     assert summary.scenario.grasp_success
-    delayed = controller._controller  # under the localization filter (noise_delay's fixes)
+    delayed = controller._controller._controller  # under the localization and state filters
     assert delayed._learner.observes_in_step is False  # the wrapper fed it the measurements
     assert delayed._learner.payload.payload.carried[0] == pytest.approx(mass, rel=0.1, abs=0.2)
