@@ -48,6 +48,7 @@ class MPCConfig(ConfigModel):
     basis_size: int = 4
     laguerre_pole: float = 0.9
     knot_growth: float = 1.0
+    avoid_basis_size: int | None = None
     weight_growth: float = 1.05
     linearize_about: str = "reference"
     solver: str = "daqp"
@@ -67,6 +68,7 @@ class MPCConfig(ConfigModel):
     estimate_payload: bool = True
     payload_tolerance: float = 0.1
     payload_radius: float = Field(default=0.05, ge=0.0, le=0.5)
+    feedforward_effort: float | None = Field(default=0.01, gt=0.0)
     weights: MPCWeights = Field(default_factory=MPCWeights)
 
     @model_validator(mode="after")
@@ -79,6 +81,8 @@ class MPCConfig(ConfigModel):
             raise ValueError(f"basis_size must be in 1..horizon ({self.horizon})")
         if self.knot_growth <= 0:
             raise ValueError("knot_growth must be positive")
+        if self.avoid_basis_size is not None and not 1 <= self.avoid_basis_size <= self.horizon:
+            raise ValueError(f"avoid_basis_size must be in 1..horizon ({self.horizon})")
         if self.weight_growth < 1.0:
             raise ValueError("weight_growth must be >= 1 (non-decreasing weights)")
         if self.linearize_about not in ("reference", "prediction"):

@@ -56,7 +56,7 @@ class MPCController:
 
     def reset(self, reference: Reference) -> None:
         self.payload.reset(reference)
-        self._problem = TrackingProblem(self.robot, reference, self.config)
+        self._problem = TrackingProblem(self.robot, reference, self.config, self.model)
         self.observer.reset()
         self.stop.reset()
         self.solver.reset(self._problem)

@@ -25,6 +25,7 @@ import numpy as np
 
 from mmtrack.control.clearance import ClearanceRows
 from mmtrack.control.config import MPCConfig
+from mmtrack.control.feedforward import consistent_reference
 from mmtrack.control.part_target import part_target
 from mmtrack.control.tables import stage_weight
 from mmtrack.control.tool_speed import ToolSpeedRows
@@ -32,6 +33,7 @@ from mmtrack.model.collision import Obstacle
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout, reference_trajectory
 from mmtrack.model.trajectory import PHASES, Reference
+from mmtrack.sim.plant import Plant
 
 
 class TrackingProblem:
@@ -40,14 +42,18 @@ class TrackingProblem:
     Attributes
     ----------
     X, U : (K + N + 1, nx), (K + N + 1, nu) reference states and inputs, held at rest past
-        the end; t : (K + N + 1,) their times [s]
+        the end, made consistent with the zero-order hold of ``model`` when it is given and
+        ``config.feedforward_effort`` is set (:mod:`mmtrack.control.feedforward`; the
+        reported errors stay against the planned reference); t : (K + N + 1,) their times [s]
     Q : (K + N + 1, nx, nx) state weights (end-effector error through its Jacobian, ×
         ``grasp_factor`` in the grasp/place windows); R, R_rate : (nu, nu); w : (N,)
     u_max : (nu,) input bounds; bounded : indices of the softly bounded states;
         x_lo, x_hi : their bounds; target : (K + N + 1, nx) EE target shift or None
     """
 
-    def __init__(self, robot: RobotModel, reference: Reference, config: MPCConfig) -> None:
+    def __init__(
+        self, robot: RobotModel, reference: Reference, config: MPCConfig, model: Plant | None
+    ) -> None:
         self.robot, self.reference, self.config = robot, reference, config
         L = self.layout = StateLayout(robot.n_arm)
         N = self.horizon = config.horizon
@@ -70,6 +76,9 @@ class TrackingProblem:
         self.Q = np.array(
             [stage_weight(robot, L, x, W, w) for x, w in zip(self.X, self.in_window, strict=True)]
         )
+        if model is not None and config.feedforward_effort is not None:
+            R = config.feedforward_effort * self.R
+            self.X, self.U = consistent_reference(model, self.X, self.U, self.Q, R, self.dt)
         extra = np.arange(1, len(self.X) - self.samples + 1)
         self.t = np.concatenate((reference.t, reference.t[-1] + self.dt * extra))
         self.clearance = ClearanceRows(

@@ -1,10 +1,13 @@
 # yaml-language-server: $schema=../schemas/simulate.schema.json
-# Parametrized LTV-MPC with knots dense near the start of the horizon: p = 10 knots whose
-# spacing grows by 1.3 per knot (near stages 0, 1, 3, 5, 8, 11, 16, 21, 29, 39). Tracks as precisely as
-# p = N (README: 0.038-0.049 mm EE RMS vs 0.039-0.050 mm) at about a tenth of its time per
-# step, but twice the default's (ltv_mpc.yaml: p = 4 evenly spread, 0.4-0.5 mm).
+# Parametrized LTV-MPC with knots dense near the start of the horizon: p = 8 knots whose
+# spacing grows by 1.3 per knot (at stages 0, 2.2, 5.1, 8.8, 13.7, 20, 28.2, 39), back to
+# p = 4 evenly spread while an obstacle is known. Nominally it tracks exactly as the NMPCs
+# do (EE RMS 0.00025-0.00034 mm on the shipped plans, the default 0.0005-0.0007) at twice
+# the default's time a step; under sensor noise its torque commands chatter 6-8x more than
+# nominal (the default's 1.3-1.4x): use it with clean measurements (benchmarks/RESULTS.md).
 controller: ltv_mpc
 mpc:
   basis: linear
-  basis_size: 10
+  basis_size: 8
   knot_growth: 1.3
+  avoid_basis_size: 4         # while an obstacle is known: p = 4 evenly spread (obstacle_path, straight plan: 13 limits exceeded -> none)

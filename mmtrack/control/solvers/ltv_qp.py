@@ -36,15 +36,12 @@ class LTVQPSolver:
 
     def __init__(self, model: Plant, config: MPCConfig) -> None:
         self.model, self.config = model, config
-        L = model.layout
         p = config.horizon if config.basis == "identity" else config.basis_size
-        self.scalar = scalar_basis(
-            config.basis, config.horizon, p, config.laguerre_pole, config.knot_growth
-        )
-        self.Phi = input_basis(
-            config.basis, config.horizon, p, L.nu, config.laguerre_pole, config.knot_growth
-        )
-        self.rate: InputRateRows | None = None
+        tracking = _Basis(config, model.layout.nu, p, config.knot_growth)
+        avoiding = tracking
+        if config.avoid_basis_size is not None and config.basis == "linear":
+            avoiding = _Basis(config, model.layout.nu, config.avoid_basis_size, 1.0)
+        self.bases = {False: tracking, True: avoiding}  # by whether an obstacle is known
         self.qp = QPSolver(config.solver)
         self.name = "ltv_mpc" if config.basis != "identity" else "ltv_mpc_full"
 
@@ -56,7 +53,8 @@ class LTVQPSolver:
         self._r = np.empty((K, L.nx))
         self._linearized = np.zeros(K, dtype=bool)
         self.S = np.array([input_map(problem.robot, L, x) for x in problem.X])
-        self.rate = input_rate_rows(problem, self.scalar, self.config)
+        for basis in {id(b): b for b in self.bases.values()}.values():
+            basis.rate = input_rate_rows(problem, basis.scalar, self.config)
         self._dX = np.zeros((N, L.nx))  # last predicted deviations
         self._dU = np.zeros((N, L.nu))  # last planned input deviations
 
@@ -107,8 +105,9 @@ class LTVQPSolver:
         U = problem.U[k : k + N]
         j = max(k - 1, 0)
         du_prev = u_prev - problem.U[j]  # the last applied input's deviation
-        ntheta = self.Phi.shape[1]
-        Phi = np.matmul(self.S[k : k + N], self.Phi.reshape(N, L.nu, ntheta)).reshape(-1, ntheta)
+        basis = self.bases[bool(problem.obstacles)]
+        ntheta = basis.Phi.shape[1]
+        Phi = np.matmul(self.S[k : k + N], basis.Phi.reshape(N, L.nu, ntheta)).reshape(-1, ntheta)
         qp_problem = LTVProblem(
             A=A,
             B=B,
@@ -131,7 +130,7 @@ class LTVQPSolver:
             tool_stage=tool_stage,
             tool_coeff=tool_coeff,
             tool_lower=tool_lower,
-            rate=None if self.rate is None else self.rate.rows(k, du_prev, self.S[j]),
+            rate=None if basis.rate is None else basis.rate.rows(k, du_prev, self.S[j]),
         )
         if problem.obstacles:
             stage, coeff, lower = problem.clearance_rows(k, shifted)
@@ -176,6 +175,18 @@ class LTVQPSolver:
             result.ok,
             first,
         )
+
+
+class _Basis:
+    """The input basis ``Φ`` (N nu, p nu) of ``p`` functions per channel (knot spacing growth
+    ``growth`` for the hat basis), its one-channel ``scalar`` (N, p) and its rate rows
+    (built per reference)."""
+
+    def __init__(self, config: MPCConfig, nu: int, p: int, growth: float) -> None:
+        N, pole = config.horizon, config.laguerre_pole
+        self.scalar = scalar_basis(config.basis, N, p, pole, growth)
+        self.Phi = input_basis(config.basis, N, p, nu, pole, growth)
+        self.rate: InputRateRows | None = None
 
 
 def _about_prediction(
