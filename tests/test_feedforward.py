@@ -5,6 +5,7 @@ closely; the default tracks the shipped plans as precisely as the NMPC)."""
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 from mmtrack.control.config import MPCConfig
 from mmtrack.control.feedforward import _linearize, affine_lq, consistent_reference
@@ -21,7 +22,7 @@ def test_riccati_solution_is_the_dense_least_squares_one(seed):
     r, x0 = rng.standard_normal((n, nx)), rng.standard_normal(nx)
     L = rng.standard_normal((n, nx, nx))
     Q = np.einsum("jab,jcb->jac", L, L) + 0.1 * np.eye(nx)
-    R = np.diag(rng.uniform(0.1, 1.0, nu))
+    R = np.array([np.diag(rng.uniform(0.1, 1.0, nu)) for _ in range(n)])  # one per stage
     X, U = affine_lq(A, B, r, Q, R, x0)
     # dense: x_{j+1} = c_j + Σ_{i≤j} M_{j,i} u_i, cost Σ |x_{j+1}|²_Q + |u|²_R
     M, c = np.zeros((n, nx, n * nu)), np.zeros((n, nx))
@@ -31,7 +32,7 @@ def test_riccati_solution_is_the_dense_least_squares_one(seed):
         Mx[:, j * nu : (j + 1) * nu] += B[j]
         x = A[j] @ x + r[j]
         M[j], c[j] = Mx, x
-    H = sum(M[j].T @ Q[j] @ M[j] for j in range(n)) + np.kron(np.eye(n), R)
+    H = sum(M[j].T @ Q[j] @ M[j] for j in range(n)) + scipy.linalg.block_diag(*R)
     g = sum(M[j].T @ Q[j] @ c[j] for j in range(n))
     u = np.linalg.solve(H, -g)
     np.testing.assert_allclose(U.ravel(), u, rtol=1e-9, atol=1e-12)
@@ -68,7 +69,8 @@ def test_blocks_cost_about_one_solve_of_the_whole_reference(robot, straight_refe
 
 def test_refined_reference_is_consistent_with_the_hold(robot, straight_reference):
     """Under its corrected held inputs the model goes from each refined sample to the next
-    (to second order: ≥ 1000× closer than the inverse dynamics reach the planned samples),
+    (to second order: ≥ 1000× closer than the inverse dynamics reach the planned samples)
+    without an input past its bound,
     and the end-effector of the refined states stays within 0.01 mm of the planned one."""
     problem = _problem(robot, straight_reference)
     model = Plant(robot, PlantConfig(saturate=False))
@@ -78,6 +80,11 @@ def test_refined_reference_is_consistent_with_the_hold(robot, straight_reference
     _, _, planned = _linearize(model, problem.X, problem.U[:-1], problem.dt)
     _, _, refined = _linearize(model, X, U[:-1], problem.dt)
     assert np.abs(refined).max() < 1e-3 * np.abs(planned).max()
+    # the first input is kept; none is taken past its bound (the reference uses whole ranges)
+    bound = np.maximum(model.u_max, np.abs(problem.U))
+    assert np.all(np.abs(U) <= bound + 1e-6 * model.u_max)
+    np.testing.assert_allclose(U[0], problem.U[0], rtol=0, atol=1e-6 * model.u_max.max())
+    assert (np.abs(problem.U) >= 0.999 * model.u_max).any()  # the bounds were in play
     L = problem.layout
     ee = [robot.ee_pose(x[L.pose], x[L.q]).translation for x in (*X[::10], *problem.X[::10])]
     half = len(ee) // 2
@@ -122,3 +129,24 @@ def test_avoiding_basis_is_used_once_an_obstacle_is_known(robot, straight_refere
     assert sizes == [8, 4]
     with pytest.raises(ValueError, match="avoid_basis_size"):
         MPCConfig(avoid_basis_size=41)
+
+
+def test_reference_cut_in_motion_is_refined_up_to_the_cut(robot, straight_reference):
+    """A reference that ends in motion is held at rest past its end (a jump no held input
+    follows): the refinement stops at the cut (the corrections stay small, the hold keeps
+    the planned states), and a correction that large anywhere leaves the reference as
+    planned."""
+    from .test_simulate import truncated
+
+    reference = truncated(straight_reference, 2.0)
+    model = Plant(robot, PlantConfig(saturate=False))
+    planned = _problem(robot, reference)
+    refined = TrackingProblem(robot, reference, MPCConfig(), model)
+    K = len(reference.t)
+    assert np.abs(refined.U - planned.U).max(axis=0).max() < 0.01 * model.u_max.max()
+    assert not np.array_equal(refined.U[:K], planned.U[:K])
+    jump = planned.X.copy()
+    jump[K:, 3] += 0.5  # the base speed jumps by 0.5 m/s after the cut
+    X, U = consistent_reference(model, jump, planned.U, planned.Q, 0.01 * planned.R, planned.dt)
+    np.testing.assert_array_equal(U, planned.U)
+    np.testing.assert_array_equal(X, jump)

@@ -16,7 +16,9 @@ whole reference for the input corrections that keep the model closest to it:
 
 the tracking problem's own state weights, its input weight scaled by ``ε``
 (``mpc.feedforward_effort``: small, the corrections are tiny), by the backward Riccati
-recursion of a time-varying LQ problem with affine terms, then forward. The MPCs expand
+recursion of a time-varying LQ problem with affine terms, then forward. The first input
+is kept (the robot starts with it), and so is any the correction would take past the
+actuator's bound (the retimed reference uses whole ranges). The MPCs expand
 about ``(X + δX, U + δU)``: the best the held inputs can do along the reference. Long
 references are solved in blocks (each with a look-ahead past its end that the next block
 recomputes; the solution forgets its end within a few dozen periods), so memory does not
@@ -32,14 +34,16 @@ from mmtrack.model.state import state_difference
 from mmtrack.sim.plant import Plant
 
 BLOCK, LOOKAHEAD = 400, 100  # periods per block, and past its end
+PIN, PIN_PASSES = 1e6, 4  # an input kept as planned: its weight × PIN; solves per block
+MAX_CORRECTION = 0.1  # of an input's bound: a larger one is no hold inconsistency (kept as planned)
 
 
 def affine_lq(
     A: np.ndarray, B: np.ndarray, r: np.ndarray, Q: np.ndarray, R: np.ndarray, x0: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The minimizer of ``Σ_j x_{j+1}ᵀ Q_j x_{j+1} + u_jᵀ R u_j`` subject to
+    """The minimizer of ``Σ_j x_{j+1}ᵀ Q_j x_{j+1} + u_jᵀ R_j u_j`` subject to
     ``x_{j+1} = A_j x_j + B_j u_j + r_j`` from ``x_0 = x0``: states (n + 1, nx) and inputs
-    (n, nu). ``A, B, r, Q`` stage-major, (n, …); ``R`` positive definite."""
+    (n, nu). ``A, B, r, Q, R`` stage-major, (n, …); every ``R_j`` positive definite."""
     n, nx = r.shape
     nu = B.shape[2]
     P, p = np.zeros((nx, nx)), np.zeros(nx)  # cost-to-go x'Px + 2p'x after the last stage
@@ -47,7 +51,7 @@ def affine_lq(
     for j in range(n - 1, -1, -1):
         S, s = Q[j] + P, p
         SB = S @ B[j]
-        G = R + B[j].T @ SB
+        G = R[j] + B[j].T @ SB
         solved = np.linalg.solve(G, np.column_stack((SB.T @ A[j], SB.T @ r[j] + B[j].T @ s)))
         gain[j], offset[j] = -solved[:, :nx], -solved[:, nx]
         closed = A[j] + B[j] @ gain[j]
@@ -69,21 +73,42 @@ def consistent_reference(
     Q: np.ndarray,
     R: np.ndarray,
     dt: float,
+    length: int | None = None,
     block: int = BLOCK,
     lookahead: int = LOOKAHEAD,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(X + δX, U + δU)`` of the reference ``X`` (n + 1, nx), ``U`` (n + 1, nu; the last
-    one held) for ``model`` with period ``dt`` [s], state weights ``Q`` (n + 1, nx, nx) and
-    input weight ``R`` (nu, nu): the problem above, solved in blocks."""
-    n = len(X) - 1
+    one held) for ``model`` (its input bounds) with period ``dt`` [s], state weights ``Q``
+    (n + 1, nx, nx) and diagonal input weight ``R`` (nu, nu): the problem above, solved in
+    blocks. The first input is kept (the robot starts with it), and so is every input the
+    correction would take past its bound (the reference uses the whole range there: the
+    problem is solved again with that entry pinned, up to :data:`PIN_PASSES` times).
+    ``length``: refine only the first ``length`` samples and hold their last correction
+    after them (a reference extended at rest: the extension does not change the rest).
+    A correction beyond :data:`MAX_CORRECTION` of an input's bound means the reference is
+    not a motion the held inputs nearly follow (a jump, a cut in motion): then the
+    reference is returned as planned."""
+    n = min(len(X), length or len(X)) - 1
     dX, dU = np.zeros_like(X), np.zeros_like(U)
     for start in range(0, n, block):
         stop, end = min(n, start + block), min(n, start + block + lookahead)
         A, B, r = _linearize(model, X[start : end + 1], U[start:end], dt)
-        states, inputs = affine_lq(A, B, r, Q[start + 1 : end + 1], R, dX[start])
+        weights = np.tile(R, (end - start, 1, 1))
+        if start == 0:
+            weights[0] += PIN * R
+        for _ in range(PIN_PASSES):
+            states, inputs = affine_lq(A, B, r, Q[start + 1 : end + 1], weights, dX[start])
+            over = np.abs(U[start:end] + inputs) > model.u_max
+            over &= np.diagonal(weights, axis1=1, axis2=2) < PIN * np.diag(R)
+            if not over.any():
+                break
+            stage, channel = np.nonzero(over)
+            weights[stage, channel, channel] += PIN * R[channel, channel]
         dX[start + 1 : stop + 1] = states[1 : stop - start + 1]
         dU[start:stop] = inputs[: stop - start]
-    dU[n:] = dU[n - 1]
+    dX[n + 1 :], dU[n:] = dX[n], dU[n - 1]
+    if (np.abs(dU) > MAX_CORRECTION * model.u_max).any():
+        return X, U
     return X + dX, U + dU
 
 

@@ -33,6 +33,7 @@ from mmtrack.model.collision import Obstacle
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout, reference_trajectory
 from mmtrack.model.trajectory import PHASES, Reference
+from mmtrack.sim.goal import AT_REST
 from mmtrack.sim.plant import Plant
 
 
@@ -78,7 +79,13 @@ class TrackingProblem:
         )
         if model is not None and config.feedforward_effort is not None:
             R = config.feedforward_effort * self.R
-            self.X, self.U = consistent_reference(model, self.X, self.U, self.Q, R, self.dt)
+            # the reference before a tail (held at rest) and, if it ends at rest, the
+            # horizon's hold after it: a tail then only adds samples to what is tracked
+            length = int(np.count_nonzero(reference.phase != PHASES.index("tail")))
+            rates = np.r_[L.twist, L.qd]
+            if np.abs(self.X[length - 1, rates]).max() <= AT_REST:
+                length += N + 1
+            self.X, self.U = consistent_reference(model, self.X, self.U, self.Q, R, self.dt, length)
         extra = np.arange(1, len(self.X) - self.samples + 1)
         self.t = np.concatenate((reference.t, reference.t[-1] + self.dt * extra))
         self.clearance = ClearanceRows(
