@@ -10,7 +10,8 @@ NMPC (``nmpc_rti``), each with the reference made consistent with the zero-order
 NMPC, ~0.4 s a step). Then ``noise_delay`` against nominal: the input-rate RMS of every
 command channel as a ratio to the nominal run's (channels whose nominal rate is below
 0.01 left out: a straight plan does not turn), its largest, and the grasp max, for the
-default with and without the state filter and for ``ltv_mpc_precise``.
+default with and without the state filter and for ``ltv_mpc_precise``, and the share of
+periods whose base-acceleration command jumps by more than half its range.
 """
 
 from __future__ import annotations
@@ -20,21 +21,33 @@ import json
 import platform
 from typing import Any
 
+import numpy as np
+
 import mmtrack
 
 PLANS = ("straight_pass", "curved_pass", "pick_and_place")
 PLANNED = "mpc.feedforward_effort=null"
 
 
-def _run(plan: str, controller: str, overrides: list[str], scenarios: list[str]) -> Any:
-    job = mmtrack.simulate(
+def _job(plan: str, controller: str, overrides: list[str], scenarios: list[str]) -> Any:
+    return mmtrack.simulate(
         f"trajectories/{plan}.yaml",
         controller=controller,
         scenarios=scenarios,
         seed=1,
         overrides=overrides,
     )
-    return job.statistics
+
+
+def _run(plan: str, controller: str, overrides: list[str], scenarios: list[str]) -> Any:
+    return _job(plan, controller, overrides, scenarios).statistics
+
+
+def _jumps(job: Any) -> float:
+    """Percentage of periods whose base-acceleration command changes by more than half its
+    range (2 × the limit) from the period before."""
+    v_dot = job.run.command[:, 0]
+    return 100.0 * float(np.mean(np.abs(np.diff(v_dot)) > job.robot.u_max[0]))
 
 
 def nominal_rows(converged: bool) -> list[dict[str, Any]]:
@@ -73,7 +86,8 @@ def noise_rows() -> list[dict[str, Any]]:
     for plan in PLANS:
         for controller, overrides in cases:
             nominal = _run(plan, controller, overrides, []).command_rate_rms
-            noisy = _run(plan, controller, overrides, ["noise_delay"])
+            noisy_job = _job(plan, controller, overrides, ["noise_delay"])
+            noisy = noisy_job.statistics
             ratios = {k: noisy.command_rate_rms[k] / v for k, v in nominal.items() if v >= 0.01}
             rows.append(
                 {
@@ -84,12 +98,14 @@ def noise_rows() -> list[dict[str, Any]]:
                     "rate_ratio_max": max(ratios.values()),
                     "grasp_max_mm": noisy.scenario.grasp_error_max_mm,
                     "goal_reached": noisy.goal.reached,
+                    "v_dot_jumps_pct": _jumps(noisy_job),
                 }
             )
             r = rows[-1]
             print(
                 f"{plan:<16}{controller:<17}{'on' if r['state_filter'] else 'off':<8}"
-                f"{r['rate_ratio_max']:8.2f}{r['grasp_max_mm']:9.3f}  {r['goal_reached']}",
+                f"{r['rate_ratio_max']:8.2f}{r['v_dot_jumps_pct']:8.2f}{r['grasp_max_mm']:9.3f}"
+                f"  {r['goal_reached']}",
                 flush=True,
             )
     return rows
@@ -104,7 +120,10 @@ def main() -> None:
         f"{'plan':<16}{'controller':<17}{'feedforward':<12}{'EE RMS':>10}{'grasp':>10}{'step ms':>9}"
     )
     nominal = nominal_rows(args.converged)
-    print(f"\n{'plan':<16}{'controller':<17}{'filter':<8}{'rate max':>8}{'grasp':>9}  goal")
+    print(
+        f"\n{'plan':<16}{'controller':<17}{'filter':<8}{'rate max':>8}{'jumps %':>8}"
+        f"{'grasp':>9}  goal"
+    )
     noise = noise_rows()
     if args.json:
         machine = f"{platform.machine()}, {platform.python_version()}"

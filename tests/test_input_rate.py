@@ -81,7 +81,7 @@ def test_arm_rows_only_when_asked(robot):
 def test_the_closed_loop_keeps_the_base_jerk_within_its_limit(robot, shipped_reference):
     """A 5 cm / 5° recovery asks for sudden base accelerations: the rows keep the commanded
     v̇, ω̇ within one period's jerk of each other; without them the base command jumps
-    (measured 1.39× on this plan)."""
+    (measured 1.17× on this plan; 1.39× before the consistent reference)."""
     reference = shipped_reference("straight_pass.yaml")
     offset = InitialOffset(0.05, 0.05, np.radians(5.0))
     peaks = {}
@@ -99,4 +99,4 @@ def test_the_closed_loop_keeps_the_base_jerk_within_its_limit(robot, shipped_ref
         )
         peaks[rows] = max(usage["base_v_ddot"].max(), usage["base_omega_ddot"].max())
     assert peaks["base"] <= 1.0 + 2e-3  # soft rows: within 0.2 % of the limit
-    assert peaks["none"] > 1.2
+    assert peaks["none"] > 1.1

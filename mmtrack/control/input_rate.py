@@ -41,13 +41,17 @@ def jerk_limits(robot: RobotModel) -> np.ndarray:
 
 
 def input_rate_rows(
-    problem: TrackingProblem, scalar: np.ndarray, config: MPCConfig
+    problem: TrackingProblem, scalar: np.ndarray, config: MPCConfig, S: np.ndarray
 ) -> InputRateRows | None:
-    """The rows ``config.jerk_rows`` asks for along ``problem``'s reference, or None."""
+    """The rows ``config.jerk_rows`` asks for along ``problem``'s reference, or None. ``S``
+    (K, nu, nu): the input maps along it, which carry the problem's feedforward correction
+    (:mod:`mmtrack.control.feedforward`) into acceleration coordinates: the rows bound the
+    commands about the inputs the MPC starts from."""
     if config.jerk_rows == "none":
         return None
     arm = config.jerk_rows == "all"
-    return InputRateRows(problem.robot, problem.reference, scalar, config.state_margin, arm)
+    shift = np.linalg.solve(S, problem.correction[..., None])[..., 0]
+    return InputRateRows(problem.robot, problem.reference, scalar, config.state_margin, arm, shift)
 
 
 class InputRateRows:
@@ -60,6 +64,8 @@ class InputRateRows:
     scalar : (N, p) basis of one channel (:func:`mmtrack.control.basis.scalar_basis`)
     margin : fraction of each limit kept in reserve (the controller's ``state_margin``)
     arm : bound the joint jerks too, not only the base's (``mpc.jerk_rows: all``)
+    shift : (K + N + 1, nu) or None, added to the reference accelerations (a feedforward
+        correction in acceleration coordinates)
     """
 
     def __init__(
@@ -69,11 +75,14 @@ class InputRateRows:
         scalar: np.ndarray,
         margin: float,
         arm: bool = True,
+        shift: np.ndarray | None = None,
     ) -> None:
         N, p = scalar.shape
         self.dt, self.horizon = reference.dt, N
         a = np.column_stack((reference.v_dot, reference.omega_dot, reference.qdd))
         self.a_ref = np.vstack((a, np.zeros((N + 1, a.shape[1]))))
+        if shift is not None:
+            self.a_ref = self.a_ref + shift
         nu = a.shape[1]
         step = (1.0 - margin) * jerk_limits(robot) * self.dt  # largest change per period
         if not arm:

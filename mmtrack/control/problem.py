@@ -45,7 +45,8 @@ class TrackingProblem:
     X, U : (K + N + 1, nx), (K + N + 1, nu) reference states and inputs, held at rest past
         the end, made consistent with the zero-order hold of ``model`` when it is given and
         ``config.feedforward_effort`` is set (:mod:`mmtrack.control.feedforward`; the
-        reported errors stay against the planned reference); t : (K + N + 1,) their times [s]
+        reported errors stay against the planned reference); correction : (K + N + 1, nu)
+        ``U`` less the planned inputs; t : (K + N + 1,) their times [s]
     Q : (K + N + 1, nx, nx) state weights (end-effector error through its Jacobian, ×
         ``grasp_factor`` in the grasp/place windows); R, R_rate : (nu, nu); w : (N,)
     u_max : (nu,) input bounds; bounded : indices of the softly bounded states;
@@ -77,15 +78,7 @@ class TrackingProblem:
         self.Q = np.array(
             [stage_weight(robot, L, x, W, w) for x, w in zip(self.X, self.in_window, strict=True)]
         )
-        if model is not None and config.feedforward_effort is not None:
-            R = config.feedforward_effort * self.R
-            # the reference before a tail (held at rest) and, if it ends at rest, the
-            # horizon's hold after it: a tail then only adds samples to what is tracked
-            length = int(np.count_nonzero(reference.phase != PHASES.index("tail")))
-            rates = np.r_[L.twist, L.qd]
-            if np.abs(self.X[length - 1, rates]).max() <= AT_REST:
-                length += N + 1
-            self.X, self.U = consistent_reference(model, self.X, self.U, self.Q, R, self.dt, length)
+        self.correction = self._refine(model, reference.phase)
         extra = np.arange(1, len(self.X) - self.samples + 1)
         self.t = np.concatenate((reference.t, reference.t[-1] + self.dt * extra))
         self.clearance = ClearanceRows(
@@ -94,6 +87,22 @@ class TrackingProblem:
         self.target: np.ndarray | None = None
         self.screen = self.uses_range(self.X[:, self.bounded])
         self.tool = ToolSpeedRows(robot, self.X, config.state_margin, config.constraint_screen)
+
+    def _refine(self, model: Plant | None, phase: np.ndarray) -> np.ndarray:
+        """Make ``X, U`` consistent with ``model``'s zero-order hold (when given and
+        configured); the inputs' correction (K + N + 1, nu)."""
+        planned, effort = self.U, self.config.feedforward_effort
+        if model is None or effort is None:
+            return np.zeros_like(planned)
+        # the reference before a tail (held at rest) and, if it ends at rest, the horizon's
+        # hold after it: a tail then only adds samples to what is tracked
+        L, length = self.layout, int(np.count_nonzero(phase != PHASES.index("tail")))
+        if np.abs(self.X[length - 1, np.r_[L.twist, L.qd]]).max() <= AT_REST:
+            length += self.horizon + 1
+        self.X, self.U = consistent_reference(
+            model, self.X, self.U, self.Q, effort * self.R, self.dt, length
+        )
+        return self.U - planned
 
     def _bounds(self, robot: RobotModel, config: MPCConfig) -> None:
         """Soft bounds of ``v, ω, q, q̇``, tightened by ``state_margin`` so that the slack never

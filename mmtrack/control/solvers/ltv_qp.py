@@ -54,7 +54,7 @@ class LTVQPSolver:
         self._linearized = np.zeros(K, dtype=bool)
         self.S = np.array([input_map(problem.robot, L, x) for x in problem.X])
         for basis in {id(b): b for b in self.bases.values()}.values():
-            basis.rate = input_rate_rows(problem, basis.scalar, self.config)
+            basis.rate = input_rate_rows(problem, basis.scalar, self.config, self.S)
         self._dX = np.zeros((N, L.nx))  # last predicted deviations
         self._dU = np.zeros((N, L.nu))  # last planned input deviations
 
