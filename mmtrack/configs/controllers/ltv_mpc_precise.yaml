@@ -1,10 +1,10 @@
 # yaml-language-server: $schema=../schemas/simulate.schema.json
 # Parametrized LTV-MPC with knots dense near the start of the horizon: p = 8 knots whose
 # spacing grows by 1.3 per knot (at stages 0, 2.2, 5.1, 8.8, 13.7, 20, 28.2, 39), back to
-# p = 4 evenly spread while an obstacle is known. Nominally it tracks exactly as the NMPCs
-# do (EE RMS 0.00025-0.00034 mm on the shipped plans, the default 0.0005-0.0007) at twice
-# the default's time a step; under sensor noise its torque commands chatter 6-8x more than
-# nominal (the default's 1.3-1.4x): use it with clean measurements (benchmarks/RESULTS.md).
+# p = 4 evenly spread while an obstacle is known. Nominally within 1 % of the NMPC (EE RMS
+# 0.00027-0.00037 mm on the shipped plans; the default within 4 %) at twice the default's
+# time a step; under sensor noise its torque commands chatter (input-rate RMS 6-8x nominal,
+# the default's 1.3-1.4x): use it with clean measurements (benchmarks/RESULTS.md).
 controller: ltv_mpc
 mpc:
   basis: linear
