@@ -99,10 +99,10 @@ class StateFilter:
         process[L.twist], process[L.q] = config.twist, config.joint
         process[L.qd] = config.joint_velocity
         process = process[self.channels]
+        noise = noise_std[self.channels]
         levels = [
             steady_state_gains(scale * process, scale * config.bias_ratio * process, noise)
             for scale in 2.0 ** np.arange(LEVELS)
-            for noise in [noise_std[self.channels]]
         ]
         self.gains = np.array([gains for gains, _ in levels])  # (LEVELS, n, 2)
         self.innovation_var = np.array([var for _, var in levels])  # (LEVELS, n)
