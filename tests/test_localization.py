@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from mmtrack.control.layers.estimated import Estimated
 from mmtrack.control.layers.localization import (
     LocalizationConfig,
-    Localized,
     PoseFilter,
     pose_step,
     pose_step_jacobians,
@@ -70,13 +70,17 @@ def test_estimate_follows_a_slipping_base_far_better_than_the_fixes():
     assert abs(s - s_true) < 0.02
 
 
+def _localized(controller):
+    return isinstance(controller, Estimated) and isinstance(controller.estimator, PoseFilter)
+
+
 def test_filter_is_used_only_with_a_noisy_localization(robot):
     cfg = load_simulate_config(None, None, [])
-    assert not isinstance(make_controller(robot, cfg, Scenario()), Localized)
+    assert not _localized(make_controller(robot, cfg, Scenario()))
     noisy = Scenario(noise=Noise(position=0.005))
-    assert isinstance(make_controller(robot, cfg, noisy), Localized)
+    assert _localized(make_controller(robot, cfg, noisy))
     off = load_simulate_config(None, None, ["localization.enabled=false"])
-    assert not isinstance(make_controller(robot, off, noisy), Localized)
+    assert not _localized(make_controller(robot, off, noisy))
 
 
 def test_closed_loop_with_noisy_localization_grasps(tmp_path):

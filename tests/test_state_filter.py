@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are
 
-from mmtrack.control.layers.localization import Localized
+from mmtrack.control.layers.estimated import Estimated
+from mmtrack.control.layers.localization import PoseFilter
 from mmtrack.control.layers.state_filter import (
-    Filtered,
     StateFilter,
     StateFilterConfig,
     steady_state_gains,
@@ -54,7 +54,7 @@ def _open_loop(robot, reference, filter_model, rng, steps=150):
     estimate_error, measured_error = [], []
     for k in range(steps):
         y = x + rng.normal(0.0, 1.0, x.size) * noise
-        estimate = state_filter.update(y, u_prev, reference.dt)
+        estimate = state_filter.estimate(y, u_prev, reference.dt)
         estimate_error.append(estimate - x)
         measured_error.append(y - x)
         u_prev = U[k]
@@ -82,15 +82,19 @@ def test_estimate_against_the_true_state(robot, straight_reference, model_error)
     np.testing.assert_array_equal(errors[:, L.pose], raw[:, L.pose])
 
 
+def _estimated_by(controller, kind):
+    return isinstance(controller, Estimated) and isinstance(controller.estimator, kind)
+
+
 def test_filter_is_used_only_with_noisy_twist_or_joints(robot):
     cfg = load_simulate_config(None, None, [])
-    assert not isinstance(make_controller(robot, cfg, Scenario()), Filtered)
+    assert not _estimated_by(make_controller(robot, cfg, Scenario()), StateFilter)
     noisy = Scenario(noise=Noise(joint_velocity=0.002))
-    assert isinstance(make_controller(robot, cfg, noisy), Filtered)
+    assert _estimated_by(make_controller(robot, cfg, noisy), StateFilter)
     both = make_controller(robot, cfg, Scenario(noise=Noise(position=0.002, twist=0.005)))
-    assert isinstance(both, Localized) and isinstance(both._controller, Filtered)
+    assert _estimated_by(both, PoseFilter) and _estimated_by(both._controller, StateFilter)
     off = load_simulate_config(None, None, ["state_filter.enabled=false"])
-    assert not isinstance(make_controller(robot, off, noisy), Filtered)
+    assert not _estimated_by(make_controller(robot, off, noisy), StateFilter)
 
 
 def test_closed_loop_commands_are_smoother_under_noise():

@@ -7,10 +7,11 @@ import numpy as np
 from mmtrack.control.classical import ClassicalConfig, ClassicalController
 from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.layers.delay import DelayCompensated
+from mmtrack.control.layers.estimated import Estimated
 from mmtrack.control.layers.governor import SpeedGovernor
-from mmtrack.control.layers.localization import Localized, PoseFilter
+from mmtrack.control.layers.localization import PoseFilter
 from mmtrack.control.layers.payload import PayloadLayer
-from mmtrack.control.layers.state_filter import Filtered, StateFilter, StateFilterConfig
+from mmtrack.control.layers.state_filter import StateFilter, StateFilterConfig
 from mmtrack.control.mpc import MPCController
 from mmtrack.control.solvers.base import Solver
 from mmtrack.control.solvers.fatrop import FatropSolver
@@ -101,7 +102,7 @@ def make_controller(
     if sensor_noise is not None:
         noise_std, options = sensor_noise
         model = model or Plant(robot, PlantConfig())
-        controller = Filtered(controller, StateFilter(model, robot.n_arm, noise_std, options))
+        controller = Estimated(controller, StateFilter(model, robot.n_arm, noise_std, options))
     if pose_filter is not None:
-        controller = Localized(controller, robot.n_arm, pose_filter)
+        controller = Estimated(controller, pose_filter)
     return controller

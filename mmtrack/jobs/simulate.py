@@ -119,8 +119,11 @@ def make_controller(
     if cfg.localization.enabled and noise is not None and (noise.position or noise.heading):
         pose_filter = PoseFilter(noise.position, noise.heading, noise.twist, cfg.localization)
     sensor_noise = None
-    noisy_states = noise is not None and bool(noise.twist or noise.joint or noise.joint_velocity)
-    if cfg.state_filter.enabled and noise is not None and noisy_states:
+    if (
+        cfg.state_filter.enabled
+        and noise is not None
+        and (noise.twist or noise.joint or noise.joint_velocity)
+    ):
         sensor_noise = (noise.std(robot.n_arm), cfg.state_filter)
     return build_controller(
         robot,

@@ -1,5 +1,5 @@
 """Base localization filter: an extended Kalman filter on the base pose between the noisy
-measurement and any controller (a layer that wraps it, like the delay compensation).
+measurement and any controller (through :class:`~mmtrack.control.layers.estimated.Estimated`).
 
 A localization fix (``x, y, θ`` with a few mm / a fraction of a degree of noise) is fused
 with the wheel odometry (the measured twist ``v, ω``, whose ground speed the wheels' slip
@@ -22,10 +22,9 @@ import math
 import numpy as np
 
 from mmtrack.config import ConfigModel, NonNegative
-from mmtrack.control.layers.forwarding import ForwardsEvents
 from mmtrack.model.state import StateLayout
-from mmtrack.model.trajectory import Reference
-from mmtrack.sim.controller import Controller, ControlOutput
+
+_LAYOUT = StateLayout(0)  # the base's slices do not depend on the arm
 
 
 class LocalizationConfig(ConfigModel):
@@ -103,29 +102,15 @@ class PoseFilter:
         self.P = P - K @ P[:3, :]
         return self.z[:3].copy()
 
+    def estimate(self, x: np.ndarray, u_applied: np.ndarray, dt: float) -> np.ndarray:
+        """The measured state ``x`` with its base pose filtered (:class:`Estimator
+        <mmtrack.control.layers.estimated.Estimator>`; the odometry is the measured twist)."""
+        L = _LAYOUT
+        estimate = x.copy()
+        estimate[L.pose] = self.update(x[L.pose], x[L.twist], dt)
+        return estimate
+
     @property
     def slip(self) -> tuple[float, float]:
         """The estimated slip ``(s, g)``."""
         return (0.0, 0.0) if self.z is None else (float(self.z[3]), float(self.z[4]))
-
-
-class Localized(ForwardsEvents):
-    """``controller`` fed the filtered base pose instead of the measured one (the rest of
-    the state as measured). Scenario events go to the wrapped controller."""
-
-    def __init__(self, controller: Controller, n_arm: int, pose_filter: PoseFilter) -> None:
-        self._controller, self.filter = controller, pose_filter
-        self._layout = StateLayout(n_arm)
-        self.name = controller.name
-        self._dt = 0.0
-
-    def reset(self, reference: Reference) -> None:
-        self.filter.reset()
-        self._dt = reference.dt
-        self._controller.reset(reference)
-
-    def step(self, k: int, x: np.ndarray, u_prev: np.ndarray) -> ControlOutput:
-        L = self._layout
-        estimate = x.copy()
-        estimate[L.pose] = self.filter.update(x[L.pose], x[L.twist], self._dt)
-        return self._controller.step(k, estimate, u_prev)

@@ -1,5 +1,5 @@
 """State filter: a Kalman filter on the measured base twist and arm joints between the noisy
-sensors and any controller (a layer that wraps it, like the localization filter).
+sensors and any controller (through :class:`~mmtrack.control.layers.estimated.Estimated`).
 
 The measured twist ``(v, ω)``, joint angles ``q`` and speeds ``q̇`` are each filtered with the
 two-state model of what the controller's model misses over one control period, a slowly
@@ -28,10 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from mmtrack.config import ConfigModel, NonNegative
-from mmtrack.control.layers.forwarding import ForwardsEvents
 from mmtrack.model.state import StateLayout
-from mmtrack.model.trajectory import Reference
-from mmtrack.sim.controller import Controller, ControlOutput
 from mmtrack.sim.plant import Plant
 
 
@@ -109,26 +106,27 @@ class StateFilter:
         self.reset()
 
     def reset(self) -> None:
-        self.estimate: np.ndarray | None = None
+        self._last: np.ndarray | None = None
         self.bias = np.zeros(self.channels.size)
         self.level = np.zeros(self.channels.size, dtype=int)
         self.nis = np.ones(self.channels.size)
 
-    def update(self, y: np.ndarray, u_applied: np.ndarray, dt: float) -> np.ndarray:
+    def estimate(self, y: np.ndarray, u_applied: np.ndarray, dt: float) -> np.ndarray:
         """The state estimate from the measurement ``y`` and the input ``u_applied`` that
-        acted over the last period ``dt`` [s]."""
+        acted over the last period ``dt`` [s] (:class:`Estimator
+        <mmtrack.control.layers.estimated.Estimator>`)."""
         c = self.channels
-        if self.estimate is None:
-            self.estimate = y.copy()
+        if self._last is None:
+            self._last = y.copy()
             return y.copy()
-        predicted = self.model.rk4(self.estimate, u_applied, dt)[c] + self.bias
+        predicted = self.model.rk4(self._last, u_applied, dt)[c] + self.bias
         innovation = y[c] - predicted
         columns = np.arange(c.size)
         K = self.gains[self.level, columns]
         self.bias = self.bias + K[:, 1] * innovation
         estimate = y.copy()
         estimate[c] = predicted + K[:, 0] * innovation
-        self.estimate = estimate
+        self._last = estimate
         self._adapt(innovation**2 / self.innovation_var[self.level, columns])
         return estimate.copy()
 
@@ -139,21 +137,3 @@ class StateFilter:
         down = (self.nis < NIS_LOW) & (self.level > 0)
         self.level = self.level + up - down
         self.nis[up | down] = 1.0
-
-
-class Filtered(ForwardsEvents):
-    """``controller`` fed the :class:`StateFilter`'s estimate instead of the measured state.
-    Scenario events go to the wrapped controller."""
-
-    def __init__(self, controller: Controller, state_filter: StateFilter) -> None:
-        self._controller, self.filter = controller, state_filter
-        self.name = controller.name
-        self._dt = 0.0
-
-    def reset(self, reference: Reference) -> None:
-        self.filter.reset()
-        self._dt = reference.dt
-        self._controller.reset(reference)
-
-    def step(self, k: int, x: np.ndarray, u_prev: np.ndarray) -> ControlOutput:
-        return self._controller.step(k, self.filter.update(x, u_prev, self._dt), u_prev)

@@ -53,7 +53,7 @@ class LTVQPSolver:
         self._r = np.empty((K, L.nx))
         self._linearized = np.zeros(K, dtype=bool)
         self.S = np.array([input_map(problem.robot, L, x) for x in problem.X])
-        for basis in {id(b): b for b in self.bases.values()}.values():
+        for basis in set(self.bases.values()):  # one basis when not switching
             basis.rate = input_rate_rows(problem, basis.scalar, self.config, self.S)
         self._dX = np.zeros((N, L.nx))  # last predicted deviations
         self._dU = np.zeros((N, L.nu))  # last planned input deviations
