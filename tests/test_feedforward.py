@@ -129,6 +129,8 @@ def test_avoiding_basis_is_used_once_an_obstacle_is_known(robot, straight_refere
     assert sizes == [8, 4]
     with pytest.raises(ValueError, match="avoid_basis_size"):
         MPCConfig(avoid_basis_size=41)
+    with pytest.raises(ValueError, match="avoid_basis_size"):
+        MPCConfig(basis="identity", basis_size=40, avoid_basis_size=4)
 
 
 def test_reference_cut_in_motion_is_refined_up_to_the_cut(robot, straight_reference):

@@ -81,8 +81,11 @@ class MPCConfig(ConfigModel):
             raise ValueError(f"basis_size must be in 1..horizon ({self.horizon})")
         if self.knot_growth <= 0:
             raise ValueError("knot_growth must be positive")
-        if self.avoid_basis_size is not None and not 1 <= self.avoid_basis_size <= self.horizon:
-            raise ValueError(f"avoid_basis_size must be in 1..horizon ({self.horizon})")
+        if self.avoid_basis_size is not None:
+            if self.basis == "identity":
+                raise ValueError("avoid_basis_size needs a parametrized basis, not identity")
+            if not 1 <= self.avoid_basis_size <= self.horizon:
+                raise ValueError(f"avoid_basis_size must be in 1..horizon ({self.horizon})")
         if self.weight_growth < 1.0:
             raise ValueError("weight_growth must be >= 1 (non-decreasing weights)")
         if self.linearize_about not in ("reference", "prediction"):

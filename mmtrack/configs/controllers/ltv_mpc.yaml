@@ -7,7 +7,7 @@ mpc:
   basis: linear               # identity | linear | bspline | laguerre
   basis_size: 4               # basis functions per input channel (p); identity needs p = horizon
   knot_growth: 1.0            # linear basis: knot spacing grows by this factor (1 = even)
-  avoid_basis_size: null      # linear basis: p while an obstacle is known, evenly spread (null: basis_size)
+  avoid_basis_size: null      # p while an obstacle is known (linear: knots evenly spread; null: basis_size)
   laguerre_pole: 0.9          # only for basis: laguerre (0.8 tracked worse on the shipped plans)
   weight_growth: 1.05         # w_i = growth^i (Alamir 2018); 1.0 = constant weights
   feedforward_effort: 0.01    # reference made consistent with the held inputs, input weight x this (null: inverse dynamics as planned)

@@ -39,7 +39,7 @@ class LTVQPSolver:
         p = config.horizon if config.basis == "identity" else config.basis_size
         tracking = _Basis(config, model.layout.nu, p, config.knot_growth)
         avoiding = tracking
-        if config.avoid_basis_size is not None and config.basis == "linear":
+        if config.avoid_basis_size is not None:  # knots evenly spread (the hat basis)
             avoiding = _Basis(config, model.layout.nu, config.avoid_basis_size, 1.0)
         self.bases = {False: tracking, True: avoiding}  # by whether an obstacle is known
         self.qp = QPSolver(config.solver)
