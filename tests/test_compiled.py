@@ -168,7 +168,8 @@ def test_fallback_gives_the_same_closed_loop(robot, monkeypatch, straight_refere
     """Every shipped controller config, from a 3 cm / 2° offset, 1 s of closed loop (two
     steps of the NMPCs, built once: ~1-4 s a step, and their own prediction is CasADi's
     whichever backend the plant uses): the same run to 1e-9 (commands relative to the
-    actuator limits)."""
+    actuator limits). The plant is the same bit for bit; the LTV-MPCs' condensing is C on
+    one side and numpy on the other, equal to rounding."""
     nmpc = name.startswith("nmpc")
     ref = truncated(straight_reference, 0.04 if nmpc else 1.0)
     cfg = load_simulate_config(None, name, [], None)
@@ -176,8 +177,8 @@ def test_fallback_gives_the_same_closed_loop(robot, monkeypatch, straight_refere
     fast = _run(robot, ref, cfg, "compiled", monkeypatch, controller)
     slow = _run(robot, ref, cfg, "casadi", monkeypatch, controller)
     _assert_same_run(robot, fast, slow)
-    np.testing.assert_array_equal(fast.state, slow.state)  # in fact bit for bit
-    np.testing.assert_array_equal(fast.command, slow.command)
+    if nmpc:  # the same arithmetic on both sides
+        np.testing.assert_array_equal(fast.command, slow.command)
 
 
 def test_pinocchio_path_gives_the_same_closed_loop(robot, monkeypatch, straight_reference):
@@ -192,7 +193,7 @@ def test_pinocchio_path_gives_the_same_closed_loop(robot, monkeypatch, straight_
 def test_no_compiler_falls_back_with_one_notice(robot, monkeypatch, capsys):
     monkeypatch.setenv("CC", "/nonexistent/cc")
     monkeypatch.setattr(compiled, "_LOADED", {})
-    compiled._notice.cache_clear()
+    compiled.notice.cache_clear()
     first, second = Plant(robot), Plant(robot)
     assert isinstance(first.generated, VirtualDynamics) and second.generated is first.generated
     err = capsys.readouterr().err.strip().splitlines()
@@ -209,7 +210,7 @@ def test_a_failing_compiler_falls_back(robot, monkeypatch, tmp_path, capsys):
     monkeypatch.setenv("CC", str(fake))
     monkeypatch.setenv("MMTRACK_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(compiled, "_LOADED", {})
-    compiled._notice.cache_clear()
+    compiled.notice.cache_clear()
     assert isinstance(Plant(robot).generated, VirtualDynamics)
     err = capsys.readouterr().err
     assert "exited with 3: cc: internal error" in err
@@ -260,7 +261,7 @@ def test_an_unwritable_cache_falls_back(robot, monkeypatch, tmp_path, capsys):
     blocker.write_text("x")
     monkeypatch.setenv("MMTRACK_CACHE_DIR", str(blocker / "cache"))
     monkeypatch.setattr(compiled, "_LOADED", {})
-    compiled._notice.cache_clear()
+    compiled.notice.cache_clear()
     assert isinstance(Plant(robot).generated, VirtualDynamics)
     assert "cannot write the cache" in capsys.readouterr().err
     assert blocker.read_text() == "x"
@@ -274,15 +275,12 @@ def test_cli_without_compiler_notes_once_and_runs(monkeypatch, tmp_path):
 
     monkeypatch.setenv("CC", "/nonexistent/cc")
     monkeypatch.setattr(compiled, "_LOADED", {})
-    compiled._notice.cache_clear()
+    compiled.notice.cache_clear()
     plan = str(ROOT / "trajectories" / "straight_pass.yaml")
     result = CliRunner().invoke(app, ["simulate", plan, "-o", str(tmp_path / "r.h5"), "-q"])
     assert result.exit_code == 0, result.output
     notices = [line for line in result.stderr.splitlines() if "C compiler" in line]
-    assert notices == [
-        "mmtrack: no C compiler found (/nonexistent/cc); using CasADi's virtual machine "
-        "(same results, slower)"
-    ]
+    assert notices == [f"mmtrack: no C compiler found (/nonexistent/cc); {compiled.FALLBACK}"]
     monkeypatch.setenv("MMTRACK_BACKEND", "compiled")
     result = CliRunner().invoke(app, ["simulate", plan, "-o", str(tmp_path / "s.h5"), "-q"])
     assert result.exit_code == 3 and "MMTRACK_BACKEND=compiled, but no C compiler" in result.stderr

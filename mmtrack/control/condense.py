@@ -111,9 +111,9 @@ def predict(prob: LTVProblem) -> Prediction:
     return Prediction(out[:, :, :ntheta], out[:, :, ntheta])
 
 
-def condense(prob: LTVProblem, prediction: Prediction | None = None) -> QP:
-    """Build the dense QP in ``z = (θ, ε_state, ε_clearance, ε_tool, ε_rate)``."""
-    pred = prediction or predict(prob)
+def cost(prob: LTVProblem, pred: Prediction) -> tuple[np.ndarray, np.ndarray]:
+    """``(H_θ, f_θ)`` of the cost in ``θ`` alone, ``θᵀ H_θ θ + 2 f_θᵀ θ`` + constant (what
+    ``condense.c`` computes in one call)."""
     N, nx, nu = prob.B.shape
     ntheta = prob.Phi.shape[1]
     w = prob.w
@@ -130,6 +130,19 @@ def condense(prob: LTVProblem, prediction: Prediction | None = None) -> QP:
     wRr = np.matmul(prob.R_rate * w[:, None, None], DPhi3).reshape(N * nu, ntheta)
     H_theta += prob.Phi.T @ wR + DPhi3.reshape(N * nu, ntheta).T @ wRr
     f_theta -= wRr[:nu].T @ prob.du_prev
+    return H_theta, f_theta
+
+
+def condense(prob: LTVProblem, prediction: Prediction | None = None) -> QP:
+    """Build the dense QP in ``z = (θ, ε_state, ε_clearance, ε_tool, ε_rate)``."""
+    pred = prediction or predict(prob)
+    return assemble(prob, pred, *cost(prob, pred))
+
+
+def assemble(prob: LTVProblem, pred: Prediction, H_theta: np.ndarray, f_theta: np.ndarray) -> QP:
+    """The QP of :func:`condense` from the prediction and the cost in ``θ``."""
+    N, _, nu = prob.B.shape
+    ntheta = prob.Phi.shape[1]
     nz = ntheta + SLACKS
     H = np.zeros((nz, nz))
     H[:ntheta, :ntheta] = 2.0 * H_theta

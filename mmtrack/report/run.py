@@ -60,7 +60,8 @@ STATION_FOOTPRINT = (0.4, 0.4)  # m, a station's length and width when its file 
 def station_box(station: dict[str, Any]) -> tuple[np.ndarray, tuple[float, float, float]]:
     """Centre [m] and size [m] of the box a station (as ``scene`` records it) stands for:
     under its top surface at ``position``, down to the floor when no size is given."""
-    size = tuple(station.get("size") or (*STATION_FOOTPRINT, station["position"][2]))
+    length, width, height = station.get("size") or (*STATION_FOOTPRINT, station["position"][2])
+    size = (float(length), float(width), float(height))
     centre = np.asarray(station["position"], dtype=float) - np.array([0.0, 0.0, size[2] / 2])
     return centre, size
 

@@ -17,7 +17,8 @@ import dataclasses
 import numpy as np
 
 from mmtrack.control.basis import input_basis, scalar_basis
-from mmtrack.control.condense import SLACKS, LTVProblem, condense, predict
+from mmtrack.control.condense import SLACKS, LTVProblem
+from mmtrack.control.condense_compiled import condenser
 from mmtrack.control.config import MPCConfig
 from mmtrack.control.input_rate import InputRateRows, input_rate_rows
 from mmtrack.control.linearize import linearize_along, rk4_step_jacobians
@@ -43,6 +44,7 @@ class LTVQPSolver:
             avoiding = _Basis(config, model.layout.nu, config.avoid_basis_size, 1.0)
         self.bases = {False: tracking, True: avoiding}  # by whether an obstacle is known
         self.qp = QPSolver(config.solver)
+        self.condense = condenser()  # compiled, or numpy (MMTRACK_BACKEND)
         self.name = "ltv_mpc" if config.basis != "identity" else "ltv_mpc_full"
 
     def reset(self, problem: TrackingProblem) -> None:
@@ -152,8 +154,8 @@ class LTVQPSolver:
         A, B, r = self._horizon_model(problem, k, dx0)
         r = r + disturbance
         qp_problem = self._qp_problem(problem, k, dx0, u_prev, (A, B, r))
-        prediction = predict(qp_problem)
-        result = self.qp.solve(condense(qp_problem, prediction))
+        prediction, qp = self.condense(qp_problem)
+        result = self.qp.solve(qp)
         dX: np.ndarray | None = None
         if result.ok:
             theta = result.z[:-SLACKS]

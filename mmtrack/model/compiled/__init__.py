@@ -16,7 +16,9 @@ evaluated by one of three backends, chosen by ``MMTRACK_BACKEND``:
 
 ``auto`` (the default) is ``compiled`` when the library can be built, else ``casadi``
 after a one-line notice on stderr; ``compiled`` alone fails with a
-:class:`~mmtrack.errors.ConfigError` instead.
+:class:`~mmtrack.errors.ConfigError` instead. The controller's condensing
+(:mod:`mmtrack.control.condense_compiled`) follows the same choice: compiled C with
+``auto`` and ``compiled``, numpy otherwise or when it cannot be built.
 """
 
 from __future__ import annotations
@@ -37,7 +39,16 @@ from mmtrack.model.compiled.virtual import VirtualDynamics
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout
 
-__all__ = ["BACKENDS", "Dynamics", "backend", "load", "parameters", "structure_key"]
+__all__ = [
+    "BACKENDS",
+    "Dynamics",
+    "backend",
+    "fallback_notice",
+    "load",
+    "notice",
+    "parameters",
+    "structure_key",
+]
 
 BACKENDS = ("auto", "compiled", "casadi", "pinocchio")
 
@@ -90,7 +101,7 @@ def load(robot: RobotModel) -> Dynamics | None:
         except BuildError as exc:
             if choice == "compiled":
                 raise ConfigError(f"MMTRACK_BACKEND=compiled, but {exc}") from exc
-            _notice(f"mmtrack: {exc}; using CasADi's virtual machine (same results, slower)")
+            fallback_notice(exc)
             dynamics = VirtualDynamics(robot)
     _LOADED[key] = dynamics
     return dynamics
@@ -119,7 +130,15 @@ def _build(robot: RobotModel) -> CompiledDynamics:
         raise BuildError(f"cannot load {path}: {exc}") from exc
 
 
+def fallback_notice(exc: BuildError) -> None:
+    """Say once per process and cause that the pure-Python path is taken."""
+    notice(f"mmtrack: {exc}; {FALLBACK}")
+
+
+FALLBACK = "using CasADi's virtual machine and numpy condensing (same results, slower)"
+
+
 @functools.cache
-def _notice(message: str) -> None:
+def notice(message: str) -> None:
     """Print ``message`` on stderr once per process."""
     print(message, file=sys.stderr)
