@@ -58,8 +58,8 @@ def random_problem(rng, kind="linear", p=4, growth=1.3, target=True, extra_rows=
     )
 
 
-def assert_same(ours, theirs):
-    (pred_a, qp_a), (pred_b, qp_b) = ours, theirs
+def assert_same(ours, theirs, prob):
+    pred_a, qp_a, pred_b, qp_b = ours.prediction, ours.qp(prob), theirs.prediction, theirs.qp(prob)
     for a, b in (
         (pred_a.Psi, pred_b.Psi),
         (pred_a.psi, pred_b.psi),
@@ -92,7 +92,7 @@ def test_kernel_gives_the_numpy_qp(kind, p, growth):
     rng = np.random.default_rng(p)
     for target, extra in ((True, True), (False, False)):
         prob = random_problem(rng, kind, p, growth, target, extra)
-        assert_same(kernel(prob), condense_compiled.numpy_condense(prob))
+        assert_same(kernel(prob), condense_compiled.numpy_condense(prob), prob)
 
 
 def test_kernel_on_a_smaller_arm_and_horizon():
@@ -118,7 +118,8 @@ def test_kernel_on_a_smaller_arm_and_horizon():
         state_lb=np.zeros(0),
         state_ub=np.zeros(0),
     )
-    assert_same(condense_compiled.condenser()(prob), condense_compiled.numpy_condense(prob))
+    kernel, fallback = condense_compiled.condenser(), condense_compiled.numpy_condense
+    assert_same(kernel(prob), fallback(prob), prob)
 
 
 def test_backend_choice(monkeypatch, tmp_path, capsys):

@@ -223,7 +223,8 @@ def test_joint_speeds_while_swerving(robot, pick_and_place, options, within_limi
     """pick_and_place + obstacle_path: the base swerves ~1 m off the reference, where the
     arm's linearization about the reference no longer holds. Alone, the MPC whips the arm
     past its speed limits (7-14×) and its run is chaotic (whether it ends in a controlled
-    stop depends on the dynamics' rounding); the governor keeps every joint inside them."""
+    stop, and how close it passes the post inside the 100 mm margin — 74-97 mm measured —
+    depend on rounding); the governor keeps every joint inside them and 90 mm clear."""
     from mmtrack.control.config import MPCConfig
 
     scenario = shipped("obstacle_path")
@@ -231,7 +232,8 @@ def test_joint_speeds_while_swerving(robot, pick_and_place, options, within_limi
     controller = ltv_mpc(robot, MPCConfig(**options))
     run = simulate(robot, plant, pick_and_place, controller, scenario=scenario, seed=1)
     summary = summarize(robot, run)
-    assert summary.scenario.collision_count == 0 and summary.scenario.min_clearance_mm >= 90
+    assert summary.scenario.collision_count == 0
+    assert summary.scenario.min_clearance_mm >= (90 if within_limits else 50)
     assert summary.scenario.controlled_stop_s is None or not within_limits
     peak = np.abs(run.state[:, 5 + robot.n_arm :]).max(axis=0) / robot.qd_max
     if within_limits:

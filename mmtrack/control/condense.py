@@ -92,6 +92,20 @@ class Prediction:
     psi: np.ndarray  # (N, nx)
 
 
+@dataclass(frozen=True)
+class Condensed:
+    """One horizon condensed: its prediction and its cost in ``θ`` alone,
+    ``θᵀ H θ + 2 fᵀ θ`` + constant (``H`` (ntheta, ntheta), ``f`` (ntheta,))."""
+
+    prediction: Prediction
+    H: np.ndarray
+    f: np.ndarray
+
+    def qp(self, prob: LTVProblem, input_rows: np.ndarray | None = None) -> QP:
+        """The QP of ``prob`` (:func:`assemble`)."""
+        return assemble(prob, self.prediction, self.H, self.f, input_rows)
+
+
 def predict(prob: LTVProblem) -> Prediction:
     """Condensed prediction matrices by the forward recursion.
 
@@ -139,62 +153,73 @@ def condense(prob: LTVProblem, prediction: Prediction | None = None) -> QP:
     return assemble(prob, pred, *cost(prob, pred))
 
 
-def assemble(prob: LTVProblem, pred: Prediction, H_theta: np.ndarray, f_theta: np.ndarray) -> QP:
-    """The QP of :func:`condense` from the prediction and the cost in ``θ``."""
-    N, _, nu = prob.B.shape
-    ntheta = prob.Phi.shape[1]
-    nz = ntheta + SLACKS
+def assemble(
+    prob: LTVProblem,
+    pred: Prediction,
+    H_theta: np.ndarray,
+    f_theta: np.ndarray,
+    input_rows: np.ndarray | None = None,
+) -> QP:
+    """The QP of :func:`condense` from the prediction and the cost in ``θ``, with the hard
+    input bounds of ``input_rows`` only (indices into the stacked ``δU``; None: all)."""
+    nt = prob.Phi.shape[1]
+    nz = nt + SLACKS
     H = np.zeros((nz, nz))
-    H[:ntheta, :ntheta] = 2.0 * H_theta
-    H[ntheta:, ntheta:] = 2.0 * prob.slack_weight * np.eye(SLACKS)
-    H = 0.5 * (H + H.T)
-    f = np.concatenate((2.0 * f_theta, [prob.slack_linear] * SLACKS))
-    # hard input bounds on every stage; soft two-sided rows: state bounds (slack column
-    # ntheta), input rates (ntheta + 3); soft one-sided rows: clearance (ntheta + 1), tool
-    # speed (ntheta + 2)
-    inputs = np.zeros((N * nu, nz))
-    inputs[:, :ntheta] = prob.Phi
+    H[:nt, :nt] = H_theta + H_theta.T  # twice the cost's symmetric part
+    H[range(nt, nz), range(nt, nz)] = 2.0 * prob.slack_weight
+    f = np.full(nz, prob.slack_linear)
+    f[:nt] = 2.0 * f_theta
+    # rows: hard input bounds (the kept stages' inputs); soft two-sided: state bounds (slack
+    # column nt), input rates (nt + 3); soft one-sided: clearance (nt + 1), tool speed (nt + 2)
+    keep = slice(None) if input_rows is None else input_rows
+    Phi = prob.Phi[keep]
     stage, index = prob.state_rows[:, 0], prob.state_rows[:, 1]
+    soft = [
+        (slack, row_stage, coeff, lower)
+        for slack, (row_stage, coeff, lower) in enumerate(
+            (
+                (prob.lin_stage, prob.lin_coeff, prob.lin_lower),
+                (prob.tool_stage, prob.tool_coeff, prob.tool_lower),
+            ),
+            start=nt + 1,
+        )
+        if row_stage is not None and coeff is not None and lower is not None and len(row_stage)
+    ]
+    n_rate = 0 if prob.rate is None else len(prob.rate[1])
+    m = len(Phi) + 2 * len(stage) + sum(len(row[1]) for row in soft) + 2 * n_rate
+    A, lb, ub = np.zeros((m, nz)), np.full(m, -np.inf), np.full(m, np.inf)
+    A[: len(Phi), :nt] = Phi
+    lb[: len(Phi)], ub[: len(Phi)] = prob.du_lb.ravel()[keep], prob.du_ub.ravel()[keep]
     offset = pred.psi[stage, index]
-    rows = (pred.Psi[stage, index, :], prob.state_lb - offset, prob.state_ub - offset)
-    blocks, lb, ub = [inputs], [prob.du_lb.ravel()], [prob.du_ub.ravel()]
-    _add_two_sided(blocks, lb, ub, rows, ntheta, ntheta)
-    soft = (
-        (prob.lin_stage, prob.lin_coeff, prob.lin_lower),
-        (prob.tool_stage, prob.tool_coeff, prob.tool_lower),
-    )
-    for slack, (row_stage, coeff, lower) in enumerate(soft, start=ntheta + 1):
-        if row_stage is None or coeff is None or lower is None or not len(row_stage):
-            continue
-        block = np.zeros((len(row_stage), nz))
-        block[:, :ntheta] = np.einsum("rx,rxt->rt", coeff, pred.Psi[row_stage])
-        block[:, slack] = 1.0
-        blocks.append(block)
-        lb.append(lower - np.einsum("rx,rx->r", coeff, pred.psi[row_stage]))
-        ub.append(np.full(len(row_stage), np.inf))
+    state = (pred.Psi[stage, index, :], prob.state_lb - offset, prob.state_ub - offset)
+    row = _two_sided((A, lb, ub), len(Phi), state, nt)
+    for slack, row_stage, coeff, lower in soft:
+        rows = slice(row, row + len(row_stage))
+        A[rows, :nt] = np.einsum("rx,rxt->rt", coeff, pred.Psi[row_stage])
+        A[rows, slack] = 1.0
+        lb[rows] = lower - np.einsum("rx,rx->r", coeff, pred.psi[row_stage])
+        row = rows.stop
     if prob.rate is not None:
-        _add_two_sided(blocks, lb, ub, prob.rate, ntheta, ntheta + 3)
-    A = np.vstack(blocks)
-    z_lb = np.concatenate((np.full(ntheta, -np.inf), np.zeros(SLACKS)))
-    z_ub = np.full(nz, np.inf)
-    return QP(H, f, A, np.concatenate(lb), np.concatenate(ub), z_lb, z_ub)
+        _two_sided((A, lb, ub), row, prob.rate, nt + 3)
+    z_lb = np.zeros(nz)
+    z_lb[:nt] = -np.inf
+    return QP(H, f, A, lb, ub, z_lb, np.full(nz, np.inf))
 
 
-def _add_two_sided(
-    blocks: list[np.ndarray],
-    lb: list[np.ndarray],
-    ub: list[np.ndarray],
+def _two_sided(
+    qp_rows: tuple[np.ndarray, np.ndarray, np.ndarray],
+    row: int,
     rows: tuple[np.ndarray, np.ndarray, np.ndarray],
-    ntheta: int,
     slack: int,
-) -> None:
-    """Append ``lower ≤ coeff θ ≤ upper``, softened by slack column ``slack``, as two
-    one-sided rows each: ``coeff θ − ε ≤ upper`` and ``coeff θ + ε ≥ lower``."""
+) -> int:
+    """Write ``lower ≤ coeff θ ≤ upper``, softened by slack column ``slack``, as two one-sided
+    rows each from row ``row`` of ``qp_rows = (A, lb, ub)``: ``coeff θ − ε ≤ upper`` and
+    ``coeff θ + ε ≥ lower``; the next free row."""
+    A, lb, ub = qp_rows
     coeff, lower, upper = rows
-    block = np.zeros((2 * len(lower), ntheta + SLACKS))
-    block[:, :ntheta] = np.vstack((coeff, coeff))
-    block[: len(lower), slack] = -1.0
-    block[len(lower) :, slack] = 1.0
-    blocks.append(block)
-    lb += [np.full(len(lower), -np.inf), lower]
-    ub += [upper, np.full(len(lower), np.inf)]
+    n, nt = coeff.shape
+    above, below = slice(row, row + n), slice(row + n, row + 2 * n)
+    A[above, :nt] = A[below, :nt] = coeff
+    A[above, slack], A[below, slack] = -1.0, 1.0
+    ub[above], lb[below] = upper, lower
+    return below.stop

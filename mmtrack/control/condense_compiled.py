@@ -17,19 +17,19 @@ from importlib import resources
 
 import numpy as np
 
-from mmtrack.control.condense import QP, LTVProblem, Prediction, assemble, cost, predict
+from mmtrack.control.condense import Condensed, LTVProblem, Prediction, cost, predict
 from mmtrack.errors import ConfigError
 from mmtrack.model import compiled
 from mmtrack.model.compiled.build import BuildError, compile_library
 
-Condenser = Callable[[LTVProblem], tuple[Prediction, QP]]
+Condenser = Callable[[LTVProblem], Condensed]
 FLAGS = ("-O3", "-march=native", "-shared", "-fPIC")
 
 
-def numpy_condense(prob: LTVProblem) -> tuple[Prediction, QP]:
-    """The prediction and the QP of ``prob`` in numpy (the fallback)."""
+def numpy_condense(prob: LTVProblem) -> Condensed:
+    """``prob`` condensed in numpy (the fallback)."""
     prediction = predict(prob)
-    return prediction, assemble(prob, prediction, *cost(prob, prediction))
+    return Condensed(prediction, *cost(prob, prediction))
 
 
 class CompiledCondenser:
@@ -46,7 +46,7 @@ class CompiledCondenser:
         self._work_size.restype = ctypes.c_long
         self._work: dict[tuple[int, ...], np.ndarray] = {}  # by problem shape
 
-    def __call__(self, prob: LTVProblem) -> tuple[Prediction, QP]:
+    def __call__(self, prob: LTVProblem) -> Condensed:
         N, nx, nu = prob.B.shape
         nt = prob.Phi.shape[1]
         Psi, psi = np.empty((N, nx, nt)), np.empty((N, nx))
@@ -66,8 +66,7 @@ class CompiledCondenser:
         status = self._kernel(N, nx, nu, nt, *pointers)
         if status != 0:
             raise RuntimeError(f"compiled condensing returned {status}")
-        prediction = Prediction(Psi, psi)
-        return prediction, assemble(prob, prediction, H, f)
+        return Condensed(Prediction(Psi, psi), H, f)
 
 
 def _vector(values: np.ndarray) -> np.ndarray:

@@ -91,23 +91,26 @@ class InputRateRows:
         self.step = step[self.channels]
         D = np.diff(scalar, axis=0, prepend=0.0)  # row i: Φ_i − Φ_{i−1} (Φ_{−1} = 0)
         unique, group = np.unique(np.round(D[1:], 12), axis=0, return_inverse=True)
-        self.group = np.concatenate(([0], 1 + group.ravel()))  # stage 0 on its own
+        group = np.concatenate(([0], 1 + group.ravel()))  # stage 0 on its own
+        # the stages grouped, for the tightest bound of each group by one reduceat
+        self.order = np.argsort(group, kind="stable")
+        self.starts = np.flatnonzero(np.diff(group[self.order], prepend=-1))
         rows = np.vstack((D[:1], unique))  # (G, p)
         # coefficient of channel c in group g on θ (stacked by basis function)
         coeff = np.einsum("gp,cd->gcpd", rows, np.eye(nu)).reshape(len(rows), nu, p * nu)
         self.coeff = coeff[:, self.channels] / self.step[None, :, None]
 
     def rows(
-        self, k: int, du_prev: np.ndarray, S_prev: np.ndarray
+        self, k: int, du_prev: np.ndarray, S_prev_inverse: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """``(coefficient, lower, upper)`` of the horizon from reference sample ``k``, given
-        the deviation ``du_prev`` (nu,) of the input applied last and the input map
-        ``S_prev`` there (the first stage's rate is measured from that correction, in
+        the deviation ``du_prev`` (nu,) of the input applied last and the inverse of the
+        input map there (the first stage's rate is measured from that correction, in
         acceleration coordinates); None for a robot without jerk limits."""
         if not self.channels.size:
             return None
         c = self.channels
-        previous = np.linalg.solve(S_prev, du_prev)
+        previous = S_prev_inverse @ du_prev
         window = self.a_ref[max(k - 1, 0) : k + self.horizon, c]
         if k == 0:
             window = np.vstack((window[:1], window))
@@ -115,10 +118,8 @@ class InputRateRows:
         lower, upper = -self.step - change, self.step - change
         lower[0] += previous[c]
         upper[0] += previous[c]
-        G = self.coeff.shape[0]
-        lo, hi = np.full((G, c.size), -np.inf), np.full((G, c.size), np.inf)
-        np.maximum.at(lo, self.group, lower)
-        np.minimum.at(hi, self.group, upper)
+        lo = np.maximum.reduceat(lower[self.order], self.starts, axis=0)
+        hi = np.minimum.reduceat(upper[self.order], self.starts, axis=0)
         return (
             self.coeff.reshape(-1, self.coeff.shape[2]),
             (lo / self.step).ravel(),

@@ -86,6 +86,10 @@ class TrackingProblem:
         )
         self.target: np.ndarray | None = None
         self.screen = self.uses_range(self.X[:, self.bounded])
+        sample, bound = np.nonzero(self.screen)  # by sample, then state: (sample, state, lo, up)
+        x_ref = self.X[sample, self.bounded[bound]]
+        lower, upper = self.x_lo[bound] - x_ref, self.x_hi[bound] - x_ref
+        self._screened = (sample, self.bounded[bound], lower, upper)
         self.tool = ToolSpeedRows(robot, self.X, config.state_margin, config.constraint_screen)
 
     def _refine(self, model: Plant | None, phase: np.ndarray) -> np.ndarray:
@@ -152,16 +156,18 @@ class TrackingProblem:
         ``(stage i, state index)`` bounded on ``δx_{i+1}`` and the bounds as deviations.
         Only the states whose reference uses enough of its range are constrained; with an
         obstacle present also those the guess ``dX_guess`` (N, nx) takes there."""
-        stages = self.stages(k)
-        mask = self.screen[stages]
-        if self.obstacles:  # avoiding: the motion leaves the reference, screen the guess
-            mask = mask | self.uses_range(
-                self.X[stages][:, self.bounded] + dX_guess[:, self.bounded]
-            )
+        if not self.obstacles:  # the rows along the reference, found once
+            first, last = np.searchsorted(self._screened[0], (k + 1, k + self.horizon + 1))
+            stage, index, lower, upper = (a[first:last] for a in self._screened)
+            return np.column_stack((stage - k - 1, index)), lower, upper
+        stages = self.stages(k)  # avoiding: the motion leaves the reference, screen the guess
+        mask = self.screen[stages] | self.uses_range(
+            self.X[stages][:, self.bounded] + dX_guess[:, self.bounded]
+        )
         rows = np.argwhere(mask)
         state_rows = np.column_stack((rows[:, 0], self.bounded[rows[:, 1]]))
         x_ref = self.X[stages][:, self.bounded][mask]
-        lo, hi = self.avoiding_bounds if self.obstacles else (self.x_lo, self.x_hi)
+        lo, hi = self.avoiding_bounds
         lower = np.broadcast_to(lo, mask.shape)[mask] - x_ref
         upper = np.broadcast_to(hi, mask.shape)[mask] - x_ref
         return state_rows.astype(int), lower, upper

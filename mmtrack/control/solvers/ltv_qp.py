@@ -17,17 +17,19 @@ import dataclasses
 import numpy as np
 
 from mmtrack.control.basis import input_basis, scalar_basis
-from mmtrack.control.condense import SLACKS, LTVProblem
+from mmtrack.control.condense import SLACKS, Condensed, LTVProblem
 from mmtrack.control.condense_compiled import condenser
 from mmtrack.control.config import MPCConfig
 from mmtrack.control.input_rate import InputRateRows, input_rate_rows
 from mmtrack.control.linearize import linearize_along, rk4_step_jacobians
 from mmtrack.control.problem import TrackingProblem
-from mmtrack.control.qp import QPSolver
+from mmtrack.control.qp import QPResult, QPSolver
 from mmtrack.control.solvers.base import FirstStage, Solution
 from mmtrack.control.tables import input_map
 from mmtrack.model.state import state_difference
 from mmtrack.sim.plant import Plant
+
+INPUT_TOLERANCE = 1e-9  # of the bound: a screened-out input bound violated by more is added
 
 
 class LTVQPSolver:
@@ -55,8 +57,13 @@ class LTVQPSolver:
         self._r = np.empty((K, L.nx))
         self._linearized = np.zeros(K, dtype=bool)
         self.S = np.array([input_map(problem.robot, L, x) for x in problem.X])
+        self.S_inverse = np.linalg.inv(self.S)
         for basis in set(self.bases.values()):  # one basis when not switching
             basis.rate = input_rate_rows(problem, basis.scalar, self.config, self.S)
+        # input bounds that may bind: where the reference input uses enough of the range
+        self._screen_level = self.config.constraint_screen * problem.u_max
+        self._near_bound = np.abs(problem.U) >= self._screen_level
+        self._input_tolerance = np.tile(INPUT_TOLERANCE * problem.u_max, N)
         self._dX = np.zeros((N, L.nx))  # last predicted deviations
         self._dU = np.zeros((N, L.nu))  # last planned input deviations
 
@@ -132,7 +139,7 @@ class LTVQPSolver:
             tool_stage=tool_stage,
             tool_coeff=tool_coeff,
             tool_lower=tool_lower,
-            rate=None if basis.rate is None else basis.rate.rows(k, du_prev, self.S[j]),
+            rate=None if basis.rate is None else basis.rate.rows(k, du_prev, self.S_inverse[j]),
         )
         if problem.obstacles:
             stage, coeff, lower = problem.clearance_rows(k, shifted)
@@ -154,8 +161,9 @@ class LTVQPSolver:
         A, B, r = self._horizon_model(problem, k, dx0)
         r = r + disturbance
         qp_problem = self._qp_problem(problem, k, dx0, u_prev, (A, B, r))
-        prediction, qp = self.condense(qp_problem)
-        result = self.qp.solve(qp)
+        condensed = self.condense(qp_problem)
+        prediction = condensed.prediction
+        result = self._solve_screened(problem, k, qp_problem, condensed)
         dX: np.ndarray | None = None
         if result.ok:
             theta = result.z[:-SLACKS]
@@ -177,6 +185,29 @@ class LTVQPSolver:
             result.ok,
             first,
         )
+
+    def _solve_screened(
+        self, problem: TrackingProblem, k: int, qp_problem: LTVProblem, condensed: Condensed
+    ) -> QPResult:
+        """The QP with only the input bounds that may bind (where the reference input or
+        the last plan uses ``constraint_screen`` of the range); a solution that violates
+        one left out gets it added and is solved again, so the result is the full QP's."""
+        N = problem.horizon
+        planned = problem.U[k : k + N] + np.vstack((self._dU[1:], self._dU[-1:]))
+        keep = (self._near_bound[k : k + N] | (np.abs(planned) >= self._screen_level)).ravel()
+        while True:
+            rows = np.flatnonzero(keep)
+            result = self.qp.solve(condensed.qp(qp_problem, rows))
+            if not result.ok or keep.all():
+                return result
+            du = qp_problem.Phi @ result.z[:-SLACKS]
+            tolerance = self._input_tolerance
+            violated = (du > qp_problem.du_ub.ravel() + tolerance) | (
+                du < qp_problem.du_lb.ravel() - tolerance
+            )
+            if not (violated & ~keep).any():
+                return result
+            keep = keep | violated
 
 
 class _Basis:
