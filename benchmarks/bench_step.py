@@ -4,8 +4,10 @@ loop's real-time factor end to end, for each dynamics backend (the issue-13 meas
 Usage: python benchmarks/bench_step.py [--json] [--plan trajectories/pick_and_place.yaml]
        [--backends compiled,casadi,pinocchio]
 
-First the kernels, timed in this process side by side: one plant period (20 RK4
-substeps), one RK4 step's Jacobians, a horizon of 40 linearizations, per backend [ms].
+First the kernels, timed in this process side by side: the condensing of one horizon (the
+default controller's first 100 on the plan: C for ``compiled``, numpy otherwise), one
+plant period (20 RK4 substeps), one RK4 step's Jacobians, a horizon of 40 linearizations,
+per backend [ms].
 Then for the default LTV-MPC (p = 4), the unparametrized one (p = N) and the default in
 the ``everything`` scenario (linearized about its prediction while avoiding), with every
 backend (``MMTRACK_BACKEND``): controller time per step and QP solve time per step,
@@ -51,10 +53,12 @@ def _mmtrack(*args: str, backend: str = "auto") -> float:
 
 def kernels(backends: list[str], repeats: int = 200) -> list[dict[str, Any]]:
     """Median time [ms] of one plant period, one step's Jacobians, 40 linearizations."""
+    from mmtrack.control.condense_compiled import condenser
     from mmtrack.control.linearize import linearize_along, rk4_step_jacobians
     from mmtrack.model.robot import load_robot
     from mmtrack.sim.plant import Plant
 
+    horizons = recorded_horizons()
     robot = load_robot("smb_ur5")
     rng = np.random.default_rng(0)
     x = np.concatenate(([0.1, 0.2, 0.3, 0.4, 0.1], rng.uniform(-1, 1, 6), rng.uniform(-1, 1, 6)))
@@ -69,20 +73,23 @@ def kernels(backends: list[str], repeats: int = 200) -> list[dict[str, Any]]:
         for _ in range(40):
             rollout.append(plant.advance(rollout[-1], u, 0.02))
         X = np.array(rollout)
+        condense = condenser()
         calls = {
+            "condense": lambda c=condense: [c(problem) for problem in horizons],
             "plant_period": lambda p=plant: p.advance_sampled(x, u, 0.02),
             "step_jacobians": lambda p=plant: rk4_step_jacobians(p, x, u, 0.02),
             "linearize_40": lambda p=plant, X=X: linearize_along(p, X, U, np.zeros(17), dU, 0.02),
         }
         row: dict[str, Any] = {"backend": backend}
         for name, call in calls.items():
-            n = repeats // 10 if name == "linearize_40" else repeats
+            n = repeats // 10 if name in ("linearize_40", "condense") else repeats
             times = []
             for _ in range(n):
                 start = time.perf_counter()
                 call()
                 times.append(time.perf_counter() - start)
             row[name] = 1e3 * float(np.median(times))
+        row["condense"] /= len(horizons)  # one horizon
         rows.append(row)
     os.environ.pop("MMTRACK_BACKEND")
     return rows
@@ -139,6 +146,29 @@ def measure(plan: Path, backends: list[str]) -> list[dict[str, Any]]:
     return rows
 
 
+def recorded_horizons(steps: int = 100) -> list[Any]:
+    """The LTV problems the default controller condenses over the first ``steps`` periods of
+    the pick-and-place plan (the real structure: hat basis, input map, rows)."""
+    import mmtrack
+    from mmtrack.control import factory
+    from mmtrack.control.solvers.ltv_qp import LTVQPSolver
+
+    horizons: list[Any] = []
+
+    class Recording(LTVQPSolver):
+        def _qp_problem(self, *args: Any) -> Any:
+            horizons.append(super()._qp_problem(*args))
+            return horizons[-1]
+
+    factory.LTVQPSolver = Recording  # type: ignore[misc]
+    try:
+        plan = str(ROOT / "trajectories" / "pick_and_place.yaml")
+        mmtrack.simulate(plan, overrides=[f"goal.max_steps={steps}"])
+    finally:
+        factory.LTVQPSolver = LTVQPSolver  # type: ignore[misc]
+    return horizons
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print JSON rows")
@@ -154,6 +184,7 @@ def main() -> None:
         return
     kernel_header = [
         "backend",
+        "condensing one horizon",
         "plant period (20 RK4 substeps)",
         "one step's A, B",
         "40 linearizations",
@@ -164,6 +195,7 @@ def main() -> None:
         kernel_header,
         lambda k: [
             k["backend"],
+            f"{k['condense']:.3f} ms",
             f"{k['plant_period']:.3f} ms",
             f"{k['step_jacobians']:.3f} ms",
             f"{k['linearize_40']:.2f} ms",

@@ -154,7 +154,11 @@ def _run(robot, ref, cfg, backend, monkeypatch, controller=None):
 
 
 def _assert_same_run(robot, fast, slow):
-    np.testing.assert_allclose(fast.state, slow.state, rtol=1e-9, atol=1e-9)
+    """States to 1e-9 of their scale (1 m, 1 rad; the twist and the joint speeds of their
+    limits), commands to 1e-9 of the actuator limits."""
+    lim, n = robot.limits, robot.n_arm
+    scale = np.concatenate(([1.0, 1.0, 1.0, lim.base_v, lim.base_omega], np.ones(n), robot.qd_max))
+    assert (np.abs(fast.state - slow.state) / scale).max() <= 1e-9
     assert (np.abs(fast.command - slow.command) / robot.u_max).max() <= 1e-9
 
 
@@ -167,9 +171,11 @@ SLOW_NMPC = {"nmpc", "nmpc_sqp", "nmpc_fatrop"}  # 35-50 s each (exact Hessians,
 def test_fallback_gives_the_same_closed_loop(robot, monkeypatch, straight_reference, name):
     """Every shipped controller config, from a 3 cm / 2° offset, 1 s of closed loop (two
     steps of the NMPCs, built once: ~1-4 s a step, and their own prediction is CasADi's
-    whichever backend the plant uses): the same run to 1e-9 (commands relative to the
-    actuator limits). The plant is the same bit for bit; the LTV-MPCs' condensing is C on
-    one side and numpy on the other, equal to rounding."""
+    whichever backend the plant uses): the same run to 1e-9 of each quantity's scale. The
+    plant is the same bit for bit; the LTV-MPCs' condensing is C on one side and numpy on
+    the other, equal to rounding, which the QP's conditioning (~5e6) lifts to ~1e-10 of
+    the commands and, near the end of the cut reference (the horizon then reaches its
+    jump to rest), to 1e-9 rad/s on a wrist speed (3e-10 of its limit)."""
     nmpc = name.startswith("nmpc")
     ref = truncated(straight_reference, 0.04 if nmpc else 1.0)
     cfg = load_simulate_config(None, name, [], None)

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from mmtrack.control import condense_compiled
-from mmtrack.control.basis import input_basis
+from mmtrack.control.basis import input_basis, scalar_basis
 from mmtrack.control.condense import LTVProblem
+from mmtrack.control.solvers.ltv_qp import input_cost
 from mmtrack.errors import ConfigError
 from mmtrack.model import compiled
 
@@ -18,6 +19,7 @@ def random_problem(rng, kind="linear", p=4, growth=1.3, target=True, extra_rows=
     """A horizon shaped like the UR5's: input map mixing the channels, Q = CᵀC + diag."""
     size = N if kind == "identity" else p
     basis = input_basis(kind, N, size, NU, knot_growth=growth)
+    M, Mr = rng.normal(size=(2, NU, NU))
     S = np.eye(NU) + 0.3 * rng.normal(size=(N, NU, NU))
     Phi = np.matmul(S, basis.reshape(N, NU, -1)).reshape(N * NU, -1)
     C = rng.normal(size=(N, 6, NX))
@@ -37,13 +39,14 @@ def random_problem(rng, kind="linear", p=4, growth=1.3, target=True, extra_rows=
             "tool_lower": rng.normal(size=5),
             "rate": (rng.normal(size=(6, Phi.shape[1])), -np.ones(6), np.ones(6)),
         }
+    R, R_rate = M @ M.T + 0.1 * np.eye(NU), Mr @ Mr.T + 0.1 * np.eye(NU)  # any SPD weights
     return LTVProblem(
         A=A,
         B=rng.normal(size=(N, NX, NU)),
         r=1e-3 * rng.normal(size=(N, NX)),
         Q=Q,
-        R=np.diag(rng.uniform(0.1, 1.0, NU)),
-        R_rate=np.diag(rng.uniform(0.1, 1.0, NU)),
+        R=R,
+        R_rate=R_rate,
         w=1.08 ** np.arange(N),
         Phi=Phi,
         dx0=rng.normal(size=NX),
@@ -54,6 +57,10 @@ def random_problem(rng, kind="linear", p=4, growth=1.3, target=True, extra_rows=
         state_lb=-np.ones(len(rows)),
         state_ub=np.ones(len(rows)),
         x_target=rng.normal(size=(N, NX)) if target else None,
+        Q_factor=np.linalg.cholesky(Q).transpose(0, 2, 1),
+        input_map=S,
+        scalar=scalar_basis(kind, N, size, knot_growth=growth),
+        input_cost=input_cost(S, R, R_rate),
         **kwargs,
     )
 
@@ -86,13 +93,17 @@ def assert_same(ours, theirs, prob):
         ("identity", N, 1.0),
     ],
 )
-def test_kernel_gives_the_numpy_qp(kind, p, growth):
+def test_kernel_gives_the_numpy_qp(kind, p, growth, monkeypatch):
     kernel = condense_compiled.condenser()
     assert isinstance(kernel, condense_compiled.CompiledCondenser)
+    numpy_condense = condense_compiled.numpy_condense
     rng = np.random.default_rng(p)
     for target, extra in ((True, True), (False, False)):
         prob = random_problem(rng, kind, p, growth, target, extra)
-        assert_same(kernel(prob), condense_compiled.numpy_condense(prob), prob)
+        with monkeypatch.context() as m:  # the kernel itself, not a hand-over to numpy
+            m.setattr(condense_compiled, "numpy_condense", None)
+            ours = kernel(prob)
+        assert_same(ours, numpy_condense(prob), prob)
 
 
 def test_kernel_on_a_smaller_arm_and_horizon():
@@ -101,6 +112,7 @@ def test_kernel_on_a_smaller_arm_and_horizon():
     rng = np.random.default_rng(7)
     nx, nu, n = 11, 5, 13
     Phi = input_basis("linear", n, 3, nu)
+    S = np.repeat(np.eye(nu)[None], n, 0)
     prob = LTVProblem(
         A=np.eye(nx) + 0.1 * rng.normal(size=(n, nx, nx)),
         B=rng.normal(size=(n, nx, nu)),
@@ -117,9 +129,23 @@ def test_kernel_on_a_smaller_arm_and_horizon():
         state_rows=np.zeros((0, 2), dtype=int),
         state_lb=np.zeros(0),
         state_ub=np.zeros(0),
+        Q_factor=np.repeat(np.eye(nx)[None], n, 0),
+        input_map=S,
+        scalar=scalar_basis("linear", n, 3),
+        input_cost=input_cost(S, np.eye(nu), 0.1 * np.eye(nu)),
     )
     kernel, fallback = condense_compiled.condenser(), condense_compiled.numpy_condense
     assert_same(kernel(prob), fallback(prob), prob)
+
+
+def test_without_the_structure_numpy_condenses():
+    """A Q without Cholesky factor (a zero weight) or a Φ without its Kronecker form: the
+    kernel hands the problem to numpy."""
+    prob = random_problem(np.random.default_rng(1))
+    kernel = condense_compiled.condenser()
+    for missing in ("Q_factor", "input_map", "scalar", "input_cost"):
+        bare = LTVProblem(**{**prob.__dict__, missing: None})
+        assert_same(kernel(bare), condense_compiled.numpy_condense(prob), prob)
 
 
 def test_backend_choice(monkeypatch, tmp_path, capsys):

@@ -6,18 +6,24 @@
  *   H = sum_i w_i [Psi_i' Q_i Psi_i + Phi_i' R Phi_i + D_i' Rr D_i],  D_i = Phi_i - Phi_{i-1}
  *   f = sum_i w_i Psi_i' Q_i (psi_i - xt_i) - w_0 D_0' Rr du_prev
  *
- * Arrays are row-major doubles: A (N, nx, nx), B (N, nx, nu), r (N, nx), Q (N, nx, nx),
- * w (N), R and Rr (nu, nu), Phi (N nu, nt), dx0 (nx), du_prev (nu), xt (N, nx) or NULL.
+ * Arrays are row-major doubles: A (N, nx, nx), B (N, nx, nu), r (N, nx), U (N, nx, nx) the
+ * upper Cholesky factors of Q (Q_i = U_i' U_i), w (N), Rr (nu, nu), Phi (N nu, nt),
+ * S (N, nu, nu) and s (N, p) its structure (Phi_i = s_i' (x) S_i: Phi[i nu + a][m nu + c] =
+ * s[i][m] S_i[a][c], nt = p nu), T (N, 3, nu, nu) the input weights in those coordinates
+ * (S_i' R S_i, S_i' Rr S_i, S_i' Rr S_{i-1}; the last unused at i = 0), dx0 (nx),
+ * du_prev (nu), xt (N, nx) or NULL.
  * Out: Psi (N, nx, nt), psi (N, nx), H (nt, nt), f (nt).
  *
  * Structure used: a column of Phi that is zero up to stage s keeps Psi's column zero up to
  * s (the hat basis' later knots), so stage i works on its first `active[i]` columns only;
- * H is one product X' Y of the stacked rows of every stage (X: Psi_i, Phi_i, D_i; Y: the
- * same weighted), upper blocks only, each block from the first stage where it is non-zero.
- * Products run on blocks of 4 rows x 8 columns held in registers (the column count padded
- * to a multiple of 8 inside). The caller gives the work memory (mm_condense_work doubles);
- * returns 0.
+ * the state cost is Z_i' Z_i with Z_i = sqrt(w_i) U_i Psi_i, one product Z' Z of every
+ * stage's rows (upper blocks only, each from the first stage where it is non-zero); the
+ * input terms are Kronecker products, (s_i s_j') (x) (S_i' R S_j), on the few non-zero
+ * coefficients of s. Products run on blocks of 4 rows x 8 columns held in registers (the
+ * column count padded to a multiple of 8 inside). The caller gives the work memory
+ * (mm_condense_work doubles); returns 0.
  */
+#include <math.h>
 #include <string.h>
 
 #define MM_COLS 8
@@ -73,108 +79,121 @@ static void mm_gemm(int rows, int inner, int nb, const double* M, int si, int sk
   }
 }
 
-/* The number of leading columns of Phi that matter from stage i on, for every i. */
-static void mm_active(int N, int nu, int nt, const double* Phi, int* active) {
-  for (int j = nt - 1; j >= 0; --j) {
-    int first = N;
-    for (int i = 0; i < N && first == N; ++i)
-      for (int c = 0; c < nu; ++c)
-        if (Phi[((size_t)i * nu + c) * nt + j] != 0.0) first = i;
-    /* column j counts from stage `first`, and so do the columns before it */
+/* The number of leading columns of Phi that matter from stage i on, for every i: the
+ * columns of basis function m (m nu ... m nu + nu - 1) from its first non-zero stage. */
+static void mm_active(int N, int nu, int p, const double* scalar, int* active) {
+  for (int i = 0; i < N; ++i) active[i] = 0;
+  for (int m = p - 1; m >= 0; --m) {
+    int first = 0;
+    while (first < N && scalar[(size_t)first * p + m] == 0.0) ++first;
     for (int i = first; i < N; ++i)
-      if (active[i] < j + 1) active[i] = j + 1;
+      if (active[i] < (m + 1) * nu) active[i] = (m + 1) * nu;
   }
 }
 
-typedef struct {
-  int N, nx, nu, nt, ld, rows; /* ld: nt padded; rows: per stage nx + 2 nu */
-  double *X, *Y;               /* (N rows, ld) stacked stage rows and their weighted twins */
-  int* active;
-} mm_work;
-
-/* Stage i's rows of X (Psi_i, Phi_i, D_i) and of Y (w_i Q_i Psi_i, w_i R Phi_i, w_i Rr D_i). */
-static void mm_stage_rows(const mm_work* s, int i, const double* Q, const double* w,
-                          const double* R, const double* Rr, const double* Phi) {
-  const int nx = s->nx, nu = s->nu, nt = s->nt, ld = s->ld;
-  const int nb = (s->active[i] + MM_COLS - 1) / MM_COLS;
-  double* X = s->X + (size_t)i * s->rows * ld;
-  double* Y = s->Y + (size_t)i * s->rows * ld;
-  double *Xu = X + (size_t)nx * ld, *Xd = Xu + (size_t)nu * ld;
-  for (int c = 0; c < nu; ++c)
-    for (int j = 0; j < nt; ++j) {
-      const double now = Phi[((size_t)i * nu + c) * nt + j];
-      Xu[(size_t)c * ld + j] = now;
-      Xd[(size_t)c * ld + j] = now - (i ? Phi[((size_t)(i - 1) * nu + c) * nt + j] : 0.0);
+/* H (nt, nt) += scale (x (p) y') (x) T, T (nu, nu), on the non-zero entries of x and y */
+static void mm_kron_acc(int p, int nu, double scale, const double* x, const double* y,
+                        const double* T, int transpose, double* H) {
+  const int nt = p * nu;
+  for (int m = 0; m < p; ++m) {
+    if (x[m] == 0.0) continue;
+    for (int n = 0; n < p; ++n) {
+      const double g = scale * x[m] * y[n];
+      if (g == 0.0) continue;
+      for (int a = 0; a < nu; ++a) {
+        double* h = H + (size_t)(m * nu + a) * nt + n * nu;
+        for (int c = 0; c < nu; ++c) h[c] += g * (transpose ? T[c * nu + a] : T[a * nu + c]);
+      }
     }
-  for (int c = 0; c < nu; ++c)
-    for (int j = nt; j < ld; ++j) Xu[(size_t)c * ld + j] = Xd[(size_t)c * ld + j] = 0.0;
-  double Wq[nx * nx], Wr[nu * nu], Wrr[nu * nu];
-  for (int a = 0; a < nx * nx; ++a) Wq[a] = w[i] * Q[(size_t)i * nx * nx + a];
-  for (int a = 0; a < nu * nu; ++a) Wr[a] = w[i] * R[a], Wrr[a] = w[i] * Rr[a];
-  mm_gemm(nx, nx, nb, Wq, nx, 1, X, ld, Y, 0);
-  mm_gemm(nu, nu, nb, Wr, nu, 1, Xu, ld, Y + (size_t)nx * ld, 0);
-  mm_gemm(nu, nu, nb, Wrr, nu, 1, Xd, ld, Y + (size_t)(nx + nu) * ld, 0);
+  }
 }
 
-/* H (nt, nt) = X' Y over every stage's rows: 4 x 8 blocks on and above the diagonal,
- * each summed from the first stage where both its columns are active, then mirrored. */
-static void mm_hessian(const mm_work* s, double* H) {
-  const int nt = s->nt, ld = s->ld;
+/* The input effort and rate of stage i in H, and at i = 0 the rate's term in f; T: stage
+ * i's (S_i' R S_i, S_i' Rr S_i, S_i' Rr S_{i-1}), T - 3 nu^2 the previous stage's. */
+static void mm_input_cost(int i, int p, int nu, double w, const double* Rr, const double* S,
+                          const double* T, const double* scalar, const double* du_prev,
+                          double* H, double* f) {
+  const double* s = scalar + (size_t)i * p;
+  const size_t n2 = (size_t)nu * nu;
+  mm_kron_acc(p, nu, w, s, s, T, 0, H);
+  mm_kron_acc(p, nu, w, s, s, T + n2, 0, H);
+  if (i) { /* D_i = s_i (x) S_i - s_{i-1} (x) S_{i-1} */
+    const double* sp = s - p;
+    mm_kron_acc(p, nu, -w, s, sp, T + 2 * n2, 0, H);
+    mm_kron_acc(p, nu, -w, sp, s, T + 2 * n2, 1, H);
+    mm_kron_acc(p, nu, w, sp, sp, T - 2 * n2, 0, H);
+    return;
+  }
+  for (int c = 0; c < nu; ++c) { /* f -= w_0 D_0' Rr du_prev, D_0 = s_0 (x) S_0 */
+    double v = 0.0;             /* (S_0' Rr du_prev)[c] */
+    for (int a = 0; a < nu; ++a) {
+      double Rd = 0.0;
+      for (int b = 0; b < nu; ++b) Rd += Rr[a * nu + b] * du_prev[b];
+      v += S[a * nu + c] * Rd;
+    }
+    for (int m = 0; m < p; ++m) f[m * nu + c] -= w * s[m] * v;
+  }
+}
+
+/* H (nt, nt) = Z' Z over the rows of every stage (nx each, stride ld): 4 x 8 blocks on and
+ * above the diagonal, each summed from the first stage where its columns are active. */
+static void mm_gram(int N, int nx, int nt, int ld, const double* Z, const int* active,
+                    double* H) {
   double block[4 * MM_COLS];
   for (int a = 0; a < nt; a += 4)
     for (int b = (a / MM_COLS) * MM_COLS; b < nt; b += MM_COLS) {
       int first = 0;
-      while (first < s->N && s->active[first] <= (a > b ? a : b)) ++first;
-      const int rows = (s->N - first) * s->rows;
-      const size_t start = (size_t)first * s->rows * ld;
+      while (first < N && active[first] <= (a > b ? a : b)) ++first;
+      const int rows = (N - first) * nx;
+      const double* X = Z + (size_t)first * nx * ld;
       const int h = nt - a < 4 ? nt - a : 4;
-      /* M(i, k) = X[k][a + i]: si = 1, sk = ld */
+      /* M(i, k) = Z[k][a + i]: si = 1, sk = ld */
       switch (h) {
-        case 1: mm_block(1, rows, s->X + start + a, 1, ld, s->Y + start + b, ld, block, MM_COLS, 0); break;
-        case 2: mm_block(2, rows, s->X + start + a, 1, ld, s->Y + start + b, ld, block, MM_COLS, 0); break;
-        case 3: mm_block(3, rows, s->X + start + a, 1, ld, s->Y + start + b, ld, block, MM_COLS, 0); break;
-        default: mm_block(4, rows, s->X + start + a, 1, ld, s->Y + start + b, ld, block, MM_COLS, 0);
+        case 1: mm_block(1, rows, X + a, 1, ld, X + b, ld, block, MM_COLS, 0); break;
+        case 2: mm_block(2, rows, X + a, 1, ld, X + b, ld, block, MM_COLS, 0); break;
+        case 3: mm_block(3, rows, X + a, 1, ld, X + b, ld, block, MM_COLS, 0); break;
+        default: mm_block(4, rows, X + a, 1, ld, X + b, ld, block, MM_COLS, 0);
       }
       for (int i = 0; i < h; ++i)
         for (int j = 0; j < MM_COLS && b + j < nt; ++j)
-          if (b + j >= a + i) H[(size_t)(a + i) * nt + b + j] = block[i * MM_COLS + j];
+          if (b + j >= a + i) H[(size_t)(a + i) * nt + b + j] += block[i * MM_COLS + j];
     }
-  for (int a = 0; a < nt; ++a)
-    for (int b = 0; b < a; ++b) H[(size_t)a * nt + b] = H[(size_t)b * nt + a];
 }
 
 /* The size of mm_condense's work memory, in doubles. */
 long mm_condense_work(int N, int nx, int nu, int nt) {
   const long ld = (nt + MM_COLS - 1) / MM_COLS * MM_COLS;
-  return 2L * N * (nx + 2 * nu) * ld + (long)nu * ld + N;
+  return 2L * N * nx * ld + (long)nu * ld + N;
 }
 
-int mm_condense(int N, int nx, int nu, int nt, const double* A, const double* B,
-                const double* r, const double* dx0, const double* Q, const double* w,
-                const double* R, const double* Rr, const double* Phi, const double* du_prev,
-                const double* xt, double* Psi, double* psi, double* H, double* f,
-                double* work) {
-  mm_work s = {N, nx, nu, nt, (nt + MM_COLS - 1) / MM_COLS * MM_COLS, nx + 2 * nu, 0, 0, 0};
-  const size_t size = (size_t)N * s.rows * s.ld;
-  s.X = work, s.Y = work + size;
-  double* Phip = s.Y + size;
-  s.active = (int*)(Phip + (size_t)nu * s.ld); /* N ints in N doubles */
-  memset(Phip, 0, sizeof(double) * (size_t)nu * s.ld);
-  memset(s.active, 0, sizeof(int) * (size_t)N);
-  mm_active(N, nu, nt, Phi, s.active);
+int mm_condense(int N, int nx, int nu, int p, const double* A, const double* B,
+                const double* r, const double* dx0, const double* U, const double* w,
+                const double* Rr, const double* Phi, const double* S, const double* T,
+                const double* scalar, const double* du_prev, const double* xt, double* Psi,
+                double* psi, double* H, double* f, double* work) {
+  const int nt = p * nu, ld = (nt + MM_COLS - 1) / MM_COLS * MM_COLS;
+  double* P = work;                        /* (N, nx, ld) Psi, padded */
+  double* Z = P + (size_t)N * nx * ld;     /* (N, nx, ld) sqrt(w) U Psi */
+  double* Phip = Z + (size_t)N * nx * ld;  /* (nu, ld) Phi_i, padded */
+  int* active = (int*)(Phip + (size_t)nu * ld); /* N ints in N doubles */
+  memset(Phip, 0, sizeof(double) * (size_t)nu * ld);
+  memset(H, 0, sizeof(double) * (size_t)nt * nt);
   memset(f, 0, sizeof(double) * (size_t)nt);
-  double e[nx];
+  mm_active(N, nu, p, scalar, active);
+  double e[nx], Ue[nx];
   for (int i = 0; i < N; ++i) {
-    const int nb = (s.active[i] + MM_COLS - 1) / MM_COLS, valid = nb * MM_COLS;
+    const int nb = (active[i] + MM_COLS - 1) / MM_COLS, valid = nb * MM_COLS;
     const double* Ai = A + (size_t)i * nx * nx;
-    double* Xi = s.X + (size_t)i * s.rows * s.ld; /* Psi_i, padded */
+    const double* Ui = U + (size_t)i * nx * nx;
+    double* Pi = P + (size_t)i * nx * ld;
+    double* Zi = Z + (size_t)i * nx * ld;
     /* prediction: Psi_i = A_i Psi_{i-1} + B_i Phi_i, psi_i = A_i psi_{i-1} + r_i */
     for (int c = 0; c < nu; ++c)
-      memcpy(Phip + (size_t)c * s.ld, Phi + ((size_t)i * nu + c) * nt, sizeof(double) * nt);
-    mm_gemm(nx, nu, nb, B + (size_t)i * nx * nu, nu, 1, Phip, s.ld, Xi, 0);
-    if (i) mm_gemm(nx, nx, nb, Ai, nx, 1, Xi - (size_t)s.rows * s.ld, s.ld, Xi, 1);
+      memcpy(Phip + (size_t)c * ld, Phi + ((size_t)i * nu + c) * nt, sizeof(double) * nt);
+    mm_gemm(nx, nu, nb, B + (size_t)i * nx * nu, nu, 1, Phip, ld, Pi, 0);
+    if (i) mm_gemm(nx, nx, nb, Ai, nx, 1, Pi - (size_t)nx * ld, ld, Pi, 1);
     for (int a = 0; a < nx; ++a)
-      memset(Xi + (size_t)a * s.ld + valid, 0, sizeof(double) * (size_t)(s.ld - valid));
+      memset(Pi + (size_t)a * ld + valid, 0, sizeof(double) * (size_t)(ld - valid));
     const double* prev = i ? psi + (size_t)(i - 1) * nx : dx0;
     double* psii = psi + (size_t)i * nx;
     for (int a = 0; a < nx; ++a) {
@@ -183,19 +202,34 @@ int mm_condense(int N, int nx, int nu, int nt, const double* A, const double* B,
       psii[a] = v;
     }
     for (int a = 0; a < nx; ++a)
-      memcpy(Psi + ((size_t)i * nx + a) * nt, Xi + (size_t)a * s.ld, sizeof(double) * nt);
-    mm_stage_rows(&s, i, Q, w, R, Rr, Phi);
-    /* f += Y_state' (psi_i - xt_i), Y_state = w_i Q_i Psi_i */
-    for (int a = 0; a < nx; ++a) e[a] = psii[a] - (xt ? xt[(size_t)i * nx + a] : 0.0);
-    const double* Yi = s.Y + (size_t)i * s.rows * s.ld;
-    for (int a = 0; a < nx; ++a)
-      for (int j = 0; j < valid && j < nt; ++j) f[j] += e[a] * Yi[(size_t)a * s.ld + j];
-    if (i == 0) { /* f -= w_0 D_0' Rr du_prev: the rate's rows of stage 0 in Y */
-      const double* Yrate = Yi + (size_t)(nx + nu) * s.ld;
-      for (int c = 0; c < nu; ++c)
-        for (int j = 0; j < valid && j < nt; ++j) f[j] -= du_prev[c] * Yrate[(size_t)c * s.ld + j];
+      memcpy(Psi + ((size_t)i * nx + a) * nt, Pi + (size_t)a * ld, sizeof(double) * nt);
+    /* state cost: Z_i = sqrt(w_i) U_i Psi_i (U upper: row a from column a), f += Z_i' Ue */
+    const double root = sqrt(w[i]);
+    double Uw[nx * nx];
+    for (int a = 0; a < nx * nx; ++a) Uw[a] = root * Ui[a];
+    for (int a = 0; a < nx; a += 4) { /* rows a..a+3 need columns >= a only */
+      const int h = nx - a < 4 ? nx - a : 4;
+      mm_gemm(h, nx - a, nb, Uw + (size_t)a * nx + a, nx, 1, Pi + (size_t)a * ld, ld,
+              Zi + (size_t)a * ld, 0);
     }
+    for (int a = 0; a < nx; ++a) {
+      memset(Zi + (size_t)a * ld + valid, 0, sizeof(double) * (size_t)(ld - valid));
+      e[a] = psii[a] - (xt ? xt[(size_t)i * nx + a] : 0.0);
+    }
+    for (int a = 0; a < nx; ++a) {
+      double v = 0.0;
+      for (int k = a; k < nx; ++k) v += Uw[(size_t)a * nx + k] * e[k];
+      Ue[a] = v;
+    }
+    for (int a = 0; a < nx; ++a)
+      for (int j = 0; j < valid && j < nt; ++j) f[j] += Ue[a] * Zi[(size_t)a * ld + j];
+    mm_input_cost(i, p, nu, w[i], Rr, S, T + (size_t)i * 3 * nu * nu, scalar, du_prev, H, f);
   }
-  mm_hessian(&s, H);
+  /* H holds the input terms (both triangles); add Z' Z on the upper one, then mirror */
+  for (int a = 0; a < nt; ++a)
+    for (int b = 0; b < a; ++b) H[(size_t)b * nt + a] = 0.5 * (H[(size_t)b * nt + a] + H[(size_t)a * nt + b]);
+  mm_gram(N, nx, nt, ld, Z, active, H);
+  for (int a = 0; a < nt; ++a)
+    for (int b = 0; b < a; ++b) H[(size_t)a * nt + b] = H[(size_t)b * nt + a];
   return 0;
 }

@@ -48,6 +48,10 @@ class LTVProblem:
     tool_stage, tool_coeff, tool_lower : the same for the tool speed (its own slack)
     rate : ``(coefficient (k, ntheta), lower (k,), upper (k,))`` soft two-sided rows on θ
         (the input rates, their own slack), or None
+    Q_factor, input_map, scalar, input_cost : the structure the compiled kernel uses (all
+        or none): (N, nx, nx) upper Cholesky factors ``U_i`` of ``Q_i = U_iᵀ U_i``;
+        ``Φ_i = s_iᵀ ⊗ S_i`` with ``S`` (N, nu, nu) and ``s`` (N, p) (θ stacked by basis
+        function); (N, 3, nu, nu) ``(S_iᵀ R S_i, S_iᵀ R_Δ S_i, S_iᵀ R_Δ S_{i−1})``
     """
 
     A: np.ndarray
@@ -75,6 +79,10 @@ class LTVProblem:
     tool_coeff: np.ndarray | None = None
     tool_lower: np.ndarray | None = None
     rate: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    Q_factor: np.ndarray | None = None
+    input_map: np.ndarray | None = None
+    scalar: np.ndarray | None = None
+    input_cost: np.ndarray | None = None
 
     @property
     def clearance(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:

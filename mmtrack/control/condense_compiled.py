@@ -39,7 +39,7 @@ class CompiledCondenser:
         self.path = path
         library = ctypes.CDLL(path)
         self._kernel = library.mm_condense
-        self._kernel.argtypes = [ctypes.c_int] * 4 + [ctypes.c_void_p] * 16
+        self._kernel.argtypes = [ctypes.c_int] * 4 + [ctypes.c_void_p] * 18
         self._kernel.restype = ctypes.c_int
         self._work_size = library.mm_condense_work
         self._work_size.argtypes = [ctypes.c_int] * 4
@@ -47,15 +47,20 @@ class CompiledCondenser:
         self._work: dict[tuple[int, ...], np.ndarray] = {}  # by problem shape
 
     def __call__(self, prob: LTVProblem) -> Condensed:
+        """``prob`` condensed by the kernel; by numpy when ``prob`` lacks the structure the
+        kernel needs (a ``Q`` without Cholesky factor, a ``Φ`` without its Kronecker form)."""
+        structure = (prob.Q_factor, prob.input_map, prob.scalar, prob.input_cost)
+        if any(part is None for part in structure):
+            return numpy_condense(prob)
+        assert prob.scalar is not None
         N, nx, nu = prob.B.shape
-        nt = prob.Phi.shape[1]
+        p = prob.scalar.shape[1]
+        nt = p * nu
         Psi, psi = np.empty((N, nx, nt)), np.empty((N, nx))
         H, f = np.empty((nt, nt)), np.empty(nt)
-        inputs = [
-            _vector(a)
-            for a in (prob.A, prob.B, prob.r, prob.dx0, prob.Q, prob.w, prob.R, prob.R_rate)
-        ]
-        inputs += [_vector(prob.Phi), _vector(prob.du_prev)]
+        arrays = (prob.A, prob.B, prob.r, prob.dx0, prob.Q_factor, prob.w, prob.R_rate, prob.Phi)
+        inputs = [_vector(a) for a in arrays]
+        inputs += [_vector(a) for a in (prob.input_map, prob.input_cost, prob.scalar, prob.du_prev)]
         target = None if prob.x_target is None else _vector(prob.x_target)
         pointers: list[int | None] = [a.ctypes.data for a in inputs]
         pointers += [None if target is None else target.ctypes.data]
@@ -63,7 +68,7 @@ class CompiledCondenser:
         if shape not in self._work:
             self._work[shape] = np.empty(self._work_size(*shape))
         pointers += [a.ctypes.data for a in (Psi, psi, H, f, self._work[shape])]
-        status = self._kernel(N, nx, nu, nt, *pointers)
+        status = self._kernel(N, nx, nu, p, *pointers)
         if status != 0:
             raise RuntimeError(f"compiled condensing returned {status}")
         return Condensed(Prediction(Psi, psi), H, f)

@@ -99,6 +99,9 @@ class InputRateRows:
         # coefficient of channel c in group g on θ (stacked by basis function)
         coeff = np.einsum("gp,cd->gcpd", rows, np.eye(nu)).reshape(len(rows), nu, p * nu)
         self.coeff = coeff[:, self.channels] / self.step[None, :, None]
+        # Δa_ref of every sample (from the one before; 0 at the first) in fractions of the step
+        a = self.a_ref[:, self.channels]
+        self.change = np.diff(a, axis=0, prepend=a[:1]) / self.step
 
     def rows(
         self, k: int, du_prev: np.ndarray, S_prev_inverse: np.ndarray
@@ -109,19 +112,12 @@ class InputRateRows:
         acceleration coordinates); None for a robot without jerk limits."""
         if not self.channels.size:
             return None
-        c = self.channels
-        previous = S_prev_inverse @ du_prev
-        window = self.a_ref[max(k - 1, 0) : k + self.horizon, c]
-        if k == 0:
-            window = np.vstack((window[:1], window))
-        change = np.diff(window, axis=0)  # Δa_ref of stages 0 … N − 1
-        lower, upper = -self.step - change, self.step - change
-        lower[0] += previous[c]
-        upper[0] += previous[c]
-        lo = np.maximum.reduceat(lower[self.order], self.starts, axis=0)
-        hi = np.minimum.reduceat(upper[self.order], self.starts, axis=0)
-        return (
-            self.coeff.reshape(-1, self.coeff.shape[2]),
-            (lo / self.step).ravel(),
-            (hi / self.step).ravel(),
-        )
+        # lower_i = −1 − Δa_i / step (+ the last correction's at i = 0), upper_i = 1 − …; the
+        # tightest of each group: −1 − its smallest change, 1 − its largest (stage 0 alone)
+        change = self.change[k : k + self.horizon][self.order]
+        lo = -1.0 - np.minimum.reduceat(change, self.starts, axis=0)
+        hi = 1.0 - np.maximum.reduceat(change, self.starts, axis=0)
+        previous = (S_prev_inverse @ du_prev)[self.channels] / self.step
+        lo[0] += previous
+        hi[0] += previous
+        return self.coeff.reshape(-1, self.coeff.shape[2]), lo.ravel(), hi.ravel()

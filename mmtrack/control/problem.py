@@ -48,7 +48,8 @@ class TrackingProblem:
         reported errors stay against the planned reference); correction : (K + N + 1, nu)
         ``U`` less the planned inputs; t : (K + N + 1,) their times [s]
     Q : (K + N + 1, nx, nx) state weights (end-effector error through its Jacobian, ×
-        ``grasp_factor`` in the grasp/place windows); R, R_rate : (nu, nu); w : (N,)
+        ``grasp_factor`` in the grasp/place windows); Q_factor : their upper Cholesky factors
+        ``U`` (``Q = UᵀU``), None when some weight is zero; R, R_rate : (nu, nu); w : (N,)
     u_max : (nu,) input bounds; bounded : indices of the softly bounded states;
         x_lo, x_hi : their bounds; target : (K + N + 1, nx) EE target shift or None
     """
@@ -79,6 +80,10 @@ class TrackingProblem:
             [stage_weight(robot, L, x, W, w) for x, w in zip(self.X, self.in_window, strict=True)]
         )
         self.correction = self._refine(model, reference.phase)
+        try:  # Q_i = U_iᵀ U_i, for the compiled condensing (None: Q only semi-definite)
+            self.Q_factor: np.ndarray | None = np.linalg.cholesky(self.Q).transpose(0, 2, 1)
+        except np.linalg.LinAlgError:
+            self.Q_factor = None
         extra = np.arange(1, len(self.X) - self.samples + 1)
         self.t = np.concatenate((reference.t, reference.t[-1] + self.dt * extra))
         self.clearance = ClearanceRows(

@@ -30,6 +30,7 @@ class ToolSpeedRows:
         self.limit = robot.limits.tool_speed * (1.0 - margin)
         self.screen = screen * robot.limits.tool_speed
         self.coeff, self.lower = self._rows(X, X[:, self.layout.qd])
+        self._samples = np.flatnonzero(np.isfinite(self.lower))  # those with a row
 
     def _rows(self, about: np.ndarray, qd_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Rows about the states ``about`` (m, nx) for reference joint speeds ``qd_ref``;
@@ -48,12 +49,14 @@ class ToolSpeedRows:
     def rows(
         self, stages: np.ndarray, dX_guess: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(stage i, coefficient, lower)`` on ``δx_{i+1}`` at reference samples ``stages``,
-        about the reference, or about ``X[stages] + dX_guess`` (N, nx) when given."""
-        if dX_guess is None:
-            coeff, lower = self.coeff[stages], self.lower[stages]
-        else:
-            about = self.X[stages] + dX_guess
-            coeff, lower = self._rows(about, self.X[stages][:, self.layout.qd])
+        """``(stage i, coefficient, lower)`` on ``δx_{i+1}`` at the consecutive reference
+        samples ``stages``, about the reference, or about ``X[stages] + dX_guess`` (N, nx)
+        when given."""
+        if dX_guess is None:  # consecutive stages: the samples with a row between them
+            first, last = np.searchsorted(self._samples, (stages[0], stages[-1] + 1))
+            samples = self._samples[first:last]
+            return samples - stages[0], self.coeff[samples], self.lower[samples]
+        about = self.X[stages] + dX_guess
+        coeff, lower = self._rows(about, self.X[stages][:, self.layout.qd])
         i = np.flatnonzero(np.isfinite(lower))
         return i, coeff[i], lower[i]

@@ -58,6 +58,7 @@ class LTVQPSolver:
         self._linearized = np.zeros(K, dtype=bool)
         self.S = np.array([input_map(problem.robot, L, x) for x in problem.X])
         self.S_inverse = np.linalg.inv(self.S)
+        self.input_cost = input_cost(self.S, problem.R, problem.R_rate)
         for basis in set(self.bases.values()):  # one basis when not switching
             basis.rate = input_rate_rows(problem, basis.scalar, self.config, self.S)
         # input bounds that may bind: where the reference input uses enough of the range
@@ -140,6 +141,10 @@ class LTVQPSolver:
             tool_coeff=tool_coeff,
             tool_lower=tool_lower,
             rate=None if basis.rate is None else basis.rate.rows(k, du_prev, self.S_inverse[j]),
+            Q_factor=None if problem.Q_factor is None else problem.Q_factor[k + 1 : k + N + 1],
+            input_map=self.S[k : k + N],
+            scalar=basis.scalar,
+            input_cost=self.input_cost[k : k + N],
         )
         if problem.obstacles:
             stage, coeff, lower = problem.clearance_rows(k, shifted)
@@ -208,6 +213,17 @@ class LTVQPSolver:
             if not (violated & ~keep).any():
                 return result
             keep = keep | violated
+
+
+def input_cost(S: np.ndarray, R: np.ndarray, R_rate: np.ndarray) -> np.ndarray:
+    """``(S_jᵀ R S_j, S_jᵀ R_Δ S_j, S_jᵀ R_Δ S_{j−1})`` (K, 3, nu, nu) of the input maps ``S``
+    (K, nu, nu) along a reference: the input weights in acceleration coordinates (the last
+    zero at j = 0)."""
+    ST = S.transpose(0, 2, 1)
+    cost = np.zeros((len(S), 3, *R.shape))
+    cost[:, 0], cost[:, 1] = ST @ R @ S, ST @ R_rate @ S
+    cost[1:, 2] = ST[1:] @ R_rate @ S[:-1]
+    return cost
 
 
 class _Basis:
