@@ -49,18 +49,16 @@ class CompiledCondenser:
     def __call__(self, prob: LTVProblem) -> Condensed:
         """``prob`` condensed by the kernel; by numpy when ``prob`` lacks the structure the
         kernel needs (a ``Q`` without Cholesky factor, a ``Φ`` without its Kronecker form)."""
-        structure = (prob.Q_factor, prob.input_map, prob.scalar, prob.input_cost)
-        if any(part is None for part in structure):
+        U, S, scalar, T = prob.Q_factor, prob.input_map, prob.scalar, prob.input_cost
+        if U is None or S is None or scalar is None or T is None:
             return numpy_condense(prob)
-        assert prob.scalar is not None
         N, nx, nu = prob.B.shape
-        p = prob.scalar.shape[1]
+        p = scalar.shape[1]
         nt = p * nu
         Psi, psi = np.empty((N, nx, nt)), np.empty((N, nx))
         H, f = np.empty((nt, nt)), np.empty(nt)
-        arrays = (prob.A, prob.B, prob.r, prob.dx0, prob.Q_factor, prob.w, prob.R_rate, prob.Phi)
-        inputs = [_vector(a) for a in arrays]
-        inputs += [_vector(a) for a in (prob.input_map, prob.input_cost, prob.scalar, prob.du_prev)]
+        arrays = (prob.A, prob.B, prob.r, prob.dx0, U, prob.w, prob.R_rate, prob.Phi, S, T, scalar)
+        inputs = [_vector(a) for a in (*arrays, prob.du_prev)]
         target = None if prob.x_target is None else _vector(prob.x_target)
         pointers: list[int | None] = [a.ctypes.data for a in inputs]
         pointers += [None if target is None else target.ctypes.data]
