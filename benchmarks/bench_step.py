@@ -2,7 +2,10 @@
 loop's real-time factor end to end, for each dynamics backend (the issue-13 measurements).
 
 Usage: python benchmarks/bench_step.py [--json] [--plan trajectories/pick_and_place.yaml]
-       [--backends compiled,casadi,pinocchio]
+       [--backends compiled,casadi,pinocchio] [--kernels-only | --sections]
+
+``--sections``: only the median time of each part of the default's step over a run of the
+plan (linearization, problem rows, condensing, QP assembly, DAQP), in this process.
 
 First the kernels, timed in this process side by side: the condensing of one horizon (the
 default controller's first 100 on the plan: C for ``compiled``, numpy otherwise), one
@@ -169,13 +172,78 @@ def recorded_horizons(steps: int = 100) -> list[Any]:
     return horizons
 
 
+def sections(plan: Path) -> dict[str, float]:
+    """Median wall time [ms] per step of each part of the default controller's step over a
+    whole run of ``plan`` (``time.perf_counter`` around each part, in this process)."""
+    import mmtrack
+    from mmtrack.control import condense, mpc, qp
+    from mmtrack.control.solvers import ltv_qp
+
+    parts = {
+        "step (MPCController.step)": (mpc.MPCController, "step"),
+        "solver (LTVQPSolver.solve)": (ltv_qp.LTVQPSolver, "solve"),
+        "linearization (one new sample)": (ltv_qp.LTVQPSolver, "_horizon_model"),
+        "problem rows (LTVProblem)": (ltv_qp.LTVQPSolver, "_qp_problem"),
+        "condensing (prediction, cost)": (ltv_qp.LTVQPSolver, "condense"),
+        "QP assembly (rows, bounds)": (condense.Condensed, "qp"),
+        "QP solve (DAQP and its binding)": (qp.QPSolver, "solve"),
+    }
+    times: dict[str, list[float]] = {name: [] for name in parts}
+    originals = []
+
+    def timed(name: str, function: Any) -> Any:
+        def call(*args: Any, **kwargs: Any) -> Any:
+            start = time.perf_counter()
+            result = function(*args, **kwargs)
+            times[name].append(time.perf_counter() - start)
+            return result
+
+        return call
+
+    for name, (owner, attribute) in parts.items():
+        if attribute == "condense":  # an instance attribute: wrap it where it is set
+            continue
+        originals.append((owner, attribute, getattr(owner, attribute)))
+        setattr(owner, attribute, timed(name, getattr(owner, attribute)))
+    init = ltv_qp.LTVQPSolver.__init__
+
+    def init_timed(self: Any, *args: Any) -> None:
+        init(self, *args)
+        self.condense = timed("condensing (prediction, cost)", self.condense)
+
+    originals.append((ltv_qp.LTVQPSolver, "__init__", init))
+    ltv_qp.LTVQPSolver.__init__ = init_timed  # type: ignore[method-assign]
+    try:
+        mmtrack.simulate(str(plan))
+    finally:
+        for owner, attribute, original in originals:
+            setattr(owner, attribute, original)
+    return {name: 1e3 * float(np.median(ms)) for name, ms in times.items()}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print JSON rows")
     parser.add_argument("--plan", type=Path, default=ROOT / "trajectories" / "pick_and_place.yaml")
     parser.add_argument("--backends", default=",".join(BACKENDS))
     parser.add_argument("--kernels-only", action="store_true", help="skip the closed-loop runs")
+    parser.add_argument(
+        "--sections", action="store_true", help="only where the default's step time goes"
+    )
     args = parser.parse_args()
+    if args.sections:
+        split = sections(args.plan)
+        if args.json:
+            print(json.dumps(split, indent=1))
+            return
+        rows = [{"part": k, "ms": v} for k, v in split.items()]
+        print_rows(
+            rows,
+            False,
+            ["part of the step", "median [ms]"],
+            lambda r: [r["part"], f"{r['ms']:.3f}"],
+        )
+        return
     backends = args.backends.split(",")
     kernel_rows = kernels(backends)
     rows = [] if args.kernels_only else measure(args.plan, backends)
