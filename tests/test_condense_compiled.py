@@ -8,7 +8,7 @@ import pytest
 from mmtrack.control import condense_compiled
 from mmtrack.control.basis import input_basis, scalar_basis
 from mmtrack.control.condense import LTVProblem
-from mmtrack.control.solvers.ltv_qp import input_cost
+from mmtrack.control.tables import input_cost
 from mmtrack.errors import ConfigError
 from mmtrack.model import compiled
 

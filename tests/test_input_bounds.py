@@ -29,7 +29,7 @@ def test_screened_bounds_give_the_full_qps_closed_loop(robot, shipped_reference,
 
     def keep_every_bound(self, problem):
         reset(self, problem)
-        self._near_bound[:] = True
+        self.bounds.near[:] = True
 
     monkeypatch.setattr(LTVQPSolver, "reset", keep_every_bound)
     screened_solves = len(solves)

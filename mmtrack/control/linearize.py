@@ -140,3 +140,29 @@ def linearize_along(
         r[i] = state_difference(x_next, X[i + 1]) - A[i] @ dx - B[i] @ dU[i]
         dx = state_difference(x_next, X[i + 1])
     return A, B, r
+
+
+class ReferenceLinearization:
+    """The deviation model ``δx⁺ = A δx + B δu + r`` of every sample ``j < K`` of a reference
+    ``X, U`` (K + 1, nx), (K + 1, nu) about it, each linearized once, when a horizon first
+    needs it."""
+
+    def __init__(self, plant: Plant, X: np.ndarray, U: np.ndarray, h: float) -> None:
+        self.plant, self.X, self.U, self.h = plant, X, U, h
+        K, nx, nu = len(X) - 1, X.shape[1], U.shape[1]
+        self._A, self._B, self._r = np.empty((K, nx, nx)), np.empty((K, nx, nu)), np.empty((K, nx))
+        self._done = np.zeros(K, dtype=bool)
+
+    def stale(self) -> None:
+        """The plant changed (a payload): linearize again as the horizons need."""
+        self._done[:] = False
+
+    def window(self, k: int, N: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(A, B, r)`` of samples ``k … k + N − 1`` (views, (N, …) each)."""
+        for j in np.flatnonzero(~self._done[k : k + N]) + k:
+            x_next, self._A[j], self._B[j] = rk4_step_jacobians(
+                self.plant, self.X[j], self.U[j], self.h
+            )
+            self._r[j] = state_difference(x_next, self.X[j + 1])
+            self._done[j] = True
+        return self._A[k : k + N], self._B[k : k + N], self._r[k : k + N]

@@ -27,7 +27,7 @@ from mmtrack.control.clearance import ClearanceRows
 from mmtrack.control.config import MPCConfig
 from mmtrack.control.feedforward import consistent_reference
 from mmtrack.control.part_target import part_target
-from mmtrack.control.tables import stage_weight
+from mmtrack.control.tables import cholesky_factors, stage_weight
 from mmtrack.control.tool_speed import ToolSpeedRows
 from mmtrack.model.collision import Obstacle
 from mmtrack.model.robot import RobotModel
@@ -70,8 +70,7 @@ class TrackingProblem:
         self._bounds(robot, config)
         X, U = reference_trajectory(reference)
         hold = np.repeat(X[-1:], N + 1, axis=0)  # beyond the end: the last sample, at rest
-        hold[:, L.twist] = 0.0
-        hold[:, L.qd] = 0.0
+        hold[:, np.r_[L.twist, L.qd]] = 0.0
         self.X = np.vstack((X, hold))
         self.U = np.vstack((U, np.repeat(U[-1:], N + 1, axis=0)))
         phases = np.concatenate((reference.phase, np.repeat(reference.phase[-1:], N + 1)))
@@ -80,10 +79,7 @@ class TrackingProblem:
             [stage_weight(robot, L, x, W, w) for x, w in zip(self.X, self.in_window, strict=True)]
         )
         self.correction = self._refine(model, reference.phase)
-        try:  # Q_i = U_iᵀ U_i, for the compiled condensing (None: Q only semi-definite)
-            self.Q_factor: np.ndarray | None = np.linalg.cholesky(self.Q).transpose(0, 2, 1)
-        except np.linalg.LinAlgError:
-            self.Q_factor = None
+        self.Q_factor = cholesky_factors(self.Q)  # for the compiled condensing
         extra = np.arange(1, len(self.X) - self.samples + 1)
         self.t = np.concatenate((reference.t, reference.t[-1] + self.dt * extra))
         self.clearance = ClearanceRows(
@@ -91,10 +87,7 @@ class TrackingProblem:
         )
         self.target: np.ndarray | None = None
         self.screen = self.uses_range(self.X[:, self.bounded])
-        sample, bound = np.nonzero(self.screen)  # by sample, then state: (sample, state, lo, up)
-        x_ref = self.X[sample, self.bounded[bound]]
-        lower, upper = self.x_lo[bound] - x_ref, self.x_hi[bound] - x_ref
-        self._screened = (sample, self.bounded[bound], lower, upper)
+        self._screened = _bounds_along(self.screen, self.X, self.bounded, self.x_lo, self.x_hi)
         self.tool = ToolSpeedRows(robot, self.X, config.state_margin, config.constraint_screen)
 
     def _refine(self, model: Plant | None, phase: np.ndarray) -> np.ndarray:
@@ -193,3 +186,13 @@ class TrackingProblem:
         closest ``clearance_rows_per_stage`` of each stage."""
         per_stage = self.config.clearance_rows_per_stage
         return self.clearance.rows(k, self.horizon, dX_guess, per_stage=per_stage)
+
+
+def _bounds_along(
+    screen: np.ndarray, X: np.ndarray, bounded: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> tuple[np.ndarray, ...]:
+    """Every state bound the ``screen`` (K, len(bounded)) keeps along the reference ``X``, by
+    sample then state: ``(sample, state index, lower, upper)``, the bounds as deviations."""
+    sample, bound = np.nonzero(screen)
+    x_ref = X[sample, bounded[bound]]
+    return sample, bounded[bound], lo[bound] - x_ref, hi[bound] - x_ref

@@ -47,3 +47,23 @@ def input_map(robot: RobotModel, L: StateLayout, x: np.ndarray) -> np.ndarray:
     S[2:, 0] = M[3:, 0]
     S[2:, 1] = M[3:, 2]
     return S
+
+
+def input_cost(S: np.ndarray, R: np.ndarray, R_rate: np.ndarray) -> np.ndarray:
+    """``(S_jᵀ R S_j, S_jᵀ R_Δ S_j, S_jᵀ R_Δ S_{j−1})`` (K, 3, nu, nu) of the input maps ``S``
+    (K, nu, nu) along a reference: the input weights in acceleration coordinates (the last
+    zero at j = 0)."""
+    ST = S.transpose(0, 2, 1)
+    cost = np.zeros((len(S), 3, *R.shape))
+    cost[:, 0], cost[:, 1] = ST @ R @ S, ST @ R_rate @ S
+    cost[1:, 2] = ST[1:] @ R_rate @ S[:-1]
+    return cost
+
+
+def cholesky_factors(Q: np.ndarray) -> np.ndarray | None:
+    """The upper Cholesky factors ``U`` (K, n, n) of the weights ``Q = UᵀU`` (K, n, n); None
+    when some ``Q`` is only semi-definite (a zero weight)."""
+    try:
+        return np.linalg.cholesky(Q).transpose(0, 2, 1)
+    except np.linalg.LinAlgError:
+        return None

@@ -17,19 +17,18 @@ import dataclasses
 import numpy as np
 
 from mmtrack.control.basis import input_basis, scalar_basis
-from mmtrack.control.condense import SLACKS, Condensed, LTVProblem
+from mmtrack.control.condense import SLACKS, LTVProblem
 from mmtrack.control.condense_compiled import condenser
 from mmtrack.control.config import MPCConfig
+from mmtrack.control.input_bounds import InputBoundScreen
 from mmtrack.control.input_rate import InputRateRows, input_rate_rows
-from mmtrack.control.linearize import linearize_along, rk4_step_jacobians
+from mmtrack.control.linearize import ReferenceLinearization, linearize_along
 from mmtrack.control.problem import TrackingProblem
-from mmtrack.control.qp import QPResult, QPSolver
+from mmtrack.control.qp import QPSolver
 from mmtrack.control.solvers.base import FirstStage, Solution
-from mmtrack.control.tables import input_map
+from mmtrack.control.tables import input_cost, input_map
 from mmtrack.model.state import state_difference
 from mmtrack.sim.plant import Plant
-
-INPUT_TOLERANCE = 1e-9  # of the bound: a screened-out input bound violated by more is added
 
 
 class LTVQPSolver:
@@ -50,37 +49,23 @@ class LTVQPSolver:
         self.name = "ltv_mpc" if config.basis != "identity" else "ltv_mpc_full"
 
     def reset(self, problem: TrackingProblem) -> None:
-        L, N, K = self.model.layout, problem.horizon, len(problem.X) - 1
-        # linearizations along the reference, filled when a sample first enters the horizon
-        self._A = np.empty((K, L.nx, L.nx))
-        self._B = np.empty((K, L.nx, L.nu))
-        self._r = np.empty((K, L.nx))
-        self._linearized = np.zeros(K, dtype=bool)
+        L, N = self.model.layout, problem.horizon
+        self.along = ReferenceLinearization(self.model, problem.X, problem.U, problem.dt)
         self.S = np.array([input_map(problem.robot, L, x) for x in problem.X])
         self.S_inverse = np.linalg.inv(self.S)
         self.input_cost = input_cost(self.S, problem.R, problem.R_rate)
         for basis in set(self.bases.values()):  # one basis when not switching
             basis.rate = input_rate_rows(problem, basis.scalar, self.config, self.S)
-        # input bounds that may bind: where the reference input uses enough of the range
-        self._screen_level = self.config.constraint_screen * problem.u_max
-        self._near_bound = np.abs(problem.U) >= self._screen_level
-        self._input_tolerance = np.tile(INPUT_TOLERANCE * problem.u_max, N)
+        self.bounds = InputBoundScreen(problem.U, problem.u_max, self.config.constraint_screen, N)
         self._dX = np.zeros((N, L.nx))  # last predicted deviations
         self._dU = np.zeros((N, L.nu))  # last planned input deviations
 
     def model_changed(self) -> None:
         """The linearizations along the reference are stale."""
-        self._linearized[:] = False
+        self.along.stale()
 
     def follow(self, du: np.ndarray) -> None:
         self._dU[0] += du
-
-    def _linearize(self, problem: TrackingProblem, j: int) -> None:
-        x_next, self._A[j], self._B[j] = rk4_step_jacobians(
-            self.model, problem.X[j], problem.U[j], problem.dt
-        )
-        self._r[j] = state_difference(x_next, problem.X[j + 1])
-        self._linearized[j] = True
 
     def _horizon_model(
         self, problem: TrackingProblem, k: int, dx0: np.ndarray
@@ -94,9 +79,7 @@ class LTVQPSolver:
             model = _about_prediction(self.model, problem, k, dx0, self._dU)
             if model is not None:
                 return model
-        for j in np.flatnonzero(~self._linearized[k : k + N]) + k:
-            self._linearize(problem, int(j))
-        return self._A[k : k + N], self._B[k : k + N], self._r[k : k + N]
+        return self.along.window(k, N)
 
     def _qp_problem(
         self,
@@ -167,12 +150,12 @@ class LTVQPSolver:
         r = r + disturbance
         qp_problem = self._qp_problem(problem, k, dx0, u_prev, (A, B, r))
         condensed = self.condense(qp_problem)
-        prediction = condensed.prediction
-        result = self._solve_screened(problem, k, qp_problem, condensed)
+        planned = problem.U[k : k + N] + np.vstack((self._dU[1:], self._dU[-1:]))
+        result = self.bounds.solve(self.qp, qp_problem, condensed, planned, k)
         dX: np.ndarray | None = None
         if result.ok:
             theta = result.z[:-SLACKS]
-            dX = prediction.psi + prediction.Psi @ theta
+            dX = condensed.prediction.psi + condensed.prediction.Psi @ theta
             self._dU = (qp_problem.Phi @ theta).reshape(N, nu)
             self._dX, dx1 = dX, dX[0]
         else:
@@ -190,40 +173,6 @@ class LTVQPSolver:
             result.ok,
             first,
         )
-
-    def _solve_screened(
-        self, problem: TrackingProblem, k: int, qp_problem: LTVProblem, condensed: Condensed
-    ) -> QPResult:
-        """The QP with only the input bounds that may bind (where the reference input or
-        the last plan uses ``constraint_screen`` of the range); a solution that violates
-        one left out gets it added and is solved again, so the result is the full QP's."""
-        N = problem.horizon
-        planned = problem.U[k : k + N] + np.vstack((self._dU[1:], self._dU[-1:]))
-        keep = (self._near_bound[k : k + N] | (np.abs(planned) >= self._screen_level)).ravel()
-        while True:
-            rows = np.flatnonzero(keep)
-            result = self.qp.solve(condensed.qp(qp_problem, rows))
-            if not result.ok or keep.all():
-                return result
-            du = qp_problem.Phi @ result.z[:-SLACKS]
-            tolerance = self._input_tolerance
-            violated = (du > qp_problem.du_ub.ravel() + tolerance) | (
-                du < qp_problem.du_lb.ravel() - tolerance
-            )
-            if not (violated & ~keep).any():
-                return result
-            keep = keep | violated
-
-
-def input_cost(S: np.ndarray, R: np.ndarray, R_rate: np.ndarray) -> np.ndarray:
-    """``(S_jᵀ R S_j, S_jᵀ R_Δ S_j, S_jᵀ R_Δ S_{j−1})`` (K, 3, nu, nu) of the input maps ``S``
-    (K, nu, nu) along a reference: the input weights in acceleration coordinates (the last
-    zero at j = 0)."""
-    ST = S.transpose(0, 2, 1)
-    cost = np.zeros((len(S), 3, *R.shape))
-    cost[:, 0], cost[:, 1] = ST @ R @ S, ST @ R_rate @ S
-    cost[1:, 2] = ST[1:] @ R_rate @ S[:-1]
-    return cost
 
 
 class _Basis:
