@@ -15,7 +15,7 @@ mpc:
   solver: daqp                # daqp | qpoases | osqp | proxqp (see benchmarks/bench_qp.py)
   slack_weight: 1.0e+4         # quadratic cost of the soft-constraint slack
   slack_linear: 1.0e+7         # linear cost: large enough to be an exact penalty (obstacles too)
-  constraint_screen: 0.5      # constrain a state where the reference uses > 50 % of its range
+  constraint_screen: 0.5      # bound a state where the reference uses > 50 % of its range, an input where it or the last plan does (violated inputs are added)
   state_margin: 0.015         # soft state bounds tightened by 1.5 % of their range (room for noise, delay, slip)
   disturbance_gain: 0.2       # offset-free tracking: gain of the disturbance estimate
   obstacle_margin: 0.10       # m, clearance kept from every obstacle seen
