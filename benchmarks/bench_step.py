@@ -184,7 +184,7 @@ def sections(plan: Path) -> dict[str, float]:
         "solver (LTVQPSolver.solve)": (ltv_qp.LTVQPSolver, "solve"),
         "linearization (one new sample)": (ltv_qp.LTVQPSolver, "_horizon_model"),
         "problem rows (LTVProblem)": (ltv_qp.LTVQPSolver, "_qp_problem"),
-        "condensing (prediction, cost)": (ltv_qp.LTVQPSolver, "condense"),
+        "condensing (prediction, cost)": (ltv_qp, "condenser"),
         "QP assembly (rows, bounds)": (condense.Condensed, "qp"),
         "QP solve (DAQP and its binding)": (qp.QPSolver, "solve"),
     }
@@ -201,18 +201,12 @@ def sections(plan: Path) -> dict[str, float]:
         return call
 
     for name, (owner, attribute) in parts.items():
-        if attribute == "condense":  # an instance attribute: wrap it where it is set
-            continue
-        originals.append((owner, attribute, getattr(owner, attribute)))
-        setattr(owner, attribute, timed(name, getattr(owner, attribute)))
-    init = ltv_qp.LTVQPSolver.__init__
-
-    def init_timed(self: Any, *args: Any) -> None:
-        init(self, *args)
-        self.condense = timed("condensing (prediction, cost)", self.condense)
-
-    originals.append((ltv_qp.LTVQPSolver, "__init__", init))
-    ltv_qp.LTVQPSolver.__init__ = init_timed  # type: ignore[method-assign]
+        original = getattr(owner, attribute)
+        originals.append((owner, attribute, original))
+        if attribute == "condenser":  # the solver's condensing is what the factory returns
+            setattr(owner, attribute, lambda name=name, make=original: timed(name, make()))
+        else:
+            setattr(owner, attribute, timed(name, original))
     try:
         mmtrack.simulate(str(plan))
     finally:

@@ -56,7 +56,7 @@ def test_merged_rows_bound_what_the_stages_bound(robot, kind, N, p):
     nu = 2 + robot.n_arm
     for k in (0, 1, 37, 110):  # the start, inside, and past the end (held at rest)
         previous = rng.normal(0.0, 0.01, nu)
-        coeff, lower, upper = rows.rows(k, previous, np.eye(nu))  # S = I: δũ = δu
+        coeff, lower, upper = rows.rows(k, previous)  # S = I: δũ = δu
         assert coeff.shape[0] < (N + 1) * nu or kind == "identity"
         for _ in range(20):
             theta = rng.normal(0.0, 0.02, p * nu)

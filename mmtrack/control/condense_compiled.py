@@ -21,6 +21,7 @@ from mmtrack.control.condense import Condensed, LTVProblem, Prediction, cost, pr
 from mmtrack.errors import ConfigError
 from mmtrack.model import compiled
 from mmtrack.model.compiled.build import BuildError, compile_library
+from mmtrack.model.compiled.library import contiguous
 
 Condenser = Callable[[LTVProblem], Condensed]
 FLAGS = ("-O3", "-march=native", "-shared", "-fPIC")
@@ -58,8 +59,8 @@ class CompiledCondenser:
         Psi, psi = np.empty((N, nx, nt)), np.empty((N, nx))
         H, f = np.empty((nt, nt)), np.empty(nt)
         arrays = (prob.A, prob.B, prob.r, prob.dx0, U, prob.w, prob.R_rate, prob.Phi, S, T, scalar)
-        inputs = [_vector(a) for a in (*arrays, prob.du_prev)]
-        target = None if prob.x_target is None else _vector(prob.x_target)
+        inputs = [contiguous(a) for a in (*arrays, prob.du_prev)]
+        target = None if prob.x_target is None else contiguous(prob.x_target)
         pointers: list[int | None] = [a.ctypes.data for a in inputs]
         pointers += [None if target is None else target.ctypes.data]
         shape = (N, nx, nu, nt)
@@ -70,10 +71,6 @@ class CompiledCondenser:
         if status != 0:
             raise RuntimeError(f"compiled condensing returned {status}")
         return Condensed(Prediction(Psi, psi), H, f)
-
-
-def _vector(values: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(values, dtype=float)
 
 
 def condenser() -> Condenser:
@@ -96,7 +93,7 @@ def _load() -> CompiledCondenser:
         source = resources.files("mmtrack.control").joinpath("condense.c").read_bytes()
     except OSError as exc:
         raise BuildError(f"the condensing kernel is missing from the installation: {exc}") from exc
-    path = compile_library("condense", {"condense.c": source}, FLAGS, {})
+    path = compile_library("condense", {"condense.c": source}, FLAGS)
     try:
         return CompiledCondenser(str(path))
     except OSError as exc:

@@ -28,19 +28,20 @@ class InputBoundScreen:
 
     def solve(
         self, qp: QPSolver, prob: LTVProblem, condensed: Condensed, planned: np.ndarray, k: int
-    ) -> QPResult:
+    ) -> tuple[QPResult, np.ndarray | None]:
         """The QP of ``prob`` (the horizon from sample ``k``; ``planned`` (N, nu): the last
-        plan's inputs there) with the bounds that may bind, and those its solution violates."""
+        plan's inputs there) with the bounds that may bind, and those its solution violates;
+        its result and the solution's input deviations ``δU = Φ θ`` (N nu; None on a failure)."""
         N = len(planned)
         keep = (self.near[k : k + N] | (np.abs(planned) >= self.level)).ravel()
         while True:
             result = qp.solve(condensed.qp(prob, np.flatnonzero(keep)))
-            if not result.ok or keep.all():
-                return result
+            if not result.ok:
+                return result, None
             du = prob.Phi @ result.z[:-SLACKS]
             violated = (du > prob.du_ub.ravel() + self.tolerance) | (
                 du < prob.du_lb.ravel() - self.tolerance
             )
             if not (violated & ~keep).any():
-                return result
+                return result, du
             keep = keep | violated

@@ -51,7 +51,9 @@ def input_rate_rows(
         return None
     arm = config.jerk_rows == "all"
     shift = np.linalg.solve(S, problem.correction[..., None])[..., 0]
-    return InputRateRows(problem.robot, problem.reference, scalar, config.state_margin, arm, shift)
+    return InputRateRows(
+        problem.robot, problem.reference, scalar, config.state_margin, arm, shift, S
+    )
 
 
 class InputRateRows:
@@ -66,6 +68,8 @@ class InputRateRows:
     arm : bound the joint jerks too, not only the base's (``mpc.jerk_rows: all``)
     shift : (K + N + 1, nu) or None, added to the reference accelerations (a feedforward
         correction in acceleration coordinates)
+    S : (K + N + 1, nu, nu) the input maps along the reference (the last input's correction
+        enters in acceleration coordinates), or None: the identity
     """
 
     def __init__(
@@ -76,8 +80,10 @@ class InputRateRows:
         margin: float,
         arm: bool = True,
         shift: np.ndarray | None = None,
+        S: np.ndarray | None = None,
     ) -> None:
         N, p = scalar.shape
+        self.S_inverse = None if S is None else np.linalg.inv(S)
         self.dt, self.horizon = reference.dt, N
         a = np.column_stack((reference.v_dot, reference.omega_dot, reference.qdd))
         self.a_ref = np.vstack((a, np.zeros((N + 1, a.shape[1]))))
@@ -103,13 +109,11 @@ class InputRateRows:
         a = self.a_ref[:, self.channels]
         self.change = np.diff(a, axis=0, prepend=a[:1]) / self.step
 
-    def rows(
-        self, k: int, du_prev: np.ndarray, S_prev_inverse: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    def rows(self, k: int, du_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """``(coefficient, lower, upper)`` of the horizon from reference sample ``k``, given
-        the deviation ``du_prev`` (nu,) of the input applied last and the inverse of the
-        input map there (the first stage's rate is measured from that correction, in
-        acceleration coordinates); None for a robot without jerk limits."""
+        the deviation ``du_prev`` (nu,) of the input applied last, at sample ``max(k − 1, 0)``
+        (the first stage's rate is measured from that correction, in acceleration
+        coordinates); None for a robot without jerk limits."""
         if not self.channels.size:
             return None
         # lower_i = −1 − Δa_i / step (+ the last correction's at i = 0), upper_i = 1 − …; the
@@ -117,7 +121,9 @@ class InputRateRows:
         change = self.change[k : k + self.horizon][self.order]
         lo = -1.0 - np.minimum.reduceat(change, self.starts, axis=0)
         hi = 1.0 - np.maximum.reduceat(change, self.starts, axis=0)
-        previous = (S_prev_inverse @ du_prev)[self.channels] / self.step
+        if self.S_inverse is not None:
+            du_prev = self.S_inverse[max(k - 1, 0)] @ du_prev
+        previous = du_prev[self.channels] / self.step
         lo[0] += previous
         hi[0] += previous
         return self.coeff.reshape(-1, self.coeff.shape[2]), lo.ravel(), hi.ravel()

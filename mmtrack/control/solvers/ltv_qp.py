@@ -52,7 +52,6 @@ class LTVQPSolver:
         L, N = self.model.layout, problem.horizon
         self.along = ReferenceLinearization(self.model, problem.X, problem.U, problem.dt)
         self.S = np.array([input_map(problem.robot, L, x) for x in problem.X])
-        self.S_inverse = np.linalg.inv(self.S)
         self.input_cost = input_cost(self.S, problem.R, problem.R_rate)
         for basis in set(self.bases.values()):  # one basis when not switching
             basis.rate = input_rate_rows(problem, basis.scalar, self.config, self.S)
@@ -123,7 +122,7 @@ class LTVQPSolver:
             tool_stage=tool_stage,
             tool_coeff=tool_coeff,
             tool_lower=tool_lower,
-            rate=None if basis.rate is None else basis.rate.rows(k, du_prev, self.S_inverse[j]),
+            rate=None if basis.rate is None else basis.rate.rows(k, du_prev),
             Q_factor=None if problem.Q_factor is None else problem.Q_factor[k + 1 : k + N + 1],
             input_map=self.S[k : k + N],
             scalar=basis.scalar,
@@ -151,12 +150,11 @@ class LTVQPSolver:
         qp_problem = self._qp_problem(problem, k, dx0, u_prev, (A, B, r))
         condensed = self.condense(qp_problem)
         planned = problem.U[k : k + N] + np.vstack((self._dU[1:], self._dU[-1:]))
-        result = self.bounds.solve(self.qp, qp_problem, condensed, planned, k)
+        result, du = self.bounds.solve(self.qp, qp_problem, condensed, planned, k)
         dX: np.ndarray | None = None
-        if result.ok:
-            theta = result.z[:-SLACKS]
-            dX = condensed.prediction.psi + condensed.prediction.Psi @ theta
-            self._dU = (qp_problem.Phi @ theta).reshape(N, nu)
+        if du is not None:
+            dX = condensed.prediction.psi + condensed.prediction.Psi @ result.z[:-SLACKS]
+            self._dU = du.reshape(N, nu)
             self._dX, dx1 = dX, dX[0]
         else:
             self._dU = np.vstack((self._dU[1:], np.zeros((1, nu))))  # shifted previous plan

@@ -130,12 +130,12 @@ def _build(robot: RobotModel) -> CompiledDynamics:
         raise BuildError(f"cannot load {path}: {exc}") from exc
 
 
+FALLBACK = "using CasADi's virtual machine and numpy condensing (same results, slower)"
+
+
 def fallback_notice(exc: BuildError) -> None:
     """Say once per process and cause that the pure-Python path is taken."""
     notice(f"mmtrack: {exc}; {FALLBACK}")
-
-
-FALLBACK = "using CasADi's virtual machine and numpy condensing (same results, slower)"
 
 
 @functools.cache

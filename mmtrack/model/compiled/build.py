@@ -7,9 +7,8 @@ one shared library; every library is cached under ``$MMTRACK_CACHE_DIR`` (defaul
 ``$XDG_CACHE_HOME/mmtrack`` or ``~/.cache/mmtrack``), named by a hash of its sources, the
 compiler command and the machine's CPU flags: a robot's kinematic structure is compiled
 once per machine (about 7 s for the UR5), and any change of the equations or the compiler
-compiles again. Concurrent
-builds are safe: each compiles in its own temporary folder and renames the result into
-place atomically.
+compiles again. Concurrent builds are safe: each compiles in its own temporary folder and
+renames the result into place atomically.
 """
 
 from __future__ import annotations
@@ -77,20 +76,18 @@ def build_library(functions: list[ca.Function]) -> Path:
             header = (Path(scratch) / f"{GENERATED}.h").read_bytes()
     except (OSError, RuntimeError) as exc:  # no temporary folder, no home, CasADi's codegen
         raise BuildError(f"cannot generate the C: {exc}") from exc
-    sources = {f"{GENERATED}.c": generated, "driver.c": driver}
-    return compile_library("dynamics", sources, FLAGS, {f"{GENERATED}.h": header})
+    files = {f"{GENERATED}.c": generated, f"{GENERATED}.h": header, "driver.c": driver}
+    return compile_library("dynamics", files, FLAGS)
 
 
-def compile_library(
-    name: str, sources: dict[str, bytes], flags: tuple[str, ...], headers: dict[str, bytes]
-) -> Path:
-    """Path of the shared library ``name-<hash>.so`` compiled from ``sources`` (file name ->
-    C) with ``headers`` beside them and the compiler flags ``flags``, built now if not cached
-    (the hash covers the sources, the headers, the compiler command and the machine)."""
+def compile_library(name: str, files: dict[str, bytes], flags: tuple[str, ...]) -> Path:
+    """Path of the shared library ``name-<hash>.so`` compiled from the ``.c`` of ``files``
+    (file name -> text; headers beside them) with the compiler flags ``flags``, built now if
+    not cached (the hash covers the files, the compiler command and the machine)."""
     cc = compiler()
     digest = hashlib.sha256()
     command_line = " ".join([*cc, *flags, platform.machine(), _cpu_flags()]).encode()
-    for part in (*sources.values(), *headers.values(), command_line):
+    for part in (*files.values(), command_line):
         digest.update(hashlib.sha256(part).digest())
     target = cache_dir() / f"{name}-{digest.hexdigest()[:24]}.so"
     if target.is_file():
@@ -98,9 +95,10 @@ def compile_library(
     try:
         with tempfile.TemporaryDirectory(prefix="mmtrack-build-") as scratch:
             work = Path(scratch)
-            for file_name, text in {**sources, **headers}.items():
+            for file_name, text in files.items():
                 (work / file_name).write_bytes(text)
             log.info("compiling %s (once per machine)", name)
+            sources = [file_name for file_name in files if file_name.endswith(".c")]
             command = [*cc, *flags, "-o", "lib.so", *sources, "-lm"]
             try:
                 done = subprocess.run(

@@ -16,7 +16,8 @@ def _pointer(array: np.ndarray) -> int:
     return int(array.ctypes.data)
 
 
-def _vector(values: np.ndarray) -> np.ndarray:
+def contiguous(values: np.ndarray) -> np.ndarray:
+    """``values`` as a C-contiguous float64 array (itself when it already is)."""
     return np.ascontiguousarray(values, dtype=float)
 
 
@@ -50,7 +51,7 @@ class CompiledDynamics:
     def derivative(self, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
         """``ẋ = f(x, u)``."""
         xdot = np.empty(self.nx)
-        self._call(self._derivative, "f", _vector(x), _vector(u), _vector(p), xdot)
+        self._call(self._derivative, "f", contiguous(x), contiguous(u), contiguous(p), xdot)
         return xdot
 
     def advance(
@@ -63,7 +64,7 @@ class CompiledDynamics:
             np.empty((steps, self.nx)),
             np.empty((steps, self.nx)),
         )
-        args = (_vector(x), _vector(u), _vector(p), x_end, states, rates)
+        args = (contiguous(x), contiguous(u), contiguous(p), x_end, states, rates)
         self._call(self._advance, "advance", self.nx, steps, h, *args)
         return x_end, states, rates
 
@@ -73,7 +74,15 @@ class CompiledDynamics:
         """One RK4 step and its exact Jacobians ``(x⁺, A, B)``."""
         x_next, A, B = np.empty(self.nx), np.empty((self.nx, self.nx)), np.empty((self.nx, self.nu))
         self._call(
-            self._jacobians, "jacobians", h, _vector(x), _vector(u), _vector(p), x_next, A, B
+            self._jacobians,
+            "jacobians",
+            h,
+            contiguous(x),
+            contiguous(u),
+            contiguous(p),
+            x_next,
+            A,
+            B,
         )
         return x_next, A, B
 
@@ -84,6 +93,6 @@ class CompiledDynamics:
         (:func:`mmtrack.control.linearize.linearize_along`)."""
         N, nx, nu = len(U), self.nx, self.nu
         A, B, r = np.empty((N, nx, nx)), np.empty((N, nx, nu)), np.empty((N, nx))
-        inputs = (_vector(X), _vector(U), _vector(dx0), _vector(dU), _vector(p))
+        inputs = (contiguous(X), contiguous(U), contiguous(dx0), contiguous(dU), contiguous(p))
         self._call(self._along, "linearize_along", nx, nu, N, h, *inputs, A, B, r)
         return A, B, r
