@@ -11,7 +11,7 @@ from rich.table import Table
 from rich.text import Text
 
 if TYPE_CHECKING:  # the CLI starts without the numerical stack
-    from mmtrack.report.statistics import RunStatistics
+    from mmtrack.report.statistics import RunStatistics, ScenarioOutcome
 
 
 def printable(text: str) -> str:
@@ -146,7 +146,7 @@ def print_run_summary(stats: RunStatistics) -> None:
         stderr.print(
             f"scenario {s.name} (seed {s.seed}): grasp to the true part {grasp}, success "
             f"{s.grasp_success}; min clearance {clearance}; collisions {s.collision_count}; "
-            f"controlled stop {stop}",
+            f"controlled stop {stop}{_replans(s)}",
             soft_wrap=True,
         )
     stderr.print(goal_line(stats), soft_wrap=True)
@@ -173,3 +173,15 @@ def print_run_summary(stats: RunStatistics) -> None:
         f"planning {listed(stats.planning_exceeded)}",
         soft_wrap=True,
     )
+
+
+def _replans(s: ScenarioOutcome) -> str:
+    """The replanner's part of the scenario line: its detours and why it gave up, if it did."""
+    failed = [e for e in s.events if e["event"] == "replan_failed"]
+    if not s.replans and not failed:
+        return ""
+    text = f"; replans {s.replans} ({s.time_lost_s:.2f} s lost"
+    if s.replan_compute_ms_max is not None:
+        text += f", compute up to {s.replan_compute_ms_max:.0f} ms"
+    text += ")"
+    return text + "".join(f"; no detour around {e['obstacle']!r}: {e['reason']}" for e in failed)

@@ -76,6 +76,10 @@ class ClassicalController:
         self.reference = reference
         self.X, self.U = reference_trajectory(reference)
 
+    def retarget(self, reference: Reference) -> None:
+        """A replanned reference (the controller has no other state)."""
+        self.reset(reference)
+
     def step(self, k: int, x: np.ndarray, u_prev: np.ndarray) -> ControlOutput:
         L, cfg, lim = self.layout, self.config, self.robot.limits
         k = min(k, len(self.X) - 1)

@@ -47,6 +47,7 @@ class MPCController:
         self.name = solver.name
         self.observes_in_step = True  # step() folds in its state (see defer_observation)
         self._problem: TrackingProblem | None = None
+        self._part: tuple[np.ndarray, float, float] | None = None  # the part's perceived offset
 
     @property
     def problem(self) -> TrackingProblem:
@@ -59,6 +60,20 @@ class MPCController:
         self._problem = TrackingProblem(self.robot, reference, self.config, self.model)
         self.observer.reset()
         self.stop.reset()
+        self._part = None
+        self.solver.reset(self._problem)
+
+    def retarget(self, reference: Reference) -> None:
+        """Track a replanned ``reference`` (:class:`mmtrack.sim.replanning.FollowsNewReference`):
+        the problem is built anew on it with the obstacles and the part's offset known so
+        far; the estimates, the observer and the payload are kept."""
+        obstacles = self.problem.obstacles
+        self.payload.retarget(reference)
+        self._problem = TrackingProblem(self.robot, reference, self.config, self.model)
+        for obstacle in obstacles:
+            self._problem.add_obstacle(obstacle)
+        if self._part is not None and reference.grasp_window is not None:
+            self._problem.set_part_offset(*self._part, reference.grasp_window)
         self.solver.reset(self._problem)
 
     # -- scenario events (sim.controller protocols) ---------------------------
@@ -68,6 +83,7 @@ class MPCController:
     def set_part_offset(
         self, offset: np.ndarray, yaw: float, t_perceived: float, window: tuple[float, float]
     ) -> None:
+        self._part = (offset, yaw, t_perceived)
         self.problem.set_part_offset(offset, yaw, t_perceived, window)
 
     def set_payload(self, mass: float, radius: float) -> None:

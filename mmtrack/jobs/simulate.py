@@ -32,6 +32,7 @@ from mmtrack.plan.bag import BagImportConfig
 from mmtrack.plan.files import plan_metadata
 from mmtrack.plan.retime import RetimeConfig
 from mmtrack.plan.validate import ImportConfig
+from mmtrack.replan import ReplanConfig, Replanner
 from mmtrack.report.run import Datasets, RunData, run_data, run_datasets, run_metadata
 from mmtrack.report.statistics import RunStatistics, run_statistics
 from mmtrack.sim.controller import Controller
@@ -59,6 +60,7 @@ class SimulateConfig(ConfigModel):
     localization: LocalizationConfig = Field(default_factory=LocalizationConfig)
     state_filter: StateFilterConfig = Field(default_factory=StateFilterConfig)
     goal: GoalConfig = Field(default_factory=GoalConfig)
+    replan: ReplanConfig = Field(default_factory=ReplanConfig)
 
     @model_validator(mode="after")
     def _check(self) -> Self:
@@ -252,8 +254,13 @@ def track(
     log.debug(
         "plant and controller %s built in %.2f s", cfg.controller, time.perf_counter() - start
     )
+    replanner = None
+    if cfg.replan.enabled and scenario.obstacles:
+        replanner = Replanner(robot, cfg.replan, cfg.retime)
     log.info("simulating")
-    return simulate(robot, plant, reference, controller, offset, progress, scenario, seed, cfg.goal)
+    return simulate(
+        robot, plant, reference, controller, offset, progress, scenario, seed, cfg.goal, replanner
+    )
 
 
 def _reference_robot(

@@ -133,6 +133,15 @@ def _check_admissible(plan: Plan, path: PlanPath, grid: np.ndarray, cfg: RetimeC
         )
 
 
+def limited_robot(robot: RobotModel, cfg: RetimeConfig) -> RobotModel:
+    """``robot`` with the limits a reference is retimed to: less the headroom, and less the
+    feedback margin on the limits the controller bounds as states."""
+    if not (cfg.headroom or cfg.feedback_margin):
+        return robot
+    limits = robot.limits.scaled(1.0 - cfg.headroom)
+    return robot.with_limits(limits.scaled(1.0 - cfg.feedback_margin, FEEDBACK_LIMITS))
+
+
 def grid_size(length: float, cfg: RetimeConfig, plan: Plan) -> int:
     """``gridpoints``, or more for a long path: spacing at most ``grid_step``."""
     needed = max(cfg.gridpoints, int(np.ceil(length / cfg.grid_step)) + 1)
@@ -167,10 +176,7 @@ def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> Re
     path = PlanPath(plan, cfg.angle_weight)
     grid = np.linspace(0.0, path.length, grid_size(path.length, cfg, plan))
     _check_admissible(plan, path, grid, cfg)
-    limited = robot
-    if cfg.headroom or cfg.feedback_margin:
-        limits = robot.limits.scaled(1.0 - cfg.headroom)
-        limited = robot.with_limits(limits.scaled(1.0 - cfg.feedback_margin, FEEDBACK_LIMITS))
+    limited = limited_robot(robot, cfg)
     first, law, check, solves = refine(robot, limited, path, plan, grid, cfg)
     t = sample_times(law.duration + cfg.settle_time, cfg.dt)
     arrays, samples = sample(robot, path, plan, law, np.minimum(t, law.duration), cfg.window)

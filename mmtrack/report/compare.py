@@ -41,6 +41,8 @@ FIGURES: tuple[tuple[str, str, Cell], ...] = (
     ("min_clearance_mm", "min clearance [mm]", lambda s, name: s.scenario.min_clearance_mm),
     ("collisions", "collisions", lambda s, name: s.scenario.collision_count),
     ("controlled_stop_s", "controlled stop [s]", lambda s, name: s.scenario.controlled_stop_s),
+    ("replans", "replans", lambda s, name: s.scenario.replans),
+    ("time_lost_s", "time lost [s]", lambda s, name: s.scenario.time_lost_s),
     ("goal_reached", "goal reached", lambda s, name: s.goal.reached),
     ("final_ee_pos_mm", "final EE [mm]", lambda s, name: s.goal.final_ee_pos_mm),
     ("tail_s", "tail [s]", lambda s, name: s.goal.tail_s),

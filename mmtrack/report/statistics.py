@@ -93,6 +93,9 @@ class ScenarioOutcome:
     controlled_stop_s: float | None
     controlled_stop_reason: str | None
     events: list[dict[str, Any]]
+    replans: int = 0  # detours the replanner handed the controller (mmtrack.replan)
+    time_lost_s: float = 0.0  # their time lost against the plan, added up [s]
+    replan_compute_ms_max: float | None = None  # the longest replan's compute (None: none)
 
 
 @dataclass(frozen=True)
@@ -207,6 +210,8 @@ def _scenario(run: RunData, grasp: np.ndarray) -> ScenarioOutcome:
     stop_event = next((e for e in events if e["event"] == "controlled_stop"), None)
     stop = None if stop_event is None else float(stop_event["t"])
     why = None if stop_event is None else str(stop_event.get("reason", "collision unavoidable"))
+    replans = [e for e in events if e["event"] == "replan"]
+    tried = [e for e in events if e["event"] in ("replan", "replan_failed")]
     return ScenarioOutcome(
         name=str(run.meta.get("scenario", {}).get("name", "nominal")),
         seed=int(run.meta.get("seed", 0)),
@@ -218,6 +223,9 @@ def _scenario(run: RunData, grasp: np.ndarray) -> ScenarioOutcome:
         controlled_stop_s=stop,
         controlled_stop_reason=why,
         events=events,
+        replans=len(replans),
+        time_lost_s=float(sum(e["time_lost_s"] for e in replans)),
+        replan_compute_ms_max=max((float(e["compute_ms"]) for e in tried), default=None),
     )
 
 

@@ -19,6 +19,7 @@ from mmtrack.sim.controller import Controller, ControlOutput
 from mmtrack.sim.goal import GoalConfig, GoalMonitor
 from mmtrack.sim.metrics import TrackingErrors, tracking_errors
 from mmtrack.sim.plant import Plant
+from mmtrack.sim.replanning import FollowsNewReference, Replanned, Replans
 from mmtrack.sim.runtime import ScenarioRuntime
 from mmtrack.sim.scenario import Scenario
 from mmtrack.sim.usage import PlantRateUsage
@@ -99,6 +100,7 @@ def simulate(
     scenario: Scenario | None = None,
     seed: int = 0,
     goal: GoalConfig | None = None,
+    replanner: Replans | None = None,
 ) -> Run:
     """Track ``reference`` with ``controller`` on ``plant`` from the (offset) initial state.
 
@@ -107,7 +109,9 @@ def simulate(
     anchored obstacles placed on ``reference``); every random draw comes from ``seed``.
     Past the reference's end the loop goes on tracking its final pose until the robot has
     settled there (``goal``, :mod:`mmtrack.sim.goal`); the run's ``reference`` is what it
-    tracked, that tail included.
+    tracked, that tail included. A ``replanner`` (:class:`mmtrack.sim.replanning.Replans`)
+    is told of the obstacles seen at every step and may hand the controller a new
+    reference; the run's reference is then the replanned one.
 
     BLAS runs single-threaded meanwhile: the controllers' matrices are small, and
     OpenBLAS threads only add overhead there (measured: a 48-parameter LTV-MPC step
@@ -126,6 +130,7 @@ def simulate(
             placed,
             seed,
             goal or GoalConfig(),
+            replanner,
         )
 
 
@@ -140,6 +145,25 @@ class _Log:
         self.iterations, self.ok = np.empty(K, dtype=int), np.empty(K, dtype=bool)
         self.clearance = np.empty(K)
         self.status: list[str] = []
+
+    def grow(self, K: int) -> None:
+        """Room for ``K`` control steps (a replanned reference may be longer)."""
+        for name in (
+            "state",
+            "setpoint",
+            "command",
+            "controller_seconds",
+            "solve_seconds",
+            "iterations",
+            "ok",
+            "clearance",
+        ):
+            old = getattr(self, name)
+            if len(old) < K:
+                new = np.empty((K, *old.shape[1:]), dtype=old.dtype)
+                new[: len(old)] = old
+                setattr(self, name, new)
+        self.usage.grow(K)
 
     def record(self, k: int, u: np.ndarray, out: ControlOutput, seconds: float) -> None:
         """Step ``k``: the input applied, the controller's output and its time [s]."""
@@ -165,6 +189,16 @@ def _check_finite(robot: RobotModel, qd_slice: slice, x: np.ndarray, t: float, n
         )
 
 
+class _Tracked:
+    """What the loop tracks: a reference, its tail and the goal on it (a replan swaps them)."""
+
+    def __init__(self, goal_config: GoalConfig, robot: RobotModel, reference: Reference) -> None:
+        self.reference = reference
+        self.goal = GoalMonitor(goal_config, robot, reference)
+        self.extended = reference.held(self.goal.tail_samples)  # what the tail, if any, tracks
+        self.K, self.K_max = len(reference.t), len(self.extended.t)
+
+
 def _closed_loop(
     robot: RobotModel,
     plant: Plant,
@@ -175,49 +209,89 @@ def _closed_loop(
     scenario: Scenario,
     seed: int,
     goal_config: GoalConfig,
+    replanner: Replans | None,
 ) -> Run:
     start = time.perf_counter()
-    goal = GoalMonitor(goal_config, robot, reference)
-    extended = reference.held(goal.tail_samples)  # what the tail, if any, tracks
-    X_ref, U_ref = reference_trajectory(extended)
-    K, K_max = len(reference.t), len(extended.t)
+    tracked = _Tracked(goal_config, robot, reference)
+    X_ref, U_ref = reference_trajectory(tracked.extended)
     x = X_ref[0] + (0.0 if offset is None else offset.state_shift(plant.layout))
-    controller.reset(extended)
+    controller.reset(tracked.extended)
+    if replanner is not None:
+        replanner.reset(reference)
     runtime = ScenarioRuntime(
-        scenario, robot, plant, controller, extended, np.random.default_rng(seed)
+        scenario, robot, plant, controller, tracked.extended, np.random.default_rng(seed)
     )
-    log = _Log(robot, K_max, plant.layout.nx, plant.layout.nu)
+    log = _Log(robot, tracked.K_max, plant.layout.nx, plant.layout.nu)
     u_prev = U_ref[0].copy()
-    for k in range(K_max):
+    pending: Replanned | None = None
+    k = 0
+    while k < tracked.K_max:
+        if pending is not None and pending.takes_over == k:
+            assert pending.reference is not None
+            tracked = _Tracked(goal_config, robot, pending.reference)
+            log.grow(tracked.K_max)
+            runtime.retarget(tracked.extended)
+            if isinstance(controller, FollowsNewReference):
+                controller.retarget(tracked.extended)
+            pending = None
         log.state[k] = x
-        goal.observe(k, x)
-        measured, log.clearance[k] = runtime.before_step(float(extended.t[k]), x)
+        tracked.goal.observe(k, x)
+        t = float(tracked.extended.t[k])
+        measured, log.clearance[k] = runtime.before_step(t, x)
+        if replanner is not None and runtime.known and pending is None:
+            pending = _replan(replanner, runtime, k)
         tic = time.perf_counter()
         out = controller.step(k, measured, u_prev)
         seconds = time.perf_counter() - tic
         u = plant.saturate(runtime.delayed(out.u, U_ref[0]))
         log.record(k, u, out, seconds)
-        last = goal.finished(k, runtime.stopped)
+        last = tracked.goal.finished(k, runtime.stopped)
         if not last:
             x = log.advance(plant, k, x, u, reference.dt)
-            _check_finite(robot, plant.layout.qd, x, float(extended.t[k + 1]), controller.name)
+            next_t = float(tracked.extended.t[k]) + reference.dt
+            _check_finite(robot, plant.layout.qd, x, next_t, controller.name)
         u_prev = u
-        if k == K - 1 and not last:
+        if k == tracked.K - 1 and not last:
             logger.info("holding the final pose until the robot settles")
         if progress is not None:
-            progress(k + 1, K if k < K else K_max)
+            progress(k + 1, tracked.K if k < tracked.K else tracked.K_max)
         if last:
             break
+        k += 1
+    k = min(k, tracked.K_max - 1)
     log.usage.record(k, x[None], plant.derivative(x, u_prev)[None], u_prev)  # last sample
-    tracked = extended.rows(np.arange(k + 1))
-    goal_event = goal.outcome(k, float(tracked.t[-1]), runtime.stopped)
+    run_reference = tracked.extended.rows(np.arange(k + 1))
+    goal_event = tracked.goal.outcome(k, float(run_reference.t[-1]), runtime.stopped)
     logger.debug(
         "simulated %d steps (%d past the reference's end) in %.2f s",
         k + 1,
-        k + 1 - K,
+        k + 1 - tracked.K,
         time.perf_counter() - start,
     )
-    return _finish(robot, log, tracked, runtime, controller.name, goal_event, seed, start)
+    return _finish(robot, log, run_reference, runtime, controller.name, goal_event, seed, start)
+
+
+def _replan(replanner: Replans, runtime: ScenarioRuntime, k: int) -> Replanned | None:
+    """Ask the replanner at sample ``k``; its events go to the run, a reference it makes is
+    returned (to be taken over at its ``takes_over`` sample)."""
+    decision = replanner.consider(k, runtime.known)
+    if decision is None:
+        return None
+    runtime.events.extend(decision.events)
+    for event in decision.events:
+        logger.info("%s at %.2f s: %s", event["event"], event["t"], _describe(event))
+    if decision.stop_reason is not None:
+        runtime.stop_reason = decision.stop_reason
+    return decision if decision.reference is not None else None
+
+
+def _describe(event: dict[str, Any]) -> str:
+    if event["event"] == "replan":
+        return (
+            f"around {event['obstacle']!r} on the {event['side']}, {event['offset_m']:.2f} m "
+            f"aside, {event['time_lost_s']:.2f} s lost, {event['compute_ms']:.0f} ms compute"
+        )
+    return f"{event['obstacle']!r}: {event['reason']} ({event['detail']})"
 
 
 def _finish(

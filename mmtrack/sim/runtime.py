@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from mmtrack.model.collision import clearances, robot_spheres
+from mmtrack.model.collision import Obstacle, clearances, robot_spheres
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import Reference
 from mmtrack.sim.controller import CarriesPayload, Controller, SeesObstacles, SeesPart, Stops
@@ -54,12 +54,13 @@ class ScenarioRuntime:
     rng: np.random.Generator
     events: list[dict[str, Any]] = field(default_factory=list)
     collisions: list[dict[str, Any]] = field(default_factory=list)
+    known: list[Obstacle] = field(default_factory=list)  # the obstacles that have appeared
+    stop_reason: str = STOP_REASON  # what a controlled stop is put down to
 
     def __post_init__(self) -> None:
         s, ref = self.scenario, self.reference
         self.part_offset = np.zeros(3)
         self.part_yaw = 0.0
-        self.perceive_at = np.inf
         if s.part is not None and ref.grasp_window is not None:
             p = s.part
             self.part_offset = np.asarray(p.offset) + self.rng.normal(0.0, p.position_std, 3) * [
@@ -68,15 +69,24 @@ class ScenarioRuntime:
                 0,
             ]
             self.part_yaw = p.yaw + self.rng.normal(0.0, p.yaw_std)
-            self.perceive_at = max(0.0, ref.grasp_window[0] - p.perceived_before)
-        # the station carries the part's weight while the flange holds it in place during
-        # the grasp window: the payload acts on the arm from the lift on
-        self.attach_at = ref.grasp_window[1] if (s.payload and ref.grasp_window) else np.inf
-        self.release_at = ref.place_window[1] if (s.payload and ref.place_window) else np.inf
+        self.retarget(ref)
         self._fired: set[str] = set()
         self._queue: deque[np.ndarray] = deque()
         self.spheres = robot_spheres(self.robot) if s.obstacles else None
         self.noise_std = s.noise.std(self.robot.n_arm)
+
+    def retarget(self, reference: Reference) -> None:
+        """The events' times from ``reference``'s windows (a replan moves them)."""
+        s = self.scenario
+        self.reference = reference
+        grasp, place = reference.grasp_window, reference.place_window
+        self.perceive_at = np.inf
+        if s.part is not None and grasp is not None:
+            self.perceive_at = max(0.0, grasp[0] - s.part.perceived_before)
+        # the station carries the part's weight while the flange holds it in place during
+        # the grasp window: the payload acts on the arm from the lift on
+        self.attach_at = grasp[1] if (s.payload and grasp) else np.inf
+        self.release_at = place[1] if (s.payload and place) else np.inf
 
     @property
     def stopped(self) -> bool:
@@ -95,6 +105,7 @@ class ScenarioRuntime:
         for j, obstacle in enumerate(s.obstacles):
             if self._once(f"obstacle{j}", t, obstacle.appears_at):
                 self.events.append({"t": t, "event": "obstacle_appears", "name": obstacle.name})
+                self.known.append(obstacle)
                 if isinstance(self.controller, SeesObstacles):
                     self.controller.add_obstacle(obstacle)
         if self._once("perceive", t, self.perceive_at):
@@ -127,7 +138,9 @@ class ScenarioRuntime:
                     self.events.append({"t": t, "event": f"payload_{key}", "mass_kg": mass})
         stopped = self.controller.stopped_at if isinstance(self.controller, Stops) else None
         if stopped is not None and self._once("stop", t, stopped):
-            self.events.append({"t": stopped, "event": "controlled_stop", "reason": STOP_REASON})
+            self.events.append(
+                {"t": stopped, "event": "controlled_stop", "reason": self.stop_reason}
+            )
         clearance = self._clearance(t, x)
         measured = (
             x + self.rng.normal(0.0, 1.0, x.size) * self.noise_std if self.noise_std.any() else x

@@ -29,6 +29,15 @@ class PlantRateUsage:
         self._periods, self._chunk = periods, chunk
         self._pending: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
 
+    def grow(self, periods: int) -> None:
+        """Room for ``periods`` control periods."""
+        if periods > self._periods:
+            if self.names:
+                self.peaks = np.vstack(
+                    (self.peaks, np.zeros((periods - self._periods, len(self.names))))
+                )
+            self._periods = periods
+
     def record(self, k: int, states: np.ndarray, rates: np.ndarray, u: np.ndarray) -> None:
         """Period ``k``: substep start ``states`` (P, nx), their ``rates`` ẋ and the held ``u``
         (the last sample, which starts no period, is recorded as one state)."""

@@ -30,10 +30,19 @@ NUMBERS = (
     "step_p95_ms",
     "final_ee_mm",
     "tail_s",
+    "replans",
+    "time_lost_s",
 )
 """The float columns of a row (NaN where a run has none: no grasp, no obstacle, no stop;
-``final_ee_mm`` and ``tail_s`` NaN in rows written before runs had a tail)."""
-ADDED_LATER = ("final_ee_mm", "tail_s", "goal_reached")  # rows of older files lack them
+``final_ee_mm`` and ``tail_s`` NaN in rows written before runs had a tail; ``replans``
+and ``time_lost_s`` the detours of :mod:`mmtrack.replan`, NaN in older files)."""
+ADDED_LATER = (
+    "final_ee_mm",
+    "tail_s",
+    "goal_reached",
+    "replans",
+    "time_lost_s",
+)  # rows of older files lack them
 
 SCHEMA = "mmtrack-sweep/1"
 COLUMNS = pa.schema(

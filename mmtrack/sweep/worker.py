@@ -110,6 +110,8 @@ def _numbers(stats: RunStatistics, seconds: np.ndarray) -> dict[str, Any]:
         "step_p95_ms": 1e3 * float(np.percentile(seconds, 95)),
         "final_ee_mm": stats.goal.final_ee_pos_mm,
         "tail_s": stats.goal.tail_s,
+        "replans": float(outcome.replans),
+        "time_lost_s": outcome.time_lost_s,
         "success": bool(success),
         "goal_reached": stats.goal.reached,
         "message": "; ".join(stats.violations)[:500],

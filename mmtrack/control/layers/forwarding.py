@@ -6,13 +6,20 @@ from __future__ import annotations
 import numpy as np
 
 from mmtrack.model.collision import Obstacle
+from mmtrack.model.trajectory import Reference
 from mmtrack.sim.controller import CarriesPayload, Controller, SeesObstacles, SeesPart, Stops
+from mmtrack.sim.replanning import FollowsNewReference
 
 
 class ForwardsEvents:
     """Scenario events and the controlled stop of the wrapped ``_controller``."""
 
     _controller: Controller
+
+    def retarget(self, reference: Reference) -> None:
+        """A replanned reference: the wrapped controller takes it (the layer keeps its state)."""
+        if isinstance(self._controller, FollowsNewReference):
+            self._controller.retarget(reference)
 
     def add_obstacle(self, obstacle: Obstacle) -> None:
         if isinstance(self._controller, SeesObstacles):

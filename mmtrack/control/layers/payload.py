@@ -231,12 +231,15 @@ class PayloadLayer:
 
     def reset(self, reference: Reference) -> None:
         self.model.set_payload(0.0)
-        grasp, place = reference.grasp_window, reference.place_window
-        holding = (grasp[1] if grasp else np.inf, place[1] if place else np.inf)
         self.payload = GraspedPayload(
-            self.robot, reference.dt, holding, self.tolerance, self.radius
+            self.robot, reference.dt, _holding(reference), self.tolerance, self.radius
         )
         self._last = None
+
+    def retarget(self, reference: Reference) -> None:
+        """The windows of a replanned ``reference`` (what was estimated is kept)."""
+        assert self.payload is not None
+        self.payload.holding = _holding(reference)
 
     def tell(self, mass: float, radius: float) -> bool:
         """A known payload: a solid sphere of ``mass`` [kg] and ``radius`` [m] (0: released)."""
@@ -267,3 +270,9 @@ class PayloadLayer:
             self.model.set_payload_inertia(0.0, 0.0)
             return True
         return False
+
+
+def _holding(reference: Reference) -> tuple[float, float]:
+    """When the part is held [s]: from the grasp window's end to the place window's."""
+    grasp, place = reference.grasp_window, reference.place_window
+    return (grasp[1] if grasp else np.inf, place[1] if place else np.inf)

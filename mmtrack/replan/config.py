@@ -1,0 +1,43 @@
+"""Options of the replanning stage (``replan:`` in a simulate config)."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from pydantic import Field
+
+from mmtrack.config import ConfigModel, NonNegative, Positive
+
+
+class ReplanConfig(ConfigModel):
+    """When and how the base path is deformed around an obstacle in the way.
+
+    enabled : replan around static obstacles in the way (false: the controller alone deals
+        with them, as before: it stops beside a post it cannot pass)
+    look_ahead : how far ahead along the remaining reference obstacles are checked [s]
+    margin : clearance the detour keeps between the robot's collision spheres and the
+        obstacle [m]; above the controller's ``mpc.obstacle_margin`` (0.10) so that the
+        tracking error does not eat into that
+    latency : simulated time from the trigger to the new reference [s]: the robot tracks the
+        old reference meanwhile. It is the budget the measured compute must fit; a replan
+        that takes longer takes over only after its measured compute (both are recorded)
+    max_offset : largest lateral offset of the base path [m]
+    side_hysteresis : offsets within this of each other are a tie [m]: the side is then the
+        one away from where the arm reaches (an obstacle near the centre line does not make
+        the side depend on rounding)
+    max_slowdown : largest fraction of its speed the plan may lose on the detour
+    hold_blend : time over which the arm blends from holding the tool on the part (grasp
+        and place windows) back to the plan's joints [s]
+    min_speed : the base speed below which no detour is planned [m/s] (a unicycle turning
+        in place has no path to deform)
+    """
+
+    enabled: bool = True
+    look_ahead: Positive = 5.0
+    margin: NonNegative = 0.15
+    latency: NonNegative = 0.2
+    max_offset: Positive = 1.2
+    side_hysteresis: NonNegative = 0.05
+    max_slowdown: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.8
+    hold_blend: Positive = 0.6
+    min_speed: Positive = 0.05

@@ -1,0 +1,140 @@
+"""Where a reference runs into an obstacle, and how far sideways the robot must move to pass.
+
+The robot's collision spheres (:func:`mmtrack.model.collision.robot_spheres`) are swept
+along the reference: their centres at each sample, computed once per reference and only
+where asked (:class:`SweptSpheres`). A *conflict* is a run of samples where a sphere of the
+base comes within ``margin`` of an obstacle. The offset needed to pass on one side moves
+every sphere rigidly along the path's normal until the margin holds over the conflict
+(bisection); the replanner then checks the deformed reference itself.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mmtrack.model.collision import Obstacle, RobotSpheres, distances, sphere_centres
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.trajectory import Reference
+
+BISECTION_STEPS = 24  # offset resolved to max_offset / 2^24
+
+
+def base_spheres(robot: RobotModel, spheres: RobotSpheres) -> np.ndarray:
+    """Mask of the spheres fixed to the base (their frame hangs on the planar root joint,
+    joint 1 of the model)."""
+    return np.array([robot.model.frames[int(f)].parentJoint == 1 for f in spheres.frames])
+
+
+class SweptSpheres:
+    """The sphere centres (K, n, 3) [m] of ``reference``'s samples, computed on demand."""
+
+    def __init__(self, robot: RobotModel, spheres: RobotSpheres, reference: Reference) -> None:
+        self.robot, self.spheres, self.reference = robot, spheres, reference
+        K = len(reference.t)
+        self._centres = np.empty((K, len(spheres.radii), 3))
+        self._done = np.zeros(K, dtype=bool)
+
+    def centres(self, first: int, stop: int) -> np.ndarray:
+        """Centres of samples ``first … stop − 1``."""
+        todo = first + np.flatnonzero(~self._done[first:stop])
+        ref = self.reference
+        for k in todo:
+            self._centres[k] = sphere_centres(self.robot, self.spheres, ref.base[k], ref.q[k])[0]
+        self._done[todo] = True
+        return self._centres[first:stop]
+
+
+def sphere_clearance(
+    obstacle: Obstacle, t: np.ndarray, centres: np.ndarray, radii: np.ndarray
+) -> np.ndarray:
+    """Signed distances [m] (K, n) of spheres ``centres`` (K, n, 3) at times ``t`` (K,)."""
+    K, n = centres.shape[:2]
+    d, _ = distances(obstacle, np.repeat(t, n), centres.reshape(-1, 3), np.tile(radii, K))
+    return d.reshape(K, n)
+
+
+@dataclass(frozen=True)
+class Conflict:
+    """Samples ``first … last`` of the reference where the base comes within the margin of
+    ``obstacle``; ``clearance`` the least there [m]."""
+
+    obstacle: Obstacle
+    first: int
+    last: int
+    clearance: float
+
+
+def find_conflict(
+    obstacle: Obstacle,
+    swept: SweptSpheres,
+    base: np.ndarray,
+    first: int,
+    stop: int,
+    margin: float,
+) -> Conflict | None:
+    """The first conflict of ``obstacle`` with the ``base`` spheres (mask) in samples
+    ``first … stop − 1``; its extent followed to its end, even past ``stop``."""
+    t, radii = swept.reference.t, swept.spheres.radii
+    d = sphere_clearance(obstacle, t[first:stop], swept.centres(first, stop)[:, base], radii[base])
+    close = np.flatnonzero(d.min(axis=1) < margin)
+    if close.size == 0:
+        return None
+    start = first + int(close[0])
+    end, K = start, len(t)
+    while True:  # follow the conflict in chunks until the base is clear again
+        chunk = min(K, end + 50)
+        d = sphere_clearance(
+            obstacle, t[end:chunk], swept.centres(end, chunk)[:, base], radii[base]
+        )
+        clear = np.flatnonzero(d.min(axis=1) >= margin)
+        if clear.size or chunk == K:
+            end = end + (int(clear[0]) - 1 if clear.size else chunk - end - 1)
+            break
+        end = chunk
+    d = sphere_clearance(obstacle, t[start : end + 1], swept.centres(start, end + 1), radii)
+    return Conflict(obstacle, start, end, float(d.min()))
+
+
+def required_offsets(
+    conflict: Conflict,
+    swept: SweptSpheres,
+    first: int,
+    stop: int,
+    side: int,
+    margin: float,
+    max_offset: float,
+) -> np.ndarray:
+    """The least sideways move [m] of every sphere towards ``side`` (+1 left) that clears
+    the obstacle by ``margin``, at each of samples ``first … stop − 1`` (the robot moved
+    rigidly along the path's normal; bisection per sample); inf where ``max_offset`` does
+    not."""
+    ref = swept.reference
+    k = np.arange(first, stop)
+    centres = swept.centres(first, stop)
+    theta = ref.base[k, 2]
+    normal = side * np.column_stack((-np.sin(theta), np.cos(theta), np.zeros(k.size)))
+    radii = swept.spheres.radii
+
+    def clear(offset: np.ndarray) -> np.ndarray:
+        moved = centres + offset[:, None, None] * normal[:, None, :]
+        return sphere_clearance(conflict.obstacle, ref.t[k], moved, radii).min(axis=1) >= margin
+
+    low, high = np.zeros(k.size), np.full(k.size, max_offset)
+    done = clear(low)
+    high[done] = 0.0
+    reachable = clear(high)
+    for _ in range(BISECTION_STEPS):
+        mid = 0.5 * (low + high)
+        ok = clear(mid)
+        high, low = np.where(ok, mid, high), np.where(ok, low, mid)
+    return np.where(reachable, high, np.inf)
+
+
+def tool_side(robot: RobotModel, reference: Reference, k: int) -> int:
+    """Which side of the base (+1 left, −1 right) the tool is on at sample ``k``."""
+    ee = reference.ee[k, :2] - reference.base[k, :2]
+    theta = reference.base[k, 2]
+    lateral = -np.sin(theta) * ee[0] + np.cos(theta) * ee[1]
+    return 1 if lateral >= 0.0 else -1

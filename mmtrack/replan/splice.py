@@ -1,0 +1,251 @@
+"""The replanned span of a reference: deformed rows, the arm re-solved, retimed, spliced in.
+
+The span is the old reference's samples ``start … stop − 1`` (``start`` the splice, where
+the robot will be when the new reference takes over). Its base poses are moved by the
+detour (:func:`mmtrack.replan.detour.deform`); inside the grasp and place windows the arm
+is re-solved (:func:`mmtrack.plan.ik.solve_ik`) so the tool stays where the plan put it,
+blending back to the plan's joints over ``hold_blend`` around them (elsewhere the arm keeps
+its joints: the carried part moves with the base). The rows become a plan, its path a
+:class:`mmtrack.plan.path.PlanPath`, its time law the old one slowed down
+(:mod:`.warp`) by the least fraction that keeps every limit on the dense check; the rest of
+the old reference follows, shifted by the whole periods lost.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from mmtrack.errors import InputError
+from mmtrack.model.robot import RobotModel
+from mmtrack.model.trajectory import PHASES, Plan, Reference
+from mmtrack.plan.ik import solve_ik
+from mmtrack.plan.path import PlanPath, lateral_ratio, path_rates
+from mmtrack.plan.refine import Checked, rescore, sample
+from mmtrack.plan.retime import RetimeConfig
+from mmtrack.replan.detour import smoothstep
+from mmtrack.replan.warp import Slowdown, WarpedLaw
+
+PAD = 10  # old samples past the span the time law's spline runs through (no end effects)
+BISECTION_STEPS = 7  # slowdown resolved to max_slowdown / 2^7
+COARSE = 4  # the bisection checks at check_rate / COARSE; the result at the full rate
+
+
+class Unreachable(Exception):
+    """The tool's task cannot be kept along the detour (the part out of reach)."""
+
+
+@dataclass(frozen=True)
+class Span:
+    """Old samples ``start … stop − 1`` replanned; the spline runs on to ``rows_stop``."""
+
+    start: int
+    stop: int
+    rows_stop: int
+
+    @property
+    def rows(self) -> np.ndarray:
+        return np.arange(self.start, self.rows_stop)
+
+
+def hold_weight(t: np.ndarray, reference: Reference, blend: float) -> np.ndarray:
+    """1 inside the grasp and place windows, falling smoothly to 0 ``blend`` [s] away."""
+    weight = np.zeros_like(t)
+    for window in (reference.grasp_window, reference.place_window):
+        if window is not None:
+            gap = np.maximum(np.maximum(window[0] - t, t - window[1]), 0.0)
+            weight = np.maximum(weight, smoothstep(1.0 - gap / blend)[0])
+    return weight
+
+
+def hold_tool(
+    robot: RobotModel, reference: Reference, rows: np.ndarray, base: np.ndarray, blend: float
+) -> np.ndarray:
+    """Arm joints (len(rows), n) along the moved ``base``: the plan's, re-solved where the
+    tool must stay put. Raises :class:`Unreachable`."""
+    planned_q = reference.q[rows]
+    q = planned_q.copy()
+    weight = hold_weight(reference.t[rows], reference, blend)
+    for i in np.flatnonzero(weight > 0.0):
+        kept = robot.ee_pose(base[i], q[i])  # the tool if the arm kept its joints
+        planned = pin.XYZQUATToSE3(reference.ee[rows[i]])
+        target = kept * pin.exp6(weight[i] * pin.log6(kept.actInv(planned)))
+        # from the last row's solution, moved as the plan's joints move (one branch)
+        seed = q[i - 1] + planned_q[i] - planned_q[i - 1] if i and weight[i - 1] > 0 else q[i]
+        try:
+            q[i] = solve_ik(robot, base[i], target, seed, tol=1e-7)
+        except InputError as exc:
+            raise Unreachable(str(exc)) from exc
+    return q
+
+
+def _rows_in(window: tuple[float, float] | None, t: np.ndarray) -> tuple[int, int] | None:
+    if window is None:
+        return None
+    inside = np.flatnonzero((t >= window[0] - 1e-9) & (t <= window[1] + 1e-9))
+    return (int(inside[0]), int(inside[-1])) if inside.size else None
+
+
+def span_plan(reference: Reference, span: Span, base: np.ndarray, q: np.ndarray) -> Plan:
+    """The span's rows as a plan (windows as row ranges)."""
+    rows, t = span.rows, reference.t[span.rows]
+    return Plan(
+        base=base,
+        q=q,
+        gripper=reference.gripper[rows],
+        joint_names=reference.joint_names,
+        phase=tuple(PHASES[int(p)] for p in reference.phase[rows]),
+        grasp_window=_rows_in(reference.grasp_window, t),
+        place_window=_rows_in(reference.place_window, t),
+        source="replan",
+    )
+
+
+class SpanMotion:
+    """The span's path and its check against ``limits`` (a robot with the retimer's margins)."""
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        limited: RobotModel,
+        reference: Reference,
+        span: Span,
+        plan: Plan,
+        cfg: RetimeConfig,
+    ) -> None:
+        self.robot, self.limited, self.cfg, self.plan = robot, limited, cfg, plan
+        self.path = PlanPath(plan, cfg.angle_weight)
+        self.old_t = reference.t[span.rows] - reference.t[span.start]
+        self.samples = span.stop - span.start
+        self.dt = reference.dt
+
+    def admissible(self) -> bool:
+        """Heading along the path's tangent (a unicycle's path), forwards."""
+        grid = np.linspace(0.0, self.path.length, 4 * len(self.plan.base))
+        rates = path_rates(self.path, grid)
+        return bool(lateral_ratio(rates).max() <= self.cfg.lateral_tolerance) and bool(
+            (rates.u[:, 0] >= -1e-6).all()
+        )
+
+    def law(self, slowdown: Slowdown) -> WarpedLaw:
+        return WarpedLaw(self.old_t, self.path.row_s, slowdown)
+
+    def delivered(self, slowdown: Slowdown) -> np.ndarray:
+        """The new reference's sample times on the span [s from the splice]."""
+        lost = round(slowdown.lost / self.dt)
+        return np.arange(self.samples + lost) * self.dt
+
+    def check(self, slowdown: Slowdown, rate: float) -> Checked:
+        law = self.law(slowdown)
+        end = float(self.delivered(slowdown)[-1])
+        dense = np.arange(int(end * rate) + 1) / rate
+        t = np.union1d(dense, self.delivered(slowdown))
+        _, samples = sample(self.robot, self.path, self.plan, law, t, self.cfg.window, False)
+        checked = Checked(t, samples, {}, {}, dense)
+        return rescore(checked, self.robot.joint_names, self.limited.limits, self.cfg)
+
+    def feasible(self, slowdown: Slowdown, rate: float) -> bool:
+        return self.checked(slowdown, rate) is not None
+
+    def checked(self, slowdown: Slowdown, rate: float) -> Checked | None:
+        """The dense check at ``rate`` [Hz] if every limit holds on it, else None."""
+        check = self.check(slowdown, rate)
+        return check if max(check.peaks().values()) <= 1.0 else None
+
+    def slowest_needed(
+        self, shape: Callable[[float], Slowdown], max_slowdown: float
+    ) -> tuple[Slowdown, Checked] | None:
+        """The least slowdown ``shape(α)`` keeping every limit, its time lost rounded up to
+        whole periods, and its check at the full rate; None if ``max_slowdown`` does not."""
+        coarse = self.cfg.check_rate / COARSE
+        if self.feasible(shape(0.0), coarse):
+            high = 0.0
+        elif not self.feasible(shape(max_slowdown), coarse):
+            return None
+        else:
+            low, high = 0.0, max_slowdown
+            for _ in range(BISECTION_STEPS):
+                mid = 0.5 * (low + high)
+                low, high = (low, mid) if self.feasible(shape(mid), coarse) else (mid, high)
+        for extra in range(4):  # whole periods lost, confirmed at the full check rate
+            alpha = high
+            if alpha > 0.0:  # the least α ≥ high whose time lost is whole periods
+                periods = math.ceil(shape(alpha).lost / self.dt - 1e-9) + extra
+                alpha = _alpha_losing(shape, periods * self.dt, high)
+            if alpha >= 1.0:
+                return None
+            check = self.checked(shape(alpha), self.cfg.check_rate)
+            if check is not None:
+                return shape(alpha), check
+        return None
+
+    def arrays(self, reference: Reference, span: Span, slowdown: Slowdown) -> dict[str, np.ndarray]:
+        """The new reference's fields on the span."""
+        t = self.delivered(slowdown)
+        arrays, _ = sample(self.robot, self.path, self.plan, self.law(slowdown), t, self.cfg.window)
+        right, left = self.robot.wheel_speeds(arrays["v"], arrays["omega"])
+        arrays["wheel_speed"] = np.column_stack((right, left))
+        old = slowdown(t)[0] + reference.t[span.start]
+        arrays["s"] = np.interp(old, reference.t, reference.s)  # the plan's path parameter
+        return arrays
+
+
+def _alpha_losing(shape: Callable[[float], Slowdown], lost: float, low: float) -> float:
+    """The slowdown ``α ≥ low`` of ``shape`` that loses ``lost`` [s] (bisection: the time
+    lost grows with α)."""
+    high = 0.999
+    if shape(high).lost < lost:
+        return 1.0
+    for _ in range(40):
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if shape(mid).lost < lost else (low, mid)
+    return high
+
+
+def spliced(
+    reference: Reference,
+    span: Span,
+    arrays: dict[str, np.ndarray],
+    slowdown: Slowdown,
+    usage: dict[str, float],
+) -> Reference:
+    """``reference`` with its span replaced by ``arrays`` and the rest shifted."""
+    a, b = span.start, span.stop
+    lost = len(arrays["s"]) - (b - a)
+    fields = {
+        name: np.concatenate(
+            (getattr(reference, name)[:a], arrays[name], getattr(reference, name)[b:])
+        )
+        for name in arrays
+    }
+    t = reference.t[0] + np.arange(len(reference.t) + lost) * reference.dt
+
+    def moved(window: tuple[float, float] | None) -> tuple[float, float] | None:
+        if window is None:
+            return None
+        t0 = float(reference.t[a])
+        return tuple(  # type: ignore[return-value]
+            float(w)
+            if w < t0
+            else float(w + lost * reference.dt)
+            if w >= reference.t[b]
+            else float(t0 + slowdown.inverse(np.array([w - t0]))[0])
+            for w in window
+        )
+
+    merged = {
+        k: max(reference.usage.get(k, 0.0), usage.get(k, 0.0)) for k in {**reference.usage, **usage}
+    }
+    out = dataclasses.replace(
+        reference,
+        t=t,
+        usage=merged,
+        grasp_window=moved(reference.grasp_window),
+        place_window=moved(reference.place_window),
+    )
+    return dataclasses.replace(out, **fields)  # type: ignore[arg-type]
