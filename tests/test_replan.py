@@ -22,7 +22,7 @@ from mmtrack.replan.detour import (
     smoothstep,
     smoothstep_integral,
 )
-from mmtrack.replan.warp import Bump, Slowdown
+from mmtrack.replan.warp import Slowdown, rate_caps, rate_profile
 from mmtrack.sim.scenario import Scenario, place
 
 
@@ -53,22 +53,48 @@ def test_deformed_straight_path_is_a_unicycle_path() -> None:
     np.testing.assert_allclose(moved[:, 2], tangent, atol=1e-5)
 
 
+def test_rate_profile_stays_under_the_caps_and_is_one_at_both_ends() -> None:
+    w = np.arange(801) * 0.01
+    cap = np.full(w.size, 2.0)
+    cap[(w > 2.0) & (w < 3.0)] = 0.5  # a limit exceeded twice over (order 1)
+    cap[(w > 5.0) & (w < 5.5)] = 0.7
+    r = rate_profile(w, cap, slope=1.0, window=0.1, edge=0.2)
+    assert (r <= np.minimum(cap, 1.0) + 1e-12).all()
+    assert r[0] == pytest.approx(1.0) and r[-1] == pytest.approx(1.0)
+    assert r.min() == pytest.approx(0.5, abs=1e-9)
+    assert np.abs(np.diff(r)).max() / 0.01 <= 1.0 + 1e-9  # the slope bound survives smoothing
+    assert r[(w > 3.8) & (w < 4.2)].min() == pytest.approx(1.0)  # full speed between the dips
+
+
+def test_rate_caps_scale_each_limit_by_its_order() -> None:
+    t = np.linspace(0.0, 1.0, 11)
+    usage = {
+        "base_v": np.full(11, 2.0),  # a speed twice over: half the rate
+        "base_omega_dot": np.full(11, 4.0),  # an acceleration 4× over: half the rate
+        "base_omega_ddot": np.full(11, 27.0),  # a jerk 27× over: a third
+        "joint_torque:elbow_joint": np.full(11, 9.0),  # does not scale: ignored
+    }
+    np.testing.assert_allclose(rate_caps(t, usage, t), 1.0 / 3.0)
+    assert rate_caps(t, {"base_v": np.full(11, 0.5)}, t)[0] == pytest.approx(2.0)
+
+
 def test_slowdown_keeps_the_moving_state_and_loses_its_integral() -> None:
-    bumps = (Bump(0.0, 0.4, 1.5, 2.0), Bump(2.5, 3.0, 4.0, 4.6))
-    slow = Slowdown(0.4, bumps, 8.0)
-    t = np.linspace(0.0, 8.0, 80_001)
-    w, wd, wdd = slow(t)
-    assert w[0] == 0.0 and wd[0] == pytest.approx(1.0) and wdd[0] == pytest.approx(0.0)
-    np.testing.assert_allclose(np.gradient(w, t), wd, atol=1e-5)
+    w = np.arange(801) * 0.01
+    cap = np.where((w > 2.0) & (w < 4.0), 0.6, 2.0)
+    slow = Slowdown(w, rate_profile(w, cap, 1.0, 0.1, 0.2))
+    t = np.linspace(0.0, 9.0, 90_001)
+    ws, wd, wdd = slow(t)
+    assert ws[0] == 0.0 and wd[0] == pytest.approx(1.0) and wdd[0] == pytest.approx(0.0)
+    np.testing.assert_allclose(np.gradient(ws, t), wd, atol=1e-6)
     np.testing.assert_allclose(np.gradient(wd, t), wdd, atol=1e-3)
     grid = np.linspace(0.0, 8.0, 400_001)
-    g = slow.g(grid)[0]
-    lost = np.sum(0.5 * np.diff(grid) * ((1 / (1 - 0.4 * g))[1:] + (1 / (1 - 0.4 * g))[:-1]))
-    assert slow.lost == pytest.approx(lost - 8.0, abs=1e-6)
-    late = t > 4.6 + slow.lost + 0.01  # past the last bump
-    np.testing.assert_allclose(w[late], t[late] - slow.lost, atol=1e-6)
+    lost = np.trapezoid(1.0 / slow.r(grid), grid) - 8.0
+    assert slow.lost == pytest.approx(lost, abs=1e-6)
+    late = t > 8.0 + slow.lost
+    np.testing.assert_allclose(ws[late], t[late] - slow.lost, atol=1e-6)
     assert wd.min() == pytest.approx(0.6, abs=1e-3)
-    np.testing.assert_allclose(slow.inverse(w[::1000]), t[::1000], atol=1e-4)
+    np.testing.assert_allclose(slow.inverse(ws[::1000]), t[::1000], atol=1e-4)
+    assert slow.scaled(0.0).lost == pytest.approx(0.0, abs=1e-9)
 
 
 @pytest.fixture(scope="module")

@@ -27,20 +27,18 @@ from mmtrack.replan.conflict import (
     tool_side,
 )
 from mmtrack.replan.detour import (
-    SLOPE_PEAK,
     Offset,
     arc_length,
     deform,
     ramp_length,
     smoothstep,
 )
-from mmtrack.replan.splice import Span, SpanMotion, Unreachable, hold_tool, span_plan, spliced
-from mmtrack.replan.warp import Bump, Slowdown
+from mmtrack.replan.splice import PAD, Span, SpanMotion, Unreachable, hold_tool, span_plan, spliced
+from mmtrack.replan.warp import Slowdown
 from mmtrack.sim.replanning import Replanned
 
 HOLD_PAD = 0.1  # m of full offset before and after the conflict
 MIN_RAMP = 0.3  # m, the shortest ramp in or out
-EDGE = 0.3  # s, the shortest edge of a slowdown bump
 SIDE_NAMES = {1: "left", -1: "right"}
 ATTEMPTS = 3  # offsets tried when the deformed reference is still too close
 
@@ -212,7 +210,7 @@ class Replanner:
         leaves room."""
         lim, ref, blend = self.robot.limits, self.reference, self.config.hold_blend
         at = sigma[c0 : c0 + need.size]
-        low = max(float(sigma[2]), float(np.interp(0.5 * EDGE, old_t, sigma)))
+        low = max(float(sigma[2]), float(np.interp(0.1, old_t, sigma)))
         high = float(sigma[-1]) - 0.05
         bounded_low, bounded_high = low, high
         for window in (ref.grasp_window, ref.place_window):
@@ -240,40 +238,34 @@ class Replanner:
         if conflict.first <= start + 2 or end - start < 10:
             raise Blocked(f"{conflict.obstacle.name!r} seen too late to steer around it")
         v = ref.v[start:end]
-        if v[conflict.first - start : conflict.last - start + 1].min() < self.config.min_speed:
-            raise Blocked("the base is (nearly) still where it meets the obstacle")
-        sigma = arc_length(ref.base[start:end, :2])
-        kappa = ref.omega[start:end] / np.maximum(np.abs(v), self.config.min_speed)
         c0, c1 = conflict.first - start, conflict.last - start
-        if c1 >= len(sigma) - 2:
+        if c1 >= len(v) - 2:
             raise Blocked(
                 f"the plan's goal is within {self.config.margin:g} m of "
                 f"{conflict.obstacle.name!r}: no detour rejoins the path before it"
             )
+        if v[c0 : c1 + 1].min() < self.config.min_speed:
+            raise Blocked("the base is (nearly) still where it meets the obstacle")
+        sigma = arc_length(ref.base[start:end, :2])
+        kappa = ref.omega[start:end] / np.maximum(np.abs(v), self.config.min_speed)
         old_t = ref.t[start:end] - ref.t[start]
         self._t0 = float(ref.t[start])
         size = float(need.max()) + extra
         a0, a1, b0, b1 = self._ramps(sigma, old_t, c0, need, size, v)
         offset = Offset(side, size, (a0, a1), (b0, b1))
-        at = np.interp([a1, b0, b1], sigma, old_t)
-        edge = 0.6 * self.robot.limits.base_v_dot / SLOPE_PEAK  # [m/s²] per unit of g'
-        v_in, v_out = float(abs(v[0])), float(np.abs(v).max())
-        longest = max(EDGE, self.config.max_slowdown * v_out / edge)
-        # the span ends after the slowdown, or with the motion (at rest: nothing to shift)
-        stop = min(start + int(np.searchsorted(old_t, at[2] + longest + 0.2)), end - 1)
-        horizon = float(old_t[-1])
-
-        def shape(alpha: float) -> Slowdown:  # edges the base's acceleration can follow
-            e_in, e_out = max(EDGE, alpha * v_in / edge), max(EDGE, alpha * v_out / edge)
-            bumps = (
-                Bump(0.0, e_in, at[0] + 0.1, at[0] + 0.1 + e_out),
-                Bump(max(at[1] - e_out, 0.0), max(at[1], e_out), at[2], at[2] + e_out),
-            )
-            return Slowdown(alpha, bumps, horizon)
-
-        span = Span(start, stop, min(stop + 10, end))
+        # the base brakes and speeds up again at half its acceleration limit
+        slope = 0.8 * self.robot.limits.base_v_dot / max(float(np.abs(v).max()), 1e-3)
+        recover = self.config.max_slowdown / slope + 0.6  # and the profile's smoothing
+        after = float(np.interp(b1, sigma, old_t)) + recover
+        # the span ends once the speed is back, or with the motion (at rest: nothing to shift)
+        stop = min(start + int(np.searchsorted(old_t, after)), end - 1)
+        horizon = float(old_t[stop - start])
+        span = Span(start, stop, max(start - PAD, 0), min(stop + PAD, end))
         rows = span.rows
-        base = deform(ref.base[rows], kappa[rows - start], sigma[rows - start], offset)
+        base, moved = ref.base[rows].copy(), rows[rows >= start]  # none moves before the splice
+        base[rows >= start] = deform(
+            ref.base[moved], kappa[moved - start], sigma[moved - start], offset
+        )
         q = hold_tool(self.robot, ref, rows, base, self.config.hold_blend)
         plan = span_plan(ref, span, base, q)
         if not (np.diff(plan.base[:, :2], axis=0) ** 2).sum(axis=1).min() > 0.0:
@@ -281,7 +273,7 @@ class Replanner:
         motion = SpanMotion(self.robot, self.limited, ref, span, plan, self.retime)
         if not motion.admissible():
             raise Blocked("the deformed path is not a unicycle's")
-        timed = motion.slowest_needed(shape, self.config.max_slowdown)
+        timed = motion.slowest_needed(horizon, slope, self.config.max_slowdown)
         if timed is None:
             raise Blocked(f"no timing within the limits passes {conflict.obstacle.name!r}")
         slowdown, check = timed

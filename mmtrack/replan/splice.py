@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,11 +28,15 @@ from mmtrack.plan.path import PlanPath, lateral_ratio, path_rates
 from mmtrack.plan.refine import Checked, rescore, sample
 from mmtrack.plan.retime import RetimeConfig
 from mmtrack.replan.detour import smoothstep
-from mmtrack.replan.warp import Slowdown, WarpedLaw
+from mmtrack.replan.warp import Slowdown, WarpedLaw, rate_caps, rate_profile
 
-PAD = 10  # old samples past the span the time law's spline runs through (no end effects)
-BISECTION_STEPS = 7  # slowdown resolved to max_slowdown / 2^7
-COARSE = 4  # the bisection checks at check_rate / COARSE; the result at the full rate
+PAD = 10  # old samples on each side of the span the splines run through (no end effects)
+BISECTION_STEPS = 6  # the safety factor resolved to 0.7 / 2^6
+COARSE = 10  # the bisection checks at check_rate / COARSE; the result at the full rate
+PROFILE_STEP = 0.01  # s, the grid of the rate profile
+WINDOW = 0.1  # s, its smoothing boxes (a sliding minimum of three of them first)
+EDGE = 0.2  # s, over which the rate blends back to 1 at the span's ends
+C_MIN = 0.3  # the smallest safety factor on the caps tried
 
 
 class Unreachable(Exception):
@@ -42,15 +45,18 @@ class Unreachable(Exception):
 
 @dataclass(frozen=True)
 class Span:
-    """Old samples ``start … stop − 1`` replanned; the spline runs on to ``rows_stop``."""
+    """Old samples ``start … stop − 1`` replanned; the splines run through the samples
+    ``rows_start … rows_stop − 1`` (a few more on both sides: no end effects where the
+    reference is delivered)."""
 
     start: int
     stop: int
+    rows_start: int
     rows_stop: int
 
     @property
     def rows(self) -> np.ndarray:
-        return np.arange(self.start, self.rows_stop)
+        return np.arange(self.rows_start, self.rows_stop)
 
 
 def hold_weight(t: np.ndarray, reference: Reference, blend: float) -> np.ndarray:
@@ -158,30 +164,47 @@ class SpanMotion:
         return check if max(check.peaks().values()) <= 1.0 else None
 
     def slowest_needed(
-        self, shape: Callable[[float], Slowdown], max_slowdown: float
+        self, horizon: float, slope: float, max_slowdown: float
     ) -> tuple[Slowdown, Checked] | None:
-        """The least slowdown ``shape(α)`` keeping every limit, its time lost rounded up to
-        whole periods, and its check at the full rate; None if ``max_slowdown`` does not."""
+        """The slowdown over the old times ``0 … horizon`` [s] that keeps every limit
+        (:func:`mmtrack.replan.warp.rate_profile` under the caps of the old time law's
+        check, scaled by the largest safety factor that passes the dense check, its rate
+        changing by at most ``slope`` [1/s] and never below ``1 − max_slowdown``), the time
+        lost rounded up to whole periods, and its check at the full rate; None if none."""
+        unslowed = Slowdown.none(horizon)
+        first = self.check(unslowed, self.cfg.check_rate)
+        if max(first.peaks().values()) <= 1.0:
+            return unslowed, first
+        dense = first.jerk_t
+        cap = np.minimum(
+            rate_caps(first.t, first.series, dense), rate_caps(dense, first.jerk, dense)
+        )
+        w = np.arange(int(horizon / PROFILE_STEP) + 1) * PROFILE_STEP
+        cap = np.minimum.reduceat(cap, np.searchsorted(dense, w).clip(0, dense.size - 1))
+        floor = 1.0 - max_slowdown
+
+        def profile(c: float) -> Slowdown:
+            return Slowdown(w, rate_profile(w, np.maximum(c * cap, floor), slope, WINDOW, EDGE))
+
         coarse = self.cfg.check_rate / COARSE
-        if self.feasible(shape(0.0), coarse):
-            high = 0.0
-        elif not self.feasible(shape(max_slowdown), coarse):
-            return None
-        else:
-            low, high = 0.0, max_slowdown
+        if not self.feasible(profile(1.0), coarse):
+            if not self.feasible(profile(C_MIN), coarse):
+                return None
+            low, high = C_MIN, 1.0  # the largest safety factor that passes
             for _ in range(BISECTION_STEPS):
                 mid = 0.5 * (low + high)
-                low, high = (low, mid) if self.feasible(shape(mid), coarse) else (mid, high)
+                low, high = (mid, high) if self.feasible(profile(mid), coarse) else (low, mid)
+            best = profile(low)
+        else:
+            best = profile(1.0)
         for extra in range(4):  # whole periods lost, confirmed at the full check rate
-            alpha = high
-            if alpha > 0.0:  # the least α ≥ high whose time lost is whole periods
-                periods = math.ceil(shape(alpha).lost / self.dt - 1e-9) + extra
-                alpha = _alpha_losing(shape, periods * self.dt, high)
-            if alpha >= 1.0:
+            lost = (math.ceil(best.lost / self.dt - 1e-9) + extra) * self.dt
+            scale = _scale_losing(best, lost)
+            if scale is None:
                 return None
-            check = self.checked(shape(alpha), self.cfg.check_rate)
+            check = self.checked(best.scaled(scale), self.cfg.check_rate)
             if check is not None:
-                return shape(alpha), check
+                return best.scaled(scale), check
         return None
 
     def arrays(self, reference: Reference, span: Span, slowdown: Slowdown) -> dict[str, np.ndarray]:
@@ -195,15 +218,18 @@ class SpanMotion:
         return arrays
 
 
-def _alpha_losing(shape: Callable[[float], Slowdown], lost: float, low: float) -> float:
-    """The slowdown ``α ≥ low`` of ``shape`` that loses ``lost`` [s] (bisection: the time
-    lost grows with α)."""
-    high = 0.999
-    if shape(high).lost < lost:
+def _scale_losing(slowdown: Slowdown, lost: float) -> float | None:
+    """The least factor ≥ 1 on ``slowdown``'s speed loss that loses ``lost`` [s] (bisection:
+    the time lost grows with it); None if none keeps the rate positive."""
+    top = 0.999 / slowdown.alpha if slowdown.alpha > 0.0 else 1.0
+    if slowdown.scaled(top).lost < lost:
+        return None
+    low, high = 1.0, top
+    if slowdown.lost >= lost:
         return 1.0
     for _ in range(40):
         mid = 0.5 * (low + high)
-        low, high = (mid, high) if shape(mid).lost < lost else (low, mid)
+        low, high = (mid, high) if slowdown.scaled(mid).lost < lost else (low, mid)
     return high
 
 

@@ -1,67 +1,105 @@
 """Retiming the detour from the moving state: the plan's own time law, slowed down smoothly
-where the detour bends.
+where the detour needs it.
 
 On the replanned span the reference keeps its time law as a function of the *old* time
 ``w``: the new path position is ``S(w(t))``, with ``S`` the path positions of the old
-samples over their times (a C² spline). The old time runs slower where the detour needs
-it, ``dw/dt = 1 − α g(w)``, with ``g`` a sum of smooth bumps in old time (0 → 1 → 0,
-:func:`mmtrack.replan.detour.smoothstep`): one over the ramp-in, one over the ramp-out. At
-the splice ``g = g' = 0``, so the moving state (speed, acceleration, jerk) is kept; after
-the last bump the motion is the old one shifted by the time lost,
-``∫ (1 / (1 − α g) − 1) dw``. The replanner picks the least ``α`` for which every limit
-holds on the dense check (:mod:`.splice`).
+samples over their times (a C² spline). The old time runs at the rate ``dw/dt = r(w) ≤ 1``.
+``r`` comes from the limits: the detour driven on the old time law uses each limit ``L``
+with some usage ``u_L(w)``; driven ``r`` times slower, speeds scale with ``r``,
+accelerations with ``r²`` and jerks with ``r³``, so ``r ≤ c · min_L u_L^(−1/order)``
+(:func:`rate_caps`; ``c ≤ 1`` a safety factor the replanner lowers until the dense check
+holds). The profile (:func:`rate_profile`) keeps the caps' lower envelope with a bounded
+slope (the base brakes and speeds up within its acceleration limit), smoothed by three box
+filters after a sliding minimum (C², never above the caps), and equals 1 with its
+derivatives at both ends: the moving state at the splice (speed, acceleration, jerk) is
+kept, and after the span the motion is the old one shifted by the time lost,
+``∫ (1 / r − 1) dw``.
 """
 
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, CubicSpline
+from scipy.ndimage import minimum_filter1d, uniform_filter1d
 
 from mmtrack.replan.detour import smoothstep
 
-GRID = 2000.0  # Hz, the old-time grid the warp is integrated on
+GRID = 2000.0  # Hz, the old-time grid t(w) is integrated on
+ORDERS = {
+    "joint_velocity": 1,
+    "base_v": 1,
+    "base_omega": 1,
+    "wheel_speed": 1,
+    "tool_speed": 1,
+    "window_base_v": 1,
+    "window_joint_velocity": 1,
+    "joint_acceleration": 2,
+    "base_v_dot": 2,
+    "base_omega_dot": 2,
+    "base_v_ddot": 3,
+    "base_omega_ddot": 3,
+    "joint_jerk": 3,
+}
+"""How each limit's usage scales with the rate of the time law (joint positions do not;
+torques only in part: the dense check sees to them)."""
 
 
-@dataclass(frozen=True)
-class Bump:
-    """A bump in old time [s]: rises over ``start … full``, 1 until ``until``, gone at ``end``."""
+def rate_caps(times: np.ndarray, usage: dict[str, np.ndarray], at: np.ndarray) -> np.ndarray:
+    """The highest rate ``r`` (≤ 1 where a limit is exceeded) each limit allows at times
+    ``at`` [s], from ``usage`` series over ``times`` (the old time law's dense check)."""
+    cap = np.full(at.size, np.inf)
+    for name, series in usage.items():
+        order = ORDERS.get(name.split(":", 1)[0])
+        if order is None or len(series) != len(times):
+            continue
+        allowed = np.where(series > 1e-9, np.maximum(series, 1e-9) ** (-1.0 / order), np.inf)
+        cap = np.minimum(cap, np.interp(at, times, allowed))
+    return cap
 
-    start: float
-    full: float
-    until: float
-    end: float
 
-    def __call__(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``g, dg/dw`` at old times ``w``."""
-        rise, fall = self.full - self.start, self.end - self.until
-        up, up1, _ = smoothstep((w - self.start) / rise)
-        down, down1, _ = smoothstep((w - self.until) / fall)
-        return up - down, up1 / rise - down1 / fall
+def rate_profile(
+    w: np.ndarray, cap: np.ndarray, slope: float, window: float, edge: float
+) -> np.ndarray:
+    """A smooth rate ``r(w)`` on the uniform grid ``w`` [s] below ``min(1, cap)``, changing
+    by at most ``slope`` [1/s] (before smoothing), 1 at both ends with its derivatives
+    (blended over ``edge`` [s])."""
+    h = w[1] - w[0]
+    r = np.minimum(1.0, cap)
+    ramp = slope * h * np.arange(w.size)
+    r = ramp + np.minimum.accumulate(r - ramp)  # r[i] ≤ r[j] + slope (w_i − w_j), j < i
+    r = (ramp + np.minimum.accumulate(r[::-1] - ramp))[::-1]  # and j > i
+    size = 2 * int(round(window / (2 * h))) + 1  # odd: the filters stay centred
+    r = minimum_filter1d(r, 3 * size, mode="constant", cval=1.0)
+    for _ in range(3):  # three box filters of a third of the sliding minimum: C²
+        r = uniform_filter1d(r, size, mode="constant", cval=1.0)
+    blend = smoothstep(w / edge)[0] * smoothstep((w[-1] - w) / edge)[0]
+    return 1.0 - (1.0 - np.minimum(r, 1.0)) * blend
 
 
 class Slowdown:
-    """``w(t)`` on a span starting at ``t = w = 0``: ``alpha`` the fraction of speed lost
-    at the bumps' tops, over the old times ``0 … horizon`` [s] (the bumps end before)."""
+    """``w(t)`` on a span starting at ``t = w = 0``: the rate ``dw/dt`` given on the old
+    times ``w`` (uniform, ``rate`` 1 at both ends); past them the old law shifted."""
 
-    def __init__(self, alpha: float, bumps: tuple[Bump, ...], horizon: float) -> None:
-        self.alpha, self.bumps, self.horizon = alpha, bumps, horizon
-        self._w = np.linspace(0.0, horizon, max(int(horizon * GRID), 2) + 1)
-        rate = 1.0 / (1.0 - alpha * self.g(self._w)[0])  # dt/dw
-        steps = 0.5 * (rate[1:] + rate[:-1]) * np.diff(self._w)
+    def __init__(self, w: np.ndarray, rate: np.ndarray) -> None:
+        self.w, self.rate = w, rate
+        self.r = CubicSpline(w, rate, bc_type="clamped")
+        self.alpha = float(1.0 - rate.min())  # the most speed lost, as a fraction
+        self._w = np.linspace(0.0, w[-1], max(int(w[-1] * GRID), 2) + 1)
+        dtdw = 1.0 / self.r(self._w)
+        steps = 0.5 * (dtdw[1:] + dtdw[:-1]) * np.diff(self._w)
         self._t = np.concatenate(([0.0], np.cumsum(steps)))
-        self._T = CubicHermiteSpline(self._w, self._t, rate)  # t(w), its slope exact
+        self._T = CubicHermiteSpline(self._w, self._t, dtdw)  # t(w), its slope exact
 
-    def g(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The bumps' sum, at most 1 (``1 − ∏(1 − g_i)``), and its derivative in ``w``."""
-        rest, slope = np.ones_like(w), np.zeros_like(w)
-        for bump in self.bumps:
-            g, g1 = bump(w)
-            slope = slope * (1.0 - g) + rest * g1
-            rest = rest * (1.0 - g)
-        return 1.0 - rest, slope
+    @classmethod
+    def none(cls, horizon: float) -> Slowdown:
+        w = np.linspace(0.0, horizon, 3)
+        return cls(w, np.ones_like(w))
+
+    def scaled(self, factor: float) -> Slowdown:
+        """The same profile, its speed loss ``1 − r`` times ``factor``."""
+        return Slowdown(self.w, 1.0 - factor * (1.0 - self.rate))
 
     @property
     def lost(self) -> float:
@@ -69,14 +107,13 @@ class Slowdown:
         return float(self._t[-1] - self._w[-1])
 
     def __call__(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``w, ẇ, ẅ`` at new times ``t`` [s] (past the grid, the old law shifted)."""
+        """``w, ẇ, ẅ`` at new times ``t`` [s]."""
         inside = t <= self._t[-1]
         w = np.where(inside, np.interp(t, self._t, self._w), t - self.lost)
         for _ in range(2):  # Newton on t(w) = t: w consistent with its rates below
-            w = np.where(inside, w - (self._T(w) - t) * (1.0 - self.alpha * self.g(w)[0]), w)
-        g, g1 = self.g(w)
-        wd = 1.0 - self.alpha * g
-        return w, wd, -self.alpha * g1 * wd
+            w = np.where(inside, w - (self._T(w) - t) * self.r(w), w)
+        wd = np.where(inside, self.r(w), 1.0)
+        return w, wd, np.where(inside, self.r(w, 1) * wd, 0.0)
 
     def inverse(self, w: np.ndarray) -> np.ndarray:
         """New times [s] of old times ``w``."""
@@ -85,7 +122,8 @@ class Slowdown:
 
 class WarpedLaw:
     """The span's time law (:class:`mmtrack.plan.timing.TimeLaw`): path position
-    ``S(w(t))`` from the old samples' times ``old_t`` [s, from 0] and path positions ``s``."""
+    ``S(w(t))`` from the old samples' times ``old_t`` [s, from the splice] and path
+    positions ``s``."""
 
     def __init__(self, old_t: np.ndarray, s: np.ndarray, slowdown: Slowdown) -> None:
         self.S = CubicSpline(old_t, s)
