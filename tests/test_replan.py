@@ -124,13 +124,13 @@ def test_replanned_reference_keeps_every_limit_and_the_clearance(pick) -> None: 
     robot, reference = pick
     post = _post(reference)
     config = ReplanConfig()
-    _, k, decision = _first_replan(robot, reference, post, config)
+    _, _, decision = _first_replan(robot, reference, post, config)
     new = decision.reference
     assert new is not None, decision.events
     (event,) = decision.events
     assert event["event"] == "replan" and event["side"] == "right"
     # up to the splice the reference is the old one, sample for sample
-    a = int(round(event["splice_at"] / reference.dt))
+    a = round(event["splice_at"] / reference.dt)
     assert a <= decision.takes_over
     for name in ("base", "v", "omega", "v_dot", "omega_dot", "q", "qd", "qdd"):
         np.testing.assert_array_equal(getattr(new, name)[:a], getattr(reference, name)[:a])

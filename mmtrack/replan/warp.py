@@ -70,7 +70,7 @@ def rate_profile(
     ramp = slope * h * np.arange(w.size)
     r = ramp + np.minimum.accumulate(r - ramp)  # r[i] ≤ r[j] + slope (w_i − w_j), j < i
     r = (ramp + np.minimum.accumulate(r[::-1] - ramp))[::-1]  # and j > i
-    size = 2 * int(round(window / (2 * h))) + 1  # odd: the filters stay centred
+    size = 2 * round(window / (2 * h)) + 1  # odd: the filters stay centred
     r = minimum_filter1d(r, 3 * size, mode="constant", cval=1.0)
     for _ in range(3):  # three box filters of a third of the sliding minimum: C²
         r = uniform_filter1d(r, size, mode="constant", cval=1.0)
