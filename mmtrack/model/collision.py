@@ -28,8 +28,11 @@ class Anchor(ConfigModel):
     scenario means the same on every plan (placed by :meth:`Scenario.placed`).
 
     ``frame: path``: at ``arc_length`` [m] along the reference's base path (negative: from
-    its end), ``offset`` = (along, left, up) [m] in the path's frame there; it appears
-    ``lead_time`` [s] before the reference base reaches that point. ``frame: grasp``: at the
+    its end; with ``from_grasp``, from where the base is when the grasp window starts,
+    negative before it), ``offset`` = (along, left, up) [m] in the path's frame there; it
+    appears ``lead_time`` [s] before the reference base reaches that point. An anchored
+    obstacle's ``velocity`` is in the anchor's frame too (a person crossing the path:
+    ``(0, 1.4, 0)`` walks from its right to its left on any plan). ``frame: grasp``: at the
     part (the end effector where the grasp window starts), ``offset`` = (forward, left, up)
     [m] in the base's heading frame then; it appears ``lead_time`` before the grasp window
     starts. A box's ``yaw`` is relative to the frame's heading.
@@ -39,6 +42,7 @@ class Anchor(ConfigModel):
     arc_length: float = 0.0
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     lead_time: Annotated[float, Field(ge=0.0)] = 1.5
+    from_grasp: bool = False
 
     @model_validator(mode="after")
     def _check(self) -> Self:

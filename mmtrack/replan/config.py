@@ -30,6 +30,8 @@ class ReplanConfig(ConfigModel):
         and place windows) back to the plan's joints [s]
     min_speed : the base speed below which no detour is planned [m/s] (a unicycle turning
         in place has no path to deform)
+    max_wait : the longest the robot may give way to a moving obstacle [s] (it slows down
+        before the crossing so that the obstacle has passed when it gets there)
     """
 
     enabled: bool = True
@@ -41,3 +43,4 @@ class ReplanConfig(ConfigModel):
     max_slowdown: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.8
     hold_blend: Positive = 0.6
     min_speed: Positive = 0.05
+    max_wait: Positive = 6.0

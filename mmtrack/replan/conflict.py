@@ -132,9 +132,22 @@ def required_offsets(
     return np.where(reachable, high, np.inf)
 
 
-def tool_side(robot: RobotModel, reference: Reference, k: int) -> int:
+def tool_side(reference: Reference, k: int) -> int:
     """Which side of the base (+1 left, −1 right) the tool is on at sample ``k``."""
     ee = reference.ee[k, :2] - reference.base[k, :2]
     theta = reference.base[k, 2]
     lateral = -np.sin(theta) * ee[0] + np.cos(theta) * ee[1]
     return 1 if lateral >= 0.0 else -1
+
+
+def clearance_deficit(
+    swept: SweptSpheres, first: int, stop: int, obstacles: list[Obstacle], margin: float
+) -> float:
+    """How much [m] the spheres at samples ``first … stop − 1`` come closer than ``margin``
+    to any of ``obstacles`` (≤ 0: none does)."""
+    ref, radii = swept.reference, swept.spheres.radii
+    centres, t = swept.centres(first, stop), ref.t[first:stop]
+    return max(
+        (float(margin - sphere_clearance(o, t, centres, radii).min()) for o in obstacles),
+        default=-np.inf,
+    )

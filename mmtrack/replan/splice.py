@@ -14,7 +14,6 @@ the old reference follows, shifted by the whole periods lost.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,20 +26,68 @@ from mmtrack.plan.ik import solve_ik
 from mmtrack.plan.path import PlanPath, lateral_ratio, path_rates
 from mmtrack.plan.refine import Checked, rescore, sample
 from mmtrack.plan.retime import RetimeConfig
-from mmtrack.replan.detour import smoothstep
-from mmtrack.replan.warp import Slowdown, WarpedLaw, rate_caps, rate_profile
+from mmtrack.replan.context import MIN_SPEED
+from mmtrack.replan.detour import Offset, smoothstep
+from mmtrack.replan.warp import Slowdown, WarpedLaw
 
 PAD = 10  # old samples on each side of the span the splines run through (no end effects)
-BISECTION_STEPS = 6  # the safety factor resolved to 0.7 / 2^6
-COARSE = 10  # the bisection checks at check_rate / COARSE; the result at the full rate
-PROFILE_STEP = 0.01  # s, the grid of the rate profile
-WINDOW = 0.1  # s, its smoothing boxes (a sliding minimum of three of them first)
-EDGE = 0.2  # s, over which the rate blends back to 1 at the span's ends
-C_MIN = 0.3  # the smallest safety factor on the caps tried
+# the span's law is a C² spline of the old law's 50 Hz samples: where the old law rides a
+# limit (time-optimal), the spline's accelerations differ from it by up to ~1 %
+TOLERANCE = 1.02
 
 
 class Unreachable(Exception):
     """The tool's task cannot be kept along the detour (the part out of reach)."""
+
+
+class Blocked(Exception):
+    """No way past the obstacle within the limits: the reason is the message."""
+
+
+@dataclass(frozen=True)
+class Detour:
+    """A replanned reference, the slowdown of its span and the lateral offset (None: the
+    path kept, the robot gives way)."""
+
+    reference: Reference
+    slowdown: Slowdown
+    span: Span
+    offset: Offset | None = None
+
+
+def span_motion(
+    robot: RobotModel,
+    limited: RobotModel,
+    reference: Reference,
+    span: Span,
+    base: np.ndarray,
+    q: np.ndarray,
+    cfg: RetimeConfig,
+) -> SpanMotion:
+    """The span's motion along the base poses ``base`` and joints ``q`` of its rows."""
+    plan = span_plan(reference, span, base, q)
+    if not (np.diff(plan.base[:, :2], axis=0) ** 2).sum(axis=1).min() > 0.0:
+        raise Blocked("the base pauses inside the replanned span")
+    motion = SpanMotion(robot, limited, reference, span, plan, cfg)
+    if not motion.admissible():
+        raise Blocked("the deformed path is not a unicycle's")
+    return motion
+
+
+def finish(
+    motion: SpanMotion,
+    reference: Reference,
+    span: Span,
+    timed: tuple[Slowdown, Checked],
+    offset: Offset | None = None,
+) -> Detour:
+    """The detour of ``motion`` timed by ``timed`` (its slowdown and dense check), spliced
+    into ``reference`` with its usage against the robot's full limits."""
+    slowdown, check = timed
+    robot, cfg = motion.robot, motion.cfg
+    usage = rescore(check, robot.joint_names, robot.limits, cfg).peaks()
+    arrays = motion.arrays(reference, span, slowdown)
+    return Detour(spliced(reference, span, arrays, slowdown, usage), slowdown, span, offset)
 
 
 @dataclass(frozen=True)
@@ -127,6 +174,7 @@ class SpanMotion:
         self.robot, self.limited, self.cfg, self.plan = robot, limited, cfg, plan
         self.path = PlanPath(plan, cfg.angle_weight)
         self.old_t = reference.t[span.rows] - reference.t[span.start]
+        self.old_v = reference.v[span.rows]  # the base speed [m/s] at the old times
         self.samples = span.stop - span.start
         self.dt = reference.dt
 
@@ -137,6 +185,12 @@ class SpanMotion:
         return bool(lateral_ratio(rates).max() <= self.cfg.lateral_tolerance) and bool(
             (rates.u[:, 0] >= -1e-6).all()
         )
+
+    def slope(self, w: np.ndarray, braking: float) -> np.ndarray:
+        """How fast [1/s] the rate may change at old times ``w`` [s] for the base to brake
+        with ``braking`` [m/s²] at most (slower bases change their rate faster)."""
+        speed = np.abs(np.interp(w, self.old_t, self.old_v))
+        return braking / np.maximum(speed, MIN_SPEED)
 
     def law(self, slowdown: Slowdown) -> WarpedLaw:
         return WarpedLaw(self.old_t, self.path.row_s, slowdown)
@@ -161,51 +215,7 @@ class SpanMotion:
     def checked(self, slowdown: Slowdown, rate: float) -> Checked | None:
         """The dense check at ``rate`` [Hz] if every limit holds on it, else None."""
         check = self.check(slowdown, rate)
-        return check if max(check.peaks().values()) <= 1.0 else None
-
-    def slowest_needed(
-        self, horizon: float, slope: float, max_slowdown: float
-    ) -> tuple[Slowdown, Checked] | None:
-        """The slowdown over the old times ``0 … horizon`` [s] that keeps every limit
-        (:func:`mmtrack.replan.warp.rate_profile` under the caps of the old time law's
-        check, scaled by the largest safety factor that passes the dense check, its rate
-        changing by at most ``slope`` [1/s] and never below ``1 − max_slowdown``), the time
-        lost rounded up to whole periods, and its check at the full rate; None if none."""
-        unslowed = Slowdown.none(horizon)
-        first = self.check(unslowed, self.cfg.check_rate)
-        if max(first.peaks().values()) <= 1.0:
-            return unslowed, first
-        dense = first.jerk_t
-        cap = np.minimum(
-            rate_caps(first.t, first.series, dense), rate_caps(dense, first.jerk, dense)
-        )
-        w = np.arange(int(horizon / PROFILE_STEP) + 1) * PROFILE_STEP
-        cap = np.minimum.reduceat(cap, np.searchsorted(dense, w).clip(0, dense.size - 1))
-        floor = 1.0 - max_slowdown
-
-        def profile(c: float) -> Slowdown:
-            return Slowdown(w, rate_profile(w, np.maximum(c * cap, floor), slope, WINDOW, EDGE))
-
-        coarse = self.cfg.check_rate / COARSE
-        if not self.feasible(profile(1.0), coarse):
-            if not self.feasible(profile(C_MIN), coarse):
-                return None
-            low, high = C_MIN, 1.0  # the largest safety factor that passes
-            for _ in range(BISECTION_STEPS):
-                mid = 0.5 * (low + high)
-                low, high = (mid, high) if self.feasible(profile(mid), coarse) else (low, mid)
-            best = profile(low)
-        else:
-            best = profile(1.0)
-        for extra in range(4):  # whole periods lost, confirmed at the full check rate
-            lost = (math.ceil(best.lost / self.dt - 1e-9) + extra) * self.dt
-            scale = _scale_losing(best, lost)
-            if scale is None:
-                return None
-            check = self.checked(best.scaled(scale), self.cfg.check_rate)
-            if check is not None:
-                return best.scaled(scale), check
-        return None
+        return check if max(check.peaks().values()) <= TOLERANCE else None
 
     def arrays(self, reference: Reference, span: Span, slowdown: Slowdown) -> dict[str, np.ndarray]:
         """The new reference's fields on the span."""
@@ -216,21 +226,6 @@ class SpanMotion:
         old = slowdown(t)[0] + reference.t[span.start]
         arrays["s"] = np.interp(old, reference.t, reference.s)  # the plan's path parameter
         return arrays
-
-
-def _scale_losing(slowdown: Slowdown, lost: float) -> float | None:
-    """The least factor ≥ 1 on ``slowdown``'s speed loss that loses ``lost`` [s] (bisection:
-    the time lost grows with it); None if none keeps the rate positive."""
-    top = 0.999 / slowdown.alpha if slowdown.alpha > 0.0 else 1.0
-    if slowdown.scaled(top).lost < lost:
-        return None
-    low, high = 1.0, top
-    if slowdown.lost >= lost:
-        return 1.0
-    for _ in range(40):
-        mid = 0.5 * (low + high)
-        low, high = (mid, high) if slowdown.scaled(mid).lost < lost else (low, mid)
-    return high
 
 
 def spliced(

@@ -11,9 +11,9 @@ accelerations with ``r²`` and jerks with ``r³``, so ``r ≤ c · min_L u_L^(�
 holds). The profile (:func:`rate_profile`) keeps the caps' lower envelope with a bounded
 slope (the base brakes and speeds up within its acceleration limit), smoothed by three box
 filters after a sliding minimum (C², never above the caps), and equals 1 with its
-derivatives at both ends: the moving state at the splice (speed, acceleration, jerk) is
-kept, and after the span the motion is the old one shifted by the time lost,
-``∫ (1 / r − 1) dw``.
+derivatives at both ends (where it cannot also keep the caps, the dense check says so):
+the moving state at the splice (speed, acceleration, jerk) is kept, and after the span the
+motion is the old one shifted by the time lost, ``∫ (1 / r − 1) dw``.
 """
 
 from __future__ import annotations
@@ -23,8 +23,6 @@ import functools
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, CubicSpline
 from scipy.ndimage import minimum_filter1d, uniform_filter1d
-
-from mmtrack.replan.detour import smoothstep
 
 GRID = 2000.0  # Hz, the old-time grid t(w) is integrated on
 ORDERS = {
@@ -60,22 +58,26 @@ def rate_caps(times: np.ndarray, usage: dict[str, np.ndarray], at: np.ndarray) -
 
 
 def rate_profile(
-    w: np.ndarray, cap: np.ndarray, slope: float, window: float, edge: float
+    w: np.ndarray, cap: np.ndarray, slope: np.ndarray | float, window: float
 ) -> np.ndarray:
-    """A smooth rate ``r(w)`` on the uniform grid ``w`` [s] below ``min(1, cap)``, changing
-    by at most ``slope`` [1/s] (before smoothing), 1 at both ends with its derivatives
-    (blended over ``edge`` [s])."""
+    """A smooth rate ``r(w)`` on the uniform grid ``w`` [s] below ``min(1, cap)`` where
+    that leaves room, changing by at most ``slope`` [1/s] (per grid point or one value),
+    exactly 1 with zero derivatives at both ends (the grid's first and last ``3 window``
+    [s] held at 1 before the smoothing, the rate leaving and regaining 1 at ``slope``)."""
     h = w[1] - w[0]
-    r = np.minimum(1.0, cap)
-    ramp = slope * h * np.arange(w.size)
-    r = ramp + np.minimum.accumulate(r - ramp)  # r[i] ≤ r[j] + slope (w_i − w_j), j < i
-    r = (ramp + np.minimum.accumulate(r[::-1] - ramp))[::-1]  # and j > i
     size = 2 * round(window / (2 * h)) + 1  # odd: the filters stay centred
+    hold = 3 * size  # the sliding minimum and the boxes reach 3 size / 2 each way
+    r = np.minimum(1.0, cap)
+    S = np.concatenate(([0.0], np.cumsum(np.broadcast_to(slope, w.shape)[1:] * h)))  # ∫ slope
+    r = S + np.minimum.accumulate(r - S)  # r[i] ≤ r[j] + (S_i − S_j), j < i
+    r = -S + np.minimum.accumulate((r + S)[::-1])[::-1]  # r[i] ≤ r[j] + (S_j − S_i), j > i
+    first, last = S[min(hold, w.size - 1)], S[max(w.size - 1 - hold, 0)]
+    r = np.maximum(r, 1.0 - np.maximum(S - first, 0.0))  # leaves 1 after the first hold
+    r = np.maximum(r, 1.0 - np.maximum(last - S, 0.0))  # and is back before the last
     r = minimum_filter1d(r, 3 * size, mode="constant", cval=1.0)
     for _ in range(3):  # three box filters of a third of the sliding minimum: C²
         r = uniform_filter1d(r, size, mode="constant", cval=1.0)
-    blend = smoothstep(w / edge)[0] * smoothstep((w[-1] - w) / edge)[0]
-    return 1.0 - (1.0 - np.minimum(r, 1.0)) * blend
+    return np.minimum(r, 1.0)
 
 
 class Slowdown:

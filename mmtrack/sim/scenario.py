@@ -196,10 +196,18 @@ def place(obstacle: Obstacle, reference: Reference) -> Obstacle:
         xy = reference.base[:, :2]
         arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))))
         s = anchor.arc_length if anchor.arc_length >= 0 else arc[-1] + anchor.arc_length
+        where = ""
+        if anchor.from_grasp:
+            if reference.grasp_window is None:
+                raise ConfigError(
+                    f"obstacle {obstacle.name!r} is placed from the grasp: the plan has none"
+                )
+            s = float(np.interp(reference.grasp_window[0], reference.t, arc)) + anchor.arc_length
+            where = " from the grasp"
         if not 0.0 <= s <= arc[-1]:
             raise ConfigError(
-                f"obstacle {obstacle.name!r}: arc_length {anchor.arc_length} m is off the "
-                f"base path ({arc[-1]:.2f} m long)"
+                f"obstacle {obstacle.name!r}: arc_length {anchor.arc_length} m{where} is off "
+                f"the base path ({arc[-1]:.2f} m long)"
             )
         k = min(int(np.searchsorted(arc, s)), len(arc) - 1)
         heading = float(reference.base[k, 2])
@@ -212,9 +220,12 @@ def place(obstacle: Obstacle, reference: Reference) -> Obstacle:
         origin[1] + s_ * along + c * left,
         origin[2] + up,
     )
+    along, left, up = obstacle.velocity  # in the anchor's frame
+    velocity = (c * along - s_ * left, s_ * along + c * left, up)
     return obstacle.model_copy(
         update={
             "position": tuple(float(v) for v in position),
+            "velocity": tuple(float(v) for v in velocity),
             "yaw": obstacle.yaw + heading,
             "appears_at": max(0.0, t_ref - anchor.lead_time),
             "anchor": None,
