@@ -17,15 +17,12 @@ from pathlib import Path
 import numpy as np
 
 from mmtrack.errors import SolverError
-from mmtrack.jobs.simulate import load_simulate_config, make_controller
+from mmtrack.jobs.simulate import load_simulate_config, track
 from mmtrack.model.robot import load_robot
 from mmtrack.plan.files import read_plan_file
 from mmtrack.plan.retime import retime
 from mmtrack.plan.validate import build_plan
 from mmtrack.report.statistics import summarize
-from mmtrack.sim.loop import simulate
-from mmtrack.sim.plant import PlantConfig
-from mmtrack.sim.runtime import scenario_plant
 from mmtrack.sim.scenario import Scenario, load_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,10 +42,8 @@ def main() -> None:
         for scenario in [Scenario(), *(load_scenarios([p]) for p in SCENARIOS)]:
             if scenario.plans and plan_path.stem not in scenario.plans:
                 continue  # its obstacles are placed for other plans
-            plant = scenario_plant(robot, scenario, PlantConfig())
-            controller = make_controller(robot, config, scenario)  # the default, delay-aware
-            try:
-                run = simulate(robot, plant, ref, controller, scenario=scenario, seed=args.seed)
+            try:  # the default controller, delay-aware, with the replanning stage
+                run = track(robot, ref, config, scenario, args.seed)
             except SolverError as exc:  # a diverged loop is a row of the table
                 rows.append({"plan": plan_path.stem, "scenario": scenario.name, "error": str(exc)})
                 continue
@@ -69,6 +64,8 @@ def main() -> None:
                     else 1e-3 * s.scenario.min_clearance_mm,
                     "collisions": s.scenario.collision_count,
                     "controlled_stop_s": s.scenario.controlled_stop_s,
+                    "replans": s.scenario.replans,
+                    "time_lost_s": s.scenario.time_lost_s,
                     "limits_over_100pct": len(s.violations),
                     "violations": {n: s.limits[n].peak_pct for n in s.violations},
                     "ctrl_median_ms": float(np.median(ms)),
