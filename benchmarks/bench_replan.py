@@ -34,7 +34,7 @@ SHIPPED = ("straight_pass", "curved_pass", "pick_and_place")
 OTHER_PLANS = {  # name: generator settings (mmtrack generate --set …)
     "gen_straight_long": ("straight", ["station_distance=4.5", "base_speed=0.4"]),
     "gen_curved_tight": ("curved", ["turn_radius=2.0", "station_distance=3.0"]),
-    "gen_pick_place_far": ("pick_place", ["place_distance=5.0", "part_offset=0.7"]),
+    "gen_pick_place_far": ("pick_place", ["place_distance=5.0", "station_distance=3.5"]),
 }
 FIXED = ("obstacle_path", "obstacle_posts", "obstacle_crossing", "obstacle_wall")
 RANDOM = ("obstacles_random", "realistic_in_path")

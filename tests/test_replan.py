@@ -10,11 +10,11 @@ from hypothesis import strategies as st
 
 from mmtrack.jobs.plan import PlanJobConfig, run_plan
 from mmtrack.jobs.simulate import SimulateConfig, run_simulate
-from mmtrack.model.collision import Anchor, Obstacle, robot_spheres
+from mmtrack.model.collision import Anchor, Obstacle, base_spheres, robot_spheres
 from mmtrack.model.trajectory import Reference
 from mmtrack.plan.retime import RetimeConfig
 from mmtrack.replan import ReplanConfig, Replanner
-from mmtrack.replan.conflict import SweptSpheres, base_spheres, sphere_clearance
+from mmtrack.replan.conflict import SweptSpheres, sphere_clearance
 from mmtrack.replan.detour import (
     CURVATURE_PEAK,
     CURVATURE_RATE_PEAK,

@@ -94,6 +94,10 @@ class MPCController:
     def stopped_at(self) -> float | None:
         return self.stop.stopped_at
 
+    def stop_now(self, t: float) -> None:
+        if self.stop.stopped_at is None:
+            self.stop.begin(t)
+
     # -- measurements ------------------------------------------------------
     def observe(self, k: int, x: np.ndarray, u_prev: np.ndarray) -> None:
         """The *measured* state at sample ``k`` after ``u_prev`` was applied over the last

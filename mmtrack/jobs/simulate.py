@@ -25,6 +25,7 @@ from mmtrack.io.hdf5 import HDF5_SIGNATURE, read_reference
 from mmtrack.io.rosbag import is_bag
 from mmtrack.io.text import read_bytes
 from mmtrack.jobs.plan import PlanJobConfig, default_config_path, run_plan
+from mmtrack.model.collision import footprint_reach
 from mmtrack.model.robot import RobotModel, load_robot
 from mmtrack.model.robot_file import robot_fingerprint, robot_from_record, robot_record
 from mmtrack.model.trajectory import Plan, Reference
@@ -222,7 +223,8 @@ def run_simulate(
         robot, reference, plan = job.robot, job.result.reference, job.plan
         plan_source, digest, scene = plan.source, job.input_sha256, plan_metadata(plan)
     scenario = load_scenarios([scenario_path(n) for n in scenarios]) if scenarios else Scenario()
-    scenario = scenario.sampled(seed).placed(reference)  # also what the run file records
+    # also what the run file records
+    scenario = scenario.sampled(seed).placed(reference, footprint_reach(robot))
     run = track(robot, reference, cfg, scenario, seed, offset, progress)
     return SimulateJob(
         robot, reference, plan, run, digest, cfg, scenario, plan_source, scene, controller or ""
@@ -242,7 +244,7 @@ def track(
     the scenario drawn for ``seed`` and placed on the reference first, so the plant (slip,
     payload, model mismatch) and the controller (known delay, sensor noise) are those of
     the draw, as the loop's events are."""
-    scenario = scenario.sampled(seed).placed(reference)
+    scenario = scenario.sampled(seed).placed(reference, footprint_reach(robot))
     if cfg.plant.dt > reference.dt + 1e-12:
         raise ConfigError(
             f"plant.dt {cfg.plant.dt} s is longer than the control period {reference.dt} s"

@@ -21,6 +21,7 @@ from mmtrack.model.robot import RobotModel
 
 SHAPES = ("sphere", "cylinder", "box")
 ANCHORS = ("path", "grasp")
+LEAD_TO = ("centre", "contact")
 
 
 class Anchor(ConfigModel):
@@ -30,7 +31,10 @@ class Anchor(ConfigModel):
     ``frame: path``: at ``arc_length`` [m] along the reference's base path (negative: from
     its end; with ``from_grasp``, from where the base is when the grasp window starts,
     negative before it), ``offset`` = (along, left, up) [m] in the path's frame there; it
-    appears ``lead_time`` [s] before the reference base reaches that point. An anchored
+    appears ``lead_time`` [s] before the reference base reaches that point (``lead_to:
+    contact``: before the reference first brings the base's footprint, its spheres' reach,
+    within reach of the obstacle: the warning the robot has before it would touch it, the
+    same at any speed). An anchored
     obstacle's ``velocity`` is in the anchor's frame too (a person crossing the path:
     ``(0, 1.4, 0)`` walks from its right to its left on any plan). ``frame: grasp``: at the
     part (the end effector where the grasp window starts), ``offset`` = (forward, left, up)
@@ -43,11 +47,14 @@ class Anchor(ConfigModel):
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     lead_time: Annotated[float, Field(ge=0.0)] = 1.5
     from_grasp: bool = False
+    lead_to: str = "centre"
 
     @model_validator(mode="after")
     def _check(self) -> Self:
         if self.frame not in ANCHORS:
             raise ValueError(f"anchor frame must be one of {', '.join(ANCHORS)}")
+        if self.lead_to not in LEAD_TO:
+            raise ValueError(f"anchor lead_to must be one of {', '.join(LEAD_TO)}")
         return self
 
 
@@ -70,6 +77,13 @@ class Obstacle(ConfigModel):
     appears_at: float = 0.0
     anchor: Anchor | None = None  # relative to the plan: replaces position and appears_at
     present: bool = True  # false: left out of the run (drawn per seed with scenario.vary)
+
+    @property
+    def extent(self) -> float:
+        """Its horizontal reach [m] from ``position``: radius, or a box's half diagonal."""
+        if self.shape == "box":
+            return 0.5 * float(np.hypot(self.size[0], self.size[1]))
+        return self.radius
 
     @model_validator(mode="after")
     def _check(self) -> Self:
@@ -104,6 +118,21 @@ def robot_spheres(robot: RobotModel) -> RobotSpheres:
         np.array(radii, dtype=float),
         tuple(names),
     )
+
+
+def base_spheres(robot: RobotModel, spheres: RobotSpheres) -> np.ndarray:
+    """Mask of the spheres fixed to the base (their frame hangs on the planar root joint,
+    joint 1 of the model)."""
+    return np.array([robot.model.frames[int(f)].parentJoint == 1 for f in spheres.frames])
+
+
+def footprint_reach(robot: RobotModel) -> float:
+    """How far [m] the base's spheres reach horizontally from the base frame."""
+    spheres = robot_spheres(robot)
+    base = base_spheres(robot, spheres)
+    if not base.any():
+        return 0.0
+    return float((np.hypot(*spheres.offsets[base, :2].T) + spheres.radii[base]).max())
 
 
 def sphere_centres(

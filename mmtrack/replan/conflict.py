@@ -21,12 +21,6 @@ from mmtrack.model.trajectory import Reference
 BISECTION_STEPS = 24  # offset resolved to max_offset / 2^24
 
 
-def base_spheres(robot: RobotModel, spheres: RobotSpheres) -> np.ndarray:
-    """Mask of the spheres fixed to the base (their frame hangs on the planar root joint,
-    joint 1 of the model)."""
-    return np.array([robot.model.frames[int(f)].parentJoint == 1 for f in spheres.frames])
-
-
 class SweptSpheres:
     """The sphere centres (K, n, 3) [m] of ``reference``'s samples, computed on demand."""
 

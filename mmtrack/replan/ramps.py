@@ -58,7 +58,8 @@ def _rise(
     for length in np.geomspace(max(want, MIN_RAMP), MIN_RAMP, RAMP_LENGTHS):
         if not above(low + length, length):
             continue
-        early, late = low + length, float(at[int(np.argmax(need))])
+        early = low + length  # the earliest full point, and the latest the need allows
+        late = max(float(at[int(np.argmax(need))]), early)
         if above(late, length):
             return late - length, late
         for _ in range(20):
@@ -80,7 +81,8 @@ def _fall(
     for length in np.geomspace(max(want, MIN_RAMP), MIN_RAMP, RAMP_LENGTHS):
         if not above(high - length, length):
             continue
-        early, late = float(at[len(need) - 1 - int(np.argmax(need[::-1]))]), high - length
+        late = high - length  # the latest start of the fall, and the earliest the need allows
+        early = min(float(at[len(need) - 1 - int(np.argmax(need[::-1]))]), late)
         if above(early, length):
             return early, early + length
         for _ in range(20):

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from mmtrack.model.collision import Obstacle
+from mmtrack.model.collision import Obstacle, base_spheres
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import Reference
 from mmtrack.plan.retime import RetimeConfig
@@ -20,7 +20,6 @@ from mmtrack.replan.config import ReplanConfig
 from mmtrack.replan.conflict import (
     Conflict,
     SweptSpheres,
-    base_spheres,
     find_conflict,
     required_offsets,
     tool_side,
@@ -32,6 +31,7 @@ from mmtrack.replan.swerve import swerve
 from mmtrack.sim.replanning import Replanned
 
 SIDE_NAMES = {1: "left", -1: "right"}
+STOP_SAFETY = 0.3  # s: a stop the replanner asks for begins this much earlier than needed
 
 
 class Replanner:
@@ -87,12 +87,22 @@ class Replanner:
                 "detail": str(exc),
                 "compute_ms": 1e3 * (time.perf_counter() - tic),
             }
-            return Replanned(None, k, [failed], f"{reason}: {exc}")
+            stop_at = self._stop_before(k, conflict)
+            failed["stop_at"] = stop_at
+            return Replanned(None, k, [failed], f"{reason}: {exc}", stop_at)
         seconds = time.perf_counter() - tic
         takes_over = max(start, k + math.ceil(seconds / ref.dt - 1e-9))
         event = self._event(k, start, takes_over, seconds, name, side, detour)
         self.reset(detour.reference)
         return Replanned(detour.reference, takes_over, [event])
+
+    def _stop_before(self, k: int, conflict: Conflict) -> float:
+        """When [s] the controlled stop must begin for the base, braking at its limit, to be
+        at rest before the conflict (and ``STOP_SAFETY`` s earlier)."""
+        ref = self.reference
+        speed = float(np.abs(ref.v[k : conflict.first + 1]).max())
+        braking = speed / self.ctx.robot.limits.base_v_dot
+        return max(float(ref.t[k + 1]), float(ref.t[conflict.first]) - braking - STOP_SAFETY)
 
     def _event(
         self,

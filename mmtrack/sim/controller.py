@@ -80,6 +80,15 @@ class CarriesPayload(Protocol):
 
 
 @runtime_checkable
+class StopsOnRequest(Protocol):
+    """A controller that comes to a controlled stop when told to (the replanner found no
+    way past an obstacle ahead)."""
+
+    def stop_now(self, t: float) -> None:
+        """Begin the controlled stop at reference time ``t`` [s] (no-op if stopped)."""
+
+
+@runtime_checkable
 class Stops(Protocol):
     """A controller that may decide to stop (e.g. a collision it can no longer avoid)."""
 

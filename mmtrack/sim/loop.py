@@ -12,10 +12,11 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from mmtrack.errors import SolverError
+from mmtrack.model.collision import footprint_reach
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout, reference_trajectory
 from mmtrack.model.trajectory import Reference
-from mmtrack.sim.controller import Controller, ControlOutput
+from mmtrack.sim.controller import Controller, ControlOutput, StopsOnRequest
 from mmtrack.sim.goal import GoalConfig, GoalMonitor
 from mmtrack.sim.metrics import TrackingErrors, tracking_errors
 from mmtrack.sim.plant import Plant
@@ -118,7 +119,7 @@ def simulate(
     took 23 ms with two threads on two busy cores, 1.3 ms with one).
     """
     # the scenario's parameters drawn for the seed, its anchored obstacles placed on the plan
-    placed = (scenario or Scenario()).sampled(seed).placed(reference)
+    placed = (scenario or Scenario()).sampled(seed).placed(reference, footprint_reach(robot))
     with threadpool_limits(limits=1, user_api="blas"):
         return _closed_loop(
             robot,
@@ -223,23 +224,16 @@ def _closed_loop(
     )
     log = _Log(robot, tracked.K_max, plant.layout.nx, plant.layout.nu)
     u_prev = U_ref[0].copy()
-    pending: Replanned | None = None
+    replanning = _Replanning(replanner, controller, runtime)
     k = 0
     while k < tracked.K_max:
-        if pending is not None and pending.takes_over == k:
-            assert pending.reference is not None
-            tracked = _Tracked(goal_config, robot, pending.reference)
-            log.grow(tracked.K_max)
-            runtime.retarget(tracked.extended)
-            if isinstance(controller, FollowsNewReference):
-                controller.retarget(tracked.extended)
-            pending = None
+        if replanning.due(k):
+            tracked = replanning.take_over(goal_config, robot, log)
         log.state[k] = x
         tracked.goal.observe(k, x)
         t = float(tracked.extended.t[k])
         measured, log.clearance[k] = runtime.before_step(t, x)
-        if replanner is not None and runtime.known and pending is None:
-            pending = _replan(replanner, runtime, k)
+        replanning.ask(k, t)
         tic = time.perf_counter()
         out = controller.step(k, measured, u_prev)
         seconds = time.perf_counter() - tic
@@ -271,18 +265,49 @@ def _closed_loop(
     return _finish(robot, log, run_reference, runtime, controller.name, goal_event, seed, start)
 
 
-def _replan(replanner: Replans, runtime: ScenarioRuntime, k: int) -> Replanned | None:
-    """Ask the replanner at sample ``k``; its events go to the run, a reference it makes is
-    returned (to be taken over at its ``takes_over`` sample)."""
-    decision = replanner.consider(k, runtime.known)
-    if decision is None:
-        return None
-    runtime.events.extend(decision.events)
-    for event in decision.events:
-        logger.info("%s at %.2f s: %s", event["event"], event["t"], _describe(event))
-    if decision.stop_reason is not None:
-        runtime.stop_reason = decision.stop_reason
-    return decision if decision.reference is not None else None
+class _Replanning:
+    """The replanning stage's part of the loop: asked at every step once an obstacle is
+    known, its new reference swapped in at its ``takes_over`` sample, the controlled stop
+    it asks for (no way past an obstacle) begun at its time."""
+
+    def __init__(
+        self, replanner: Replans | None, controller: Controller, runtime: ScenarioRuntime
+    ) -> None:
+        self.replanner, self.controller, self.runtime = replanner, controller, runtime
+        self.pending: Replanned | None = None
+        self.stop_at = np.inf
+
+    def due(self, k: int) -> bool:
+        return self.pending is not None and self.pending.takes_over == k
+
+    def take_over(self, goal_config: GoalConfig, robot: RobotModel, log: _Log) -> _Tracked:
+        """The pending reference, now tracked by the controller and the runtime."""
+        assert self.pending is not None and self.pending.reference is not None
+        tracked = _Tracked(goal_config, robot, self.pending.reference)
+        log.grow(tracked.K_max)
+        self.runtime.retarget(tracked.extended)
+        if isinstance(self.controller, FollowsNewReference):
+            self.controller.retarget(tracked.extended)
+        self.pending = None
+        return tracked
+
+    def ask(self, k: int, t: float) -> None:
+        """Sample ``k`` at time ``t`` [s]: the replanner's answer; its events go to the run."""
+        runtime = self.runtime
+        if self.replanner is not None and runtime.known and self.pending is None:
+            decision = self.replanner.consider(k, runtime.known)
+            if decision is not None:
+                runtime.events.extend(decision.events)
+                for event in decision.events:
+                    logger.info("%s at %.2f s: %s", event["event"], event["t"], _describe(event))
+                if decision.stop_reason is not None:
+                    runtime.stop_reason = decision.stop_reason
+                if decision.stop_at is not None:
+                    self.stop_at = min(self.stop_at, decision.stop_at)
+                if decision.reference is not None:
+                    self.pending = decision
+        if t + 1e-9 >= self.stop_at and isinstance(self.controller, StopsOnRequest):
+            self.controller.stop_now(t)
 
 
 def _describe(event: dict[str, Any]) -> str:

@@ -27,6 +27,7 @@ class Replanned:
     takes_over: int
     events: list[dict[str, Any]] = field(default_factory=list)
     stop_reason: str | None = None  # why the robot will have to stop, when it will
+    stop_at: float | None = None  # reference time [s] the controlled stop must begin by
 
 
 class Replans(Protocol):

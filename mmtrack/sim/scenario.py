@@ -138,12 +138,14 @@ class Scenario(ConfigModel):
         data["obstacles"] = [o for o in data["obstacles"] if o.get("present", True)]
         return from_dict(Scenario, data, f"scenario {self.name!r} (drawn for seed {seed})")
 
-    def placed(self, reference: Reference) -> Scenario:
+    def placed(self, reference: Reference, reach: float = 0.0) -> Scenario:
         """The scenario with every anchored obstacle placed on ``reference`` (world
-        position, heading and appearance time; the anchor dropped)."""
+        position, heading and appearance time; the anchor dropped); ``reach`` [m] is the
+        robot's footprint reach (:func:`mmtrack.model.collision.footprint_reach`) for
+        anchors that warn before contact."""
         if not any(o.anchor is not None for o in self.obstacles):
             return self
-        obstacles = tuple(place(o, reference) for o in self.obstacles)
+        obstacles = tuple(place(o, reference, reach) for o in self.obstacles)
         return self.model_copy(update={"obstacles": obstacles})
 
     @model_validator(mode="after")
@@ -179,7 +181,7 @@ def _assign(data: dict[str, Any], key: str, value: Any) -> None:
                 )
 
 
-def place(obstacle: Obstacle, reference: Reference) -> Obstacle:
+def place(obstacle: Obstacle, reference: Reference, reach: float = 0.0) -> Obstacle:
     """``obstacle`` in world coordinates on ``reference`` (unchanged without an anchor)."""
     anchor = obstacle.anchor
     if anchor is None:
@@ -222,6 +224,10 @@ def place(obstacle: Obstacle, reference: Reference) -> Obstacle:
     )
     along, left, up = obstacle.velocity  # in the anchor's frame
     velocity = (c * along - s_ * left, s_ * along + c * left, up)
+    if anchor.lead_to == "contact":  # warned before the footprint would reach it
+        gap = np.hypot(*(reference.base[:, :2] - np.asarray(position[:2])).T)
+        near = np.flatnonzero(gap <= reach + obstacle.extent)
+        t_ref = float(reference.t[near[0]]) if near.size else t_ref
     return obstacle.model_copy(
         update={
             "position": tuple(float(v) for v in position),

@@ -2,14 +2,15 @@
 # One obstacle drawn per seed in or near the base path, before or after the grasp: a post
 # (cylinder, r 0.1-0.3 m, 1.5 m high) or a box (0.2-0.6 m a side, any yaw, 1.5 m high, its
 # centre on the floor), its centre within ±0.6 m of the path, from 1.5 m before to 1.5 m
-# after where the base is when the grasp starts, seen 1.5-3 s before the reference base
-# gets there. Expected: the replanner gets around it (goal reached, grasp made, no
-# collision, clearance >= 95 mm) or the run says why not (replan_failed: blocked, part
-# unreachable) and the robot stops before contact. Meant for sweeps:
+# after where the base is when the grasp starts, seen 1.5-3 s before the robot following the
+# plan would touch it (lead_to: contact: the same warning at any speed). Expected: the
+# replanner gets around it (goal reached, grasp made, no collision, clearance >= 95 mm) or
+# the run says why not (replan_failed: blocked, part unreachable) and the robot stops
+# before contact. Meant for sweeps:
 #   mmtrack sweep trajectories/*.yaml --scenario obstacles_random --seeds 0:1000
 name: obstacles_random
 obstacles:
-  - {name: obstacle, shape: cylinder, radius: 0.2, height: 1.5, size: [0.4, 0.4, 1.5], anchor: {frame: path, from_grasp: true, arc_length: 0.0, offset: [0.0, 0.0, 0.0], lead_time: 2.0}}
+  - {name: obstacle, shape: cylinder, radius: 0.2, height: 1.5, size: [0.4, 0.4, 1.5], anchor: {frame: path, from_grasp: true, arc_length: 0.0, offset: [0.0, 0.0, 0.0], lead_time: 2.0, lead_to: contact}}
 vary:
   obstacles.0.shape: {choice: [cylinder, box]}
   obstacles.0.radius: {uniform: [0.1, 0.3]}

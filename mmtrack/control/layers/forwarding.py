@@ -7,7 +7,14 @@ import numpy as np
 
 from mmtrack.model.collision import Obstacle
 from mmtrack.model.trajectory import Reference
-from mmtrack.sim.controller import CarriesPayload, Controller, SeesObstacles, SeesPart, Stops
+from mmtrack.sim.controller import (
+    CarriesPayload,
+    Controller,
+    SeesObstacles,
+    SeesPart,
+    Stops,
+    StopsOnRequest,
+)
 from mmtrack.sim.replanning import FollowsNewReference
 
 
@@ -34,6 +41,10 @@ class ForwardsEvents:
     def set_payload(self, mass: float, radius: float) -> None:
         if isinstance(self._controller, CarriesPayload):
             self._controller.set_payload(mass, radius)
+
+    def stop_now(self, t: float) -> None:
+        if isinstance(self._controller, StopsOnRequest):
+            self._controller.stop_now(t)
 
     @property
     def stopped_at(self) -> float | None:
