@@ -37,7 +37,7 @@ SEED = 7
 # obstacle positions of obstacle_path are laid out for the plans driving along y = 0
 SCENARIO_PLANS = {"obstacle_path": ("straight_pass.yaml", "pick_and_place.yaml")}
 TIMING_DATASETS = ("run/controller_time", "run/solve_time")
-TIMING_SUMMARY_KEYS = ("wall_s", "real_time_factor")  # and every "*_ms"
+TIMING_SUMMARY_KEYS = ("wall_s", "real_time_factor", "over_budget")  # and every "*_ms"
 PATH_SUMMARY_KEYS = ("source",)  # the plan's path as given: differs between checkouts
 RELATIVE_TOLERANCE = 1e-6  # off the recording platform
 
@@ -118,6 +118,8 @@ def _without_timing(value: Any) -> Any:
             for k, v in value.items()
             if not (k.endswith("_ms") or k in TIMING_SUMMARY_KEYS or k in PATH_SUMMARY_KEYS)
         }
+    if isinstance(value, list):  # the events (a replan's compute is wall-clock time)
+        return [_without_timing(v) for v in value]
     return value
 
 

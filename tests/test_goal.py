@@ -108,7 +108,10 @@ def test_obstacle_run_summary_reports_outcome_and_tail(tmp_path):
     """The obstacle run's summary carries clearance, collisions and the goal outcome, the
     tail is its own phase, and the signed errors are in the errors export."""
     out = tmp_path / "obstacle.h5"
-    assert simulate_cli(out, "--scenario", "obstacle_path", "--set", "goal.max_tail=1.5") == 0
+    # the controller alone (it stops beside the post): the replanner's stop is tested in
+    # tests/test_replan.py
+    args = ("--set", "goal.max_tail=1.5", "--set", "replan.enabled=false")
+    assert simulate_cli(out, "--scenario", "obstacle_path", *args) == 0
     summary = summary_of(out)
     scenario, goal = summary["scenario"], summary["goal"]
     assert scenario["name"] == "obstacle_path" and scenario["min_clearance_mm"] > 90

@@ -210,13 +210,22 @@ def test_detour_reaches_the_goal_and_its_latency_is_simulated() -> None:
     assert stats.scenario.min_clearance_mm >= 95.0
     assert not stats.violations
     (event,) = [e for e in job.run.events if e["event"] == "replan"]
-    latency = max(cfg.replan.latency, 1e-3 * event["compute_ms"])  # the budget, or the compute
-    assert event["latency_s"] >= latency - 1e-9
-    assert event["takes_over_at"] == pytest.approx(event["t"] + event["latency_s"])
+    assert event["latency_s"] == pytest.approx(cfg.replan.latency)  # the budget
+    assert event["takes_over_at"] == pytest.approx(event["t"] + cfg.replan.latency)
+    assert event["over_budget"] == (event["compute_ms"] > 1e3 * cfg.replan.latency)
     assert stats.scenario.replans == 1
     assert stats.scenario.time_lost_s == pytest.approx(event["time_lost_s"])
     # the run tracked the replanned reference: longer by the time lost
     assert job.run.reference.duration > job.reference.duration
+
+
+def test_measured_latency_takes_over_after_the_compute() -> None:
+    slow = ReplanConfig(latency=0.0, measured_latency=True)
+    cfg = SimulateConfig().model_copy(update={"replan": slow})
+    job = run_simulate("trajectories/pick_and_place.yaml", cfg, scenarios=["obstacle_path"])
+    (event,) = [e for e in job.run.events if e["event"] == "replan"]
+    assert event["latency_s"] >= 1e-3 * event["compute_ms"] - 1e-9
+    assert event["over_budget"]
 
 
 def test_disabled_replanning_leaves_the_run_as_before() -> None:

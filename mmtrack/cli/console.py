@@ -181,7 +181,7 @@ def _replans(s: ScenarioOutcome) -> str:
     if not s.replans and not failed:
         return ""
     text = f"; replans {s.replans} ({s.time_lost_s:.2f} s lost"
-    if s.replan_compute_ms_max is not None:
-        text += f", compute up to {s.replan_compute_ms_max:.0f} ms"
+    if s.replan_compute_max_ms is not None:
+        text += f", compute up to {s.replan_compute_max_ms:.0f} ms"
     text += ")"
     return text + "".join(f"; no detour around {e['obstacle']!r}: {e['reason']}" for e in failed)

@@ -19,8 +19,11 @@ class ReplanConfig(ConfigModel):
         obstacle [m]; above the controller's ``mpc.obstacle_margin`` (0.10) so that the
         tracking error does not eat into that
     latency : simulated time from the trigger to the new reference [s]: the robot tracks the
-        old reference meanwhile. It is the budget the measured compute must fit; a replan
-        that takes longer takes over only after its measured compute (both are recorded)
+        old reference meanwhile. It is the budget the measured compute must fit; every
+        replan records both, and one over the budget is flagged (``over_budget``)
+    measured_latency : a replan that takes longer than ``latency`` takes over only after
+        its measured compute (the run then depends on the machine's speed and load: the
+        same seed no longer gives the same run)
     max_offset : largest lateral offset of the base path [m]
     side_hysteresis : offsets within this of each other are a tie [m]: the side is then the
         one away from where the arm reaches (an obstacle near the centre line does not make
@@ -38,6 +41,7 @@ class ReplanConfig(ConfigModel):
     look_ahead: Positive = 5.0
     margin: NonNegative = 0.15
     latency: NonNegative = 0.2
+    measured_latency: bool = False
     max_offset: Positive = 1.2
     side_hysteresis: NonNegative = 0.05
     max_slowdown: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.8

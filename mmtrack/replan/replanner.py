@@ -91,7 +91,9 @@ class Replanner:
             failed["stop_at"] = stop_at
             return Replanned(None, k, [failed], f"{reason}: {exc}", stop_at)
         seconds = time.perf_counter() - tic
-        takes_over = max(start, k + math.ceil(seconds / ref.dt - 1e-9))
+        takes_over = start  # the budget: deterministic (the compute is recorded beside it)
+        if self.ctx.config.measured_latency:
+            takes_over = max(start, k + math.ceil(seconds / ref.dt - 1e-9))
         event = self._event(k, start, takes_over, seconds, name, side, detour)
         self.reset(detour.reference)
         return Replanned(detour.reference, takes_over, [event])

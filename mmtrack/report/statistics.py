@@ -95,7 +95,7 @@ class ScenarioOutcome:
     events: list[dict[str, Any]]
     replans: int = 0  # detours the replanner handed the controller (mmtrack.replan)
     time_lost_s: float = 0.0  # their time lost against the plan, added up [s]
-    replan_compute_ms_max: float | None = None  # the longest replan's compute (None: none)
+    replan_compute_max_ms: float | None = None  # the longest replan's compute (None: none)
 
 
 @dataclass(frozen=True)
@@ -225,7 +225,7 @@ def _scenario(run: RunData, grasp: np.ndarray) -> ScenarioOutcome:
         events=events,
         replans=len(replans),
         time_lost_s=float(sum(e["time_lost_s"] for e in replans)),
-        replan_compute_ms_max=max((float(e["compute_ms"]) for e in tried), default=None),
+        replan_compute_max_ms=max((float(e["compute_ms"]) for e in tried), default=None),
     )
 
 
