@@ -41,9 +41,12 @@ def sample(
     t: np.ndarray,
     window: WindowLimits,
     with_ee: bool = True,
+    with_tool: bool = True,
 ) -> tuple[dict[str, np.ndarray], MotionSamples]:
     """Evaluate the timed motion at times ``t``: reference arrays and limit samples. From the
-    motion's end on (``t ≥ duration``) the robot is at rest: no speed, no acceleration."""
+    motion's end on (``t ≥ duration``) the robot is at rest: no speed, no acceleration.
+    ``with_tool`` false leaves the tool speed out of the samples (a caller that knows it
+    cannot have grown)."""
     s, sd, sdd = timing.at(t)
     rest = t >= timing.duration
     sd, sdd = np.where(rest, 0.0, sd), np.where(rest, 0.0, sdd)
@@ -51,7 +54,7 @@ def sample(
     vel = rates.u * sd[:, None]
     acc = rates.u * sdd[:, None] + rates.du * (sd**2)[:, None]
     tau = robot.inverse_dynamics_batch(rates.pose, rates.q, vel, acc)[:, 3:]
-    tool = robot.tool_speeds(rates.pose, rates.q, vel[:, 3:])
+    tool = robot.tool_speeds(rates.pose, rates.q, vel[:, 3:]) if with_tool else None
     ee = np.full((t.size, 7), np.nan)
     if with_ee:
         for k in range(t.size):

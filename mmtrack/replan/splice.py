@@ -175,6 +175,9 @@ class SpanMotion:
         self.path = PlanPath(plan, cfg.angle_weight)
         self.old_t = reference.t[span.rows] - reference.t[span.start]
         self.old_v = reference.v[span.rows]  # the base speed [m/s] at the old times
+        # the joints as planned: the slowed law's tool speed is ẇ ≤ 1 times the plan's,
+        # within its limit already (the per-sample Jacobians are most of a check's time)
+        self.arm_moved = not np.array_equal(plan.q, reference.q[span.rows])
         self.samples = span.stop - span.start
         self.dt = reference.dt
 
@@ -205,7 +208,8 @@ class SpanMotion:
         end = float(self.delivered(slowdown)[-1])
         dense = np.arange(int(end * rate) + 1) / rate
         t = np.union1d(dense, self.delivered(slowdown))
-        _, samples = sample(self.robot, self.path, self.plan, law, t, self.cfg.window, False)
+        robot, window = self.robot, self.cfg.window
+        _, samples = sample(robot, self.path, self.plan, law, t, window, False, self.arm_moved)
         checked = Checked(t, samples, {}, {}, dense)
         return rescore(checked, self.robot.joint_names, self.limited.limits, self.cfg)
 
