@@ -300,3 +300,22 @@ def test_a_crossing_person_is_given_way_to() -> None:
     assert not stats.violations
     # the path is the plan's: only the timing changed
     np.testing.assert_allclose(job.run.reference.base[-1], job.reference.base[-1], atol=1e-9)
+
+
+@pytest.mark.parametrize("left, stops", [(0.0, True), (0.78, False)])
+def test_a_blocked_obstacle_stops_the_robot_only_if_the_plan_would_come_too_close(
+    pick, left: float, stops: bool
+) -> None:  # type: ignore[no-untyped-def]
+    """With no detour allowed (max_offset 1 cm): a post on the path stops the robot in time
+    to be at rest before the plan reaches its margin; one the plan passes 0.10-0.15 m from
+    is left to the controller."""
+    robot, reference = pick
+    post = _post(reference, left=left)
+    _, k, decision = _first_replan(robot, reference, post, ReplanConfig(max_offset=0.01))
+    (event,) = decision.events
+    assert decision.reference is None and event["reason"] == "blocked"
+    assert (decision.stop_at is not None) == stops
+    assert (event["plan_clearance_m"] < 0.10) == stops
+    assert event["plan_clearance_m"] < 0.15  # in the way: within the replanner's margin
+    if stops:
+        assert reference.t[k] < decision.stop_at < post.appears_at + 2.34

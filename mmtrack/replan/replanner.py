@@ -85,9 +85,13 @@ class Replanner:
                 "obstacle": name,
                 "reason": reason,
                 "detail": str(exc),
+                "plan_clearance_m": conflict.clearance,  # what the unchanged plan keeps
                 "compute_ms": 1e3 * (time.perf_counter() - tic),
             }
-            stop_at = self._stop_before(k, conflict)
+            # stopped before it only if the plan would come closer than the controller keeps
+            stop_at = None
+            if conflict.clearance < self.ctx.config.stop_below:
+                stop_at = self._stop_before(k, conflict)
             failed["stop_at"] = stop_at
             return Replanned(None, k, [failed], f"{reason}: {exc}", stop_at)
         seconds = time.perf_counter() - tic

@@ -6,9 +6,9 @@ detour (:func:`mmtrack.replan.detour.deform`); inside the grasp and place window
 is re-solved (:func:`mmtrack.plan.ik.solve_ik`) so the tool stays where the plan put it,
 blending back to the plan's joints over ``hold_blend`` around them (elsewhere the arm keeps
 its joints: the carried part moves with the base). The rows become a plan, its path a
-:class:`mmtrack.plan.path.PlanPath`, its time law the old one slowed down
-(:mod:`.warp`) by the least fraction that keeps every limit on the dense check; the rest of
-the old reference follows, shifted by the whole periods lost.
+:class:`mmtrack.plan.path.PlanPath`, its time law the old one slowed down (:mod:`.warp`,
+searched by :mod:`.pace`) and checked densely against every limit (:class:`SpanMotion`);
+the rest of the old reference follows, shifted by the whole periods lost (:func:`spliced`).
 """
 
 from __future__ import annotations
