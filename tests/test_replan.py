@@ -214,6 +214,8 @@ def test_detour_reaches_the_goal_and_its_latency_is_simulated() -> None:
     assert event["takes_over_at"] == pytest.approx(event["t"] + cfg.replan.latency)
     assert event["over_budget"] == (event["compute_ms"] > 1e3 * cfg.replan.latency)
     assert stats.scenario.replans == 1
+    old = np.asarray(event["old_path_xy"])  # the top view draws the path as planned
+    assert len(old) >= 10 and np.abs(old[:, 1]).max() < 1e-6  # straight on y = 0
     assert stats.scenario.time_lost_s == pytest.approx(event["time_lost_s"])
     # the run tracked the replanned reference: longer by the time lost
     assert job.run.reference.duration > job.reference.duration

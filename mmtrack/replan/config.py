@@ -35,9 +35,10 @@ class ReplanConfig(ConfigModel):
         in place has no path to deform)
     max_wait : the longest the robot may give way to a moving obstacle [s] (it slows down
         before the crossing so that the obstacle has passed when it gets there)
-    stop_below : where no replan gets around an obstacle, the robot is stopped before it
-        only if the plan would bring it closer than this [m] (the controller's
-        ``mpc.obstacle_margin``); a plan that keeps this much is left to the controller
+    stop_below : where no replan gets around a static obstacle, the robot is stopped before
+        it only if the plan would bring it closer than this [m] (the controller's
+        ``mpc.obstacle_margin``); a plan that keeps this much, and a moving obstacle, are
+        left to the controller
     """
 
     enabled: bool = True

@@ -88,9 +88,12 @@ class Replanner:
                 "plan_clearance_m": conflict.clearance,  # what the unchanged plan keeps
                 "compute_ms": 1e3 * (time.perf_counter() - tic),
             }
-            # stopped before it only if the plan would come closer than the controller keeps
+            # stopped before a static obstacle the plan would come closer to than the
+            # controller keeps; a moving one is the controller's (it yields; a robot that
+            # stops in its path is walked into)
             stop_at = None
-            if conflict.clearance < self.ctx.config.stop_below:
+            moving = any(conflict.obstacle.velocity)
+            if not moving and conflict.clearance < self.ctx.config.stop_below:
                 stop_at = self._stop_before(k, conflict)
             failed["stop_at"] = stop_at
             return Replanned(None, k, [failed], f"{reason}: {exc}", stop_at)
@@ -136,6 +139,7 @@ class Replanner:
             "splice_at": float(ref.t[start]),  # where the new reference leaves the old
             "slowdown": detour.slowdown.alpha,
             "time_lost_s": float(detour.slowdown.lost),
+            "old_path_xy": _polyline(ref.base[start : detour.span.stop, :2]),  # for the plots
         }
 
     def _side(self, conflict: Conflict) -> tuple[int, np.ndarray]:
@@ -160,3 +164,10 @@ class Replanner:
             raise Blocked(f"no lateral offset up to {cfg.max_offset:g} m passes {name!r}")
         self.sides[name] = side
         return side, need[side]
+
+
+def _polyline(xy: np.ndarray, points: int = 30) -> list[list[float]]:
+    """``xy`` (K, 2) [m] thinned to about ``points`` vertices, rounded to 1 mm."""
+    step = max(1, len(xy) // points)
+    kept = np.vstack((xy[::step], xy[-1:]))
+    return [[round(float(x), 3), round(float(y), 3)] for x, y in kept]

@@ -70,6 +70,11 @@ def _top_view(plt, run: RunData):  # type: ignore[no-untyped-def]
     ref, state = run.reference, run.data["state"]
     fig, ax = plt.subplots(figsize=(9, 7))
     ax.plot(ref.base[:, 0], ref.base[:, 1], "--", color="gray", label="base reference")
+    replans = [e for e in run.events if e["event"] == "replan" and e.get("old_path_xy")]
+    for k, event in enumerate(replans):  # the path as planned where a replan left it
+        old = np.asarray(event["old_path_xy"])
+        label = "base path before the replan" if k == 0 else None
+        ax.plot(old[:, 0], old[:, 1], ":", color="black", lw=1, label=label)
     ax.plot(state[:, 0], state[:, 1], color="tab:blue", label="base (simulated)")
     ax.plot(ref.ee[:, 0], ref.ee[:, 1], ":", color="tab:orange", label="end-effector reference")
     footprint = run.meta.get("footprint_m") or []  # base length, width [m]; older files: none
