@@ -22,7 +22,6 @@ from mmtrack.replan.detour import (
     Offset,
     deform,
     smoothstep,
-    smoothstep_integral,
 )
 from mmtrack.replan.warp import Slowdown, rate_caps, rate_profile
 from mmtrack.sim.scenario import Scenario, place
@@ -38,9 +37,6 @@ def test_smoothstep_and_its_peaks() -> None:
     assert np.abs(d1).max() == pytest.approx(SLOPE_PEAK, rel=1e-6)
     assert np.abs(d2).max() == pytest.approx(CURVATURE_PEAK, rel=1e-4)
     assert np.abs(d3).max() == pytest.approx(CURVATURE_RATE_PEAK, rel=1e-3)
-    integral = np.concatenate(([0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(x))))
-    np.testing.assert_allclose(smoothstep_integral(x), integral, atol=1e-9)
-    assert smoothstep_integral(np.array([2.0]))[0] == pytest.approx(1.5)
 
 
 def test_deformed_straight_path_is_a_unicycle_path() -> None:

@@ -29,13 +29,6 @@ def smoothstep(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return p, d1, d2
 
 
-def smoothstep_integral(x: np.ndarray) -> np.ndarray:
-    """``∫₀ˣ p`` for ``x`` in [0, 1] (``x + 1/2 − 1`` beyond 1: p is 1 there)."""
-    c = np.clip(x, 0.0, 1.0)
-    inside = c**5 * (7.0 - 14.0 * c + 10.0 * c**2 - 2.5 * c**3)
-    return inside + np.maximum(x - 1.0, 0.0)
-
-
 @dataclass(frozen=True)
 class Offset:
     """A lateral offset of ``side`` (+1 left, −1 right) × ``size`` [m], ramped in over
