@@ -256,12 +256,8 @@ def _closed_loop(
     log.usage.record(k, x[None], plant.derivative(x, u_prev)[None], u_prev)  # last sample
     run_reference = tracked.extended.rows(np.arange(k + 1))
     goal_event = tracked.goal.outcome(k, float(run_reference.t[-1]), runtime.stopped)
-    logger.debug(
-        "simulated %d steps (%d past the reference's end) in %.2f s",
-        k + 1,
-        k + 1 - tracked.K,
-        time.perf_counter() - start,
-    )
+    past, seconds = k + 1 - tracked.K, time.perf_counter() - start
+    logger.debug("simulated %d steps (%d past the reference's end) in %.2f s", k + 1, past, seconds)
     return _finish(robot, log, run_reference, runtime, controller.name, goal_event, seed, start)
 
 
