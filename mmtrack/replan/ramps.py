@@ -38,12 +38,12 @@ def place_ramps(
             bounded_low = max(bounded_low, w1)
         if w0 >= at[-1]:  # one after it: rejoin before it
             bounded_high = min(bounded_high, w0)
-    # each ramp out of its window if it can be, else through it (the arm re-solved there)
-    rising = _rise(at, need, size, bounded_low, want[0]) or _rise(at, need, size, low, want[0])
-    falling = _fall(at, need, size, bounded_high, want[1]) or _fall(at, need, size, high, want[1])
-    if rising is None or falling is None:
-        return None
-    return (*rising, *falling)
+    for lo, hi in ((bounded_low, bounded_high), (low, high)):
+        rising = _rise(at, need, size, lo, want[0])
+        falling = _fall(at, need, size, hi, want[1])
+        if rising is not None and falling is not None:
+            return (*rising, *falling)
+    return None
 
 
 def _rise(
