@@ -57,18 +57,21 @@ class MPCController:
 
     def reset(self, reference: Reference) -> None:
         self.payload.reset(reference)
-        self._problem = TrackingProblem(self.robot, reference, self.config, self.model)
         self.observer.reset()
         self.stop.reset()
         self._part = None
-        self.solver.reset(self._problem)
+        self._track(reference, [])
 
     def retarget(self, reference: Reference) -> None:
         """Track a replanned ``reference`` (:class:`mmtrack.sim.replanning.FollowsNewReference`):
         the problem is built anew on it with the obstacles and the part's offset known so
         far; the estimates, the observer and the payload are kept."""
-        obstacles = self.problem.obstacles
         self.payload.retarget(reference)
+        self._track(reference, self.problem.obstacles)
+
+    def _track(self, reference: Reference, obstacles: list[Obstacle]) -> None:
+        """The tracking problem on ``reference`` with ``obstacles`` and the part's offset
+        perceived (if any), and the solver prepared for it."""
         self._problem = TrackingProblem(self.robot, reference, self.config, self.model)
         for obstacle in obstacles:
             self._problem.add_obstacle(obstacle)

@@ -103,9 +103,14 @@ class SmoothedTiming:
 
     @functools.cached_property
     def _table(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(s_T, t)`` at 1 kHz: ``s_T`` is monotone, so it inverts by interpolation."""
-        t = np.linspace(0.0, self.duration, max(int(np.ceil(self.duration * 1e3)) + 1, 2))
-        return self.at(t)[0], t
+        return inverse_table(self)
 
     def time_at(self, s: np.ndarray | float) -> np.ndarray:
         return np.asarray(np.interp(s, *self._table))
+
+
+def inverse_table(law: TimeLaw) -> tuple[np.ndarray, np.ndarray]:
+    """``(s, t)`` of ``law`` at 1 kHz: a monotone law inverts by interpolation
+    (``time_at``)."""
+    t = np.linspace(0.0, law.duration, max(int(np.ceil(law.duration * 1e3)) + 1, 2))
+    return law.at(t)[0], t

@@ -61,11 +61,6 @@ def ramp_length(size: float, speed: float, omega_max: float, omega_dot_max: floa
     return max(by_rate, by_acceleration, 3.0 * SLOPE_PEAK * size)  # heading ≤ ~18°
 
 
-def arc_length(xy: np.ndarray) -> np.ndarray:
-    """Cumulative length [m] of the polyline ``xy`` (starts at 0)."""
-    return np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))))
-
-
 def deform(base: np.ndarray, kappa: np.ndarray, sigma: np.ndarray, offset: Offset) -> np.ndarray:
     """The base poses (K, 3) moved by ``offset`` at arc lengths ``sigma`` (K,), on a path of
     curvature ``kappa`` (K,) [1/m]."""

@@ -96,9 +96,14 @@ def giving_way(
     return whole_periods(motion, best)
 
 
-def _least(holds: Callable[[float], bool], low: float, high: float) -> float:
-    """The least ``x`` in ``[low, high]`` for which ``holds`` (monotone, true at ``high``)."""
-    for _ in range(3 * BISECTION_STEPS):
+def _least(
+    holds: Callable[[float], bool], low: float, high: float, steps: int = 3 * BISECTION_STEPS
+) -> float:
+    """The least ``x`` in ``[low, high]`` for which ``holds`` (monotone, true at ``high``);
+    ``low`` itself when it holds there."""
+    if holds(low):
+        return low
+    for _ in range(steps):
         mid = 0.5 * (low + high)
         low, high = (mid, high) if not holds(mid) else (low, mid)
     return high
@@ -119,15 +124,9 @@ def whole_periods(motion: SpanMotion, best: Slowdown) -> tuple[Slowdown, Checked
 
 
 def _scale_losing(slowdown: Slowdown, lost: float) -> float | None:
-    """The least factor ≥ 1 on ``slowdown``'s speed loss that loses ``lost`` [s] (bisection:
-    the time lost grows with it); None if none keeps the rate positive."""
-    if slowdown.lost >= lost:
-        return 1.0
+    """The least factor ≥ 1 on ``slowdown``'s speed loss that loses ``lost`` [s] (the time
+    lost grows with it); None if none keeps the rate positive."""
     top = 0.999 / slowdown.alpha if slowdown.alpha > 0.0 else 1.0
     if slowdown.scaled(top).lost < lost:
         return None
-    low, high = 1.0, top
-    for _ in range(40):
-        mid = 0.5 * (low + high)
-        low, high = (mid, high) if slowdown.scaled(mid).lost < lost else (low, mid)
-    return high
+    return _least(lambda x: slowdown.scaled(x).lost >= lost, 1.0, top, 40)

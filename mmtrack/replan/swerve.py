@@ -7,9 +7,10 @@ import numpy as np
 
 from mmtrack.model.collision import Obstacle
 from mmtrack.model.trajectory import Reference
+from mmtrack.plan.path import chord_length
 from mmtrack.replan.conflict import Conflict, SweptSpheres, clearance_deficit
 from mmtrack.replan.context import ReplanContext, motion_end
-from mmtrack.replan.detour import Offset, arc_length, deform, ramp_length
+from mmtrack.replan.detour import Offset, deform, ramp_length
 from mmtrack.replan.pace import within_limits
 from mmtrack.replan.ramps import place_ramps
 from mmtrack.replan.splice import PAD, Blocked, Detour, Span, finish, hold_tool, span_motion
@@ -67,7 +68,7 @@ def _build(
         )
     if v[c0 : c1 + 1].min() < cfg.min_speed:
         raise Blocked("the base is (nearly) still where it meets the obstacle")
-    sigma = arc_length(ref.base[start:end, :2])
+    sigma = chord_length(ref.base[start:end, :2])  # the base's arc length [m]
     old_t = ref.t[start:end] - ref.t[start]
     size = float(need.max()) + extra
     offset = Offset(side, size, *_ramps(ctx, ref, start, sigma, c0, need, size))

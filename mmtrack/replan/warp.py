@@ -24,6 +24,8 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline, CubicSpline
 from scipy.ndimage import minimum_filter1d, uniform_filter1d
 
+from mmtrack.plan.timing import inverse_table
+
 GRID = 2000.0  # Hz, the old-time grid t(w) is integrated on
 ORDERS = {
     "joint_velocity": 1,
@@ -143,8 +145,7 @@ class WarpedLaw:
 
     @functools.cached_property
     def _table(self) -> tuple[np.ndarray, np.ndarray]:
-        t = np.linspace(0.0, self.duration, max(int(np.ceil(self.duration * 1e3)) + 1, 2))
-        return self.at(t)[0], t
+        return inverse_table(self)
 
     def time_at(self, s: np.ndarray | float) -> np.ndarray:
         return np.asarray(np.interp(s, *self._table))

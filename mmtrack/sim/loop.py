@@ -194,7 +194,6 @@ class _Tracked:
     """What the loop tracks: a reference, its tail and the goal on it (a replan swaps them)."""
 
     def __init__(self, goal_config: GoalConfig, robot: RobotModel, reference: Reference) -> None:
-        self.reference = reference
         self.goal = GoalMonitor(goal_config, robot, reference)
         self.extended = reference.held(self.goal.tail_samples)  # what the tail, if any, tracks
         self.K, self.K_max = len(reference.t), len(self.extended.t)
