@@ -1,7 +1,8 @@
 """Getting around what is in the way: the replanning stage (mmtrack.replan) on every shipped
 plan and on generated ones, with the shipped obstacle scenarios and randomized ones.
 
-Usage: python benchmarks/bench_replan.py [--seeds N] [--jobs J] [--json]
+Usage: python benchmarks/bench_replan.py [--seeds N] [--first-seed S] [--jobs J] [--json]
+       [--plan FILE …] [--fixed NAME|FILE …]   (other plans / scenarios than the default set)
 
 Part 1, one run each: every plan (shipped, and generated with other lengths, curvatures and
 stations: benchmarks/results/plans/) × obstacle_path, obstacle_posts, obstacle_crossing,
@@ -172,17 +173,22 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=20, help="seeds per plan, part 2")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--skip-fixed", action="store_true")
+    parser.add_argument("--plan", action="append", type=Path, help="instead of the default plans")
+    parser.add_argument("--fixed", action="append", help="instead of the fixed scenarios")
     args = parser.parse_args()
-    paths = plans()
-    out: dict[str, Any] = {"seeds": args.seeds}
+    paths = {f.stem: f for f in args.plan} if args.plan else plans()
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    out: dict[str, Any] = {"seeds": [seeds.start, seeds.stop]}
     if not args.skip_fixed:
-        fixed = run_all([(p, str(f), s, 0) for p, f in paths.items() for s in FIXED], args.jobs)
+        named = args.fixed or FIXED
+        fixed = run_all([(p, str(f), s, 0) for p, f in paths.items() for s in named], args.jobs)
         print_fixed(fixed)
         out["fixed"] = fixed
     print()
     for scenario in RANDOM:
-        cases = [(p, str(f), scenario, k) for p, f in paths.items() for k in range(args.seeds)]
+        cases = [(p, str(f), scenario, k) for p, f in paths.items() for k in seeds]
         rows = run_all(cases, args.jobs)
         out[scenario] = {"all": summary(rows)}
         print_summary(f"{scenario}, every plan", out[scenario]["all"])
