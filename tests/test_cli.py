@@ -1,6 +1,5 @@
 """CLI through typer's runner: outputs, JSON, exit codes, no tracebacks, no clobbering."""
 
-import json
 import os
 import re
 import shlex
@@ -15,6 +14,7 @@ from typer.testing import CliRunner
 
 from mmtrack.cli.app import app
 from mmtrack.io.hdf5 import read_reference
+from tests.strict import strict_json
 
 from .conftest import TRAJECTORIES
 
@@ -30,7 +30,7 @@ def test_plan_writes_reference_and_json(tmp_path):
     out = tmp_path / "ref.h5"
     result = run("plan", PLAN, "-o", str(out), "--json", "-q")
     assert result.exit_code == 0, result.output
-    summary = json.loads(result.stdout)
+    summary = strict_json(result.stdout)
     assert summary["output"] == str(out)
     assert max(summary["peak_usage_check_pct"].values()) <= 100.0 + 1e-6
     assert summary["margin_overhead_pct"] <= 15.0  # dense check, feedback margin, jerk
@@ -49,12 +49,12 @@ def test_plan_from_stdin_csv():
     text = (TRAJECTORIES / "straight_pass.csv").read_text()
     result = run("plan", "-", "--json", "-q", input=text)
     assert result.exit_code == 0, result.output
-    assert json.loads(result.stdout)["rows"] > 100
+    assert strict_json(result.stdout)["rows"] > 100
 
 
 def test_set_override_and_unknown_key():
     result = run("plan", PLAN, "--json", "-q", "--set", "retime.dt=0.01")
-    assert result.exit_code == 0 and json.loads(result.stdout)["dt_s"] == 0.01
+    assert result.exit_code == 0 and strict_json(result.stdout)["dt_s"] == 0.01
     result = run("plan", PLAN, "--set", "retime.gridpts=10")
     assert result.exit_code == 3
     assert "unknown config key 'retime.gridpts'" in result.stderr
@@ -126,11 +126,11 @@ def test_generate_to_file_round_trips(tmp_path):
         run("generate", "--shape", "curved", "-o", str(out), "--set", "base_speed=0.5").exit_code
         == 0
     )
-    data = json.loads(out.read_text())
+    data = strict_json(out.read_text())
     assert "columns" in data and data["part"]["mass"] == 0.5
     result = run("plan", str(out), "--json", "-q")
     assert result.exit_code == 0
-    assert json.loads(result.stdout)["grasp_window_s"] is not None
+    assert strict_json(result.stdout)["grasp_window_s"] is not None
 
 
 def test_generate_refuses_unreachable_part():

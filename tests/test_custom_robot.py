@@ -1,6 +1,5 @@
 """A user's own robot YAML + URDF (here a 7-DoF arm) works end to end."""
 
-import json
 import re
 
 import numpy as np
@@ -11,6 +10,7 @@ from mmtrack.model.robot import load_robot
 from mmtrack.plan.files import parse_plan_text
 from mmtrack.plan.retime import retime
 from mmtrack.plan.validate import build_plan
+from tests.strict import strict_json
 
 from .conftest import ROOT
 
@@ -70,7 +70,7 @@ def test_seven_dof_robot_plans_and_retimes(tmp_path):
     gen.write_text(result.stdout)
     result = CliRunner().invoke(app, ["plan", str(gen), "--robot", str(path), "--json", "-q"])
     assert result.exit_code == 0, result.output
-    assert json.loads(result.stdout)["robot"] == "smb_arm7"
+    assert strict_json(result.stdout)["robot"] == "smb_arm7"
 
 
 def test_limit_arrays_must_match_arm(tmp_path):

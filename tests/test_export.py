@@ -20,6 +20,7 @@ from mmtrack.model.trajectory import PHASES
 from mmtrack.report.compare import FIGURES, cell_text, compare_rows, render_table
 from mmtrack.report.statistics import run_statistics
 from mmtrack.report.tables import command_table, resample
+from tests.strict import strict_json
 
 from .conftest import TRAJECTORIES
 
@@ -39,7 +40,7 @@ def run_file(tmp_path_factory):
 def test_summary_json_is_stable_and_consistent(run_file):
     result = runner.invoke(app, ["export", str(run_file), "--what", "summary"])
     assert result.exit_code == 0
-    report = json.loads(result.stdout)
+    report = strict_json(result.stdout)
     assert report["schema"] == "mmtrack-run-statistics/1"
     for section in ("errors", "grasp", "phases", "limits", "violations", "scenario", "solver"):
         assert section in report
@@ -52,7 +53,7 @@ def test_summary_json_is_stable_and_consistent(run_file):
     assert 0 < torque["peak_pct"] <= 100 and torque["busy_s"] >= 0
     # the statistics stored by simulate are the ones export computes from the datasets
     with h5py.File(run_file) as f:
-        stored = json.loads(f["summary"].attrs["json"])
+        stored = strict_json(f["summary"].attrs["json"])
     assert {k: v for k, v in stored.items() if k not in ("wall_s", "real_time_factor")} == {
         k: v for k, v in report.items() if k not in ("wall_s", "real_time_factor")
     }
@@ -148,9 +149,9 @@ def test_hdf5_export_and_all_json(run_file, tmp_path):
         assert f.attrs["kind"] == "export"
         assert f["commands/tau_elbow_joint"].attrs["units"] == "N m"
         assert f["errors/ee_position"].attrs["units"] == "m"
-        assert json.loads(f["summary"].attrs["json"])["schema"] == "mmtrack-run-statistics/1"
+        assert strict_json(f["summary"].attrs["json"])["schema"] == "mmtrack-run-statistics/1"
     result = runner.invoke(app, ["export", str(run_file), "--what", "all", "--format", "json"])
-    doc = json.loads(result.stdout)
+    doc = strict_json(result.stdout)
     assert set(doc) == {"commands", "errors", "summary"}
 
 
@@ -167,7 +168,7 @@ def test_compare_runs(run_file, tmp_path):
     rows = list(csv.DictReader(io.StringIO(result.stdout)))
     assert [r["run"] for r in rows] == [str(run_file), str(second)]  # as given, not basenames
     result = runner.invoke(app, ["compare", str(run_file), str(second), "--json"])
-    assert len(json.loads(result.stdout)["runs"]) == 2
+    assert len(strict_json(result.stdout)["runs"]) == 2
 
 
 def test_compare_table_fits_80_columns_and_names_each_run(run_file, tmp_path):
@@ -235,7 +236,7 @@ def test_pipeline_plan_simulate_export():
         app, ["export", "-", "--what", "summary", "--format", "json"], input=simulated.stdout_bytes
     )
     assert exported.exit_code == 0
-    assert json.loads(exported.stdout)["errors"]["ee_pos_max_mm"] < 5.0
+    assert strict_json(exported.stdout)["errors"]["ee_pos_max_mm"] < 5.0
 
 
 def test_export_rejects_files_that_are_not_runs(tmp_path):
@@ -304,7 +305,7 @@ def test_shell_pipeline_keeps_stdout_clean(tmp_path):
         ["bash", "-o", "pipefail", "-c", command], capture_output=True, timeout=300, check=False
     )
     assert done.returncode == 0, done.stderr.decode()
-    report = json.loads(done.stdout)  # exactly one JSON document, nothing else
+    report = strict_json(done.stdout)  # exactly one JSON document, nothing else
     assert report["schema"] == "mmtrack-run-statistics/1" and report["solver"]["failures"] == 0
 
 
@@ -316,7 +317,7 @@ def test_json_everywhere_is_one_object(tmp_path, run_file):
     ):
         result = runner.invoke(app, args)
         assert result.exit_code == 0, result.output
-        assert isinstance(json.loads(result.stdout), dict)
+        assert isinstance(strict_json(result.stdout), dict)
 
 
 def test_reads_schema_1_run_files(run_file, tmp_path):
@@ -325,20 +326,20 @@ def test_reads_schema_1_run_files(run_file, tmp_path):
     old = tmp_path / "old.h5"
     old.write_bytes(run_file.read_bytes())
     with h5py.File(old, "r+") as f:
-        new = json.loads(f["summary"].attrs["json"])
+        new = strict_json(f["summary"].attrs["json"])
         f.attrs["schema"] = "mmtrack/1"
         legacy = {"controller": f.attrs["controller"], "wall_s": float(f.attrs["wall_s"])}
-        legacy |= {"events": json.loads(f.attrs["events"]), "collisions": []}
+        legacy |= {"events": strict_json(f.attrs["events"]), "collisions": []}
         for key in ("controller", "wall_s", "events", "collisions"):
             del f.attrs[key]
         f["summary"].attrs["json"] = json.dumps(legacy)
     result = runner.invoke(app, ["export", str(old), "--what", "summary"])
     assert result.exit_code == 0, result.output
-    assert json.loads(result.stdout) == new
+    assert strict_json(result.stdout) == new
 
 
 def test_statistics_have_one_grasp_and_the_joint_positions(run_file):
-    report = json.loads(runner.invoke(app, ["export", str(run_file)]).stdout)
+    report = strict_json(runner.invoke(app, ["export", str(run_file)]).stdout)
     assert report["phases"]["grasp"] == report["grasp"]  # one definition of the grasp window
     positions = {k: v for k, v in report["limits"].items() if k.startswith("joint_position:")}
     assert len(positions) == 6
@@ -350,13 +351,13 @@ def test_every_dataset_has_one_unit_per_column(run_file):
 
         def check(name, obj):
             if isinstance(obj, h5py.Dataset):
-                names = json.loads(obj.attrs["names"])
-                units = json.loads(obj.attrs["column_units"])
+                names = strict_json(obj.attrs["names"])
+                units = strict_json(obj.attrs["column_units"])
                 assert len(units) == len(names), name
 
         f.visititems(check)
-        assert json.loads(f["reference/ee"].attrs["column_units"]) == ["m"] * 3 + ["1"] * 4
-        state = json.loads(f["run/state"].attrs["column_units"])
+        assert strict_json(f["reference/ee"].attrs["column_units"]) == ["m"] * 3 + ["1"] * 4
+        state = strict_json(f["run/state"].attrs["column_units"])
         assert state[:5] == ["m", "m", "rad", "m/s", "rad/s"] and state[-1] == "rad/s"
         assert f["run/torque_cmd"].attrs["units"] == "N m"
 

@@ -1,7 +1,5 @@
 """The run's end (the tail past the reference, the goal outcome) and the signed errors."""
 
-import json
-
 import numpy as np
 import pinocchio as pin
 from typer.testing import CliRunner
@@ -14,6 +12,7 @@ from mmtrack.report.statistics import summarize
 from mmtrack.sim.goal import GoalConfig
 from mmtrack.sim.loop import InitialOffset, simulate
 from mmtrack.sim.plant import Plant
+from tests.strict import strict_json
 
 from .conftest import ROOT, TRAJECTORIES
 
@@ -120,7 +119,7 @@ def test_obstacle_run_summary_reports_outcome_and_tail(tmp_path):
     assert goal["final_ee_pos_mm"] > 100 and "tail" in summary["phases"]
     errors = runner.invoke(app, ["export", str(out), "--what", "errors", "--format", "json"])
     names = {"base_error_track_along", "ee_error_tool_x", "ee_pose_x", "ee_reference_pose_x"}
-    assert names <= set(json.loads(errors.stdout)["errors"]["columns"])
+    assert names <= set(strict_json(errors.stdout)["errors"]["columns"])
 
 
 def test_the_readme_gate_passes_nominal_and_fails_a_collision(tmp_path):
@@ -160,7 +159,7 @@ def simulate_cli(out, *args):
 
 
 def summary_of(run_file):
-    return json.loads(runner.invoke(app, ["export", str(run_file), "--what", "summary"]).stdout)
+    return strict_json(runner.invoke(app, ["export", str(run_file), "--what", "summary"]).stdout)
 
 
 def test_max_steps_cuts_a_run_exactly_like_the_start_of_the_whole_one(robot, straight_reference):

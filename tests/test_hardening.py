@@ -2,7 +2,6 @@
 never read as markup, options are checked before the work, damaged files are exit 5."""
 
 import hashlib
-import json
 import subprocess
 import sys
 from pathlib import Path
@@ -14,6 +13,7 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from mmtrack.cli.app import app
+from tests.strict import strict_json
 
 from .conftest import TRAJECTORIES
 
@@ -196,7 +196,7 @@ def test_a_utf8_byte_order_mark_is_accepted_in_every_plan_format(tmp_path):
         path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
         result = runner.invoke(app, ["plan", str(path), "--json", "-q"])
         assert result.exit_code == 0, (fmt, result.output)
-        assert json.loads(result.stdout)["duration_s"] == pytest.approx(expected, rel=1e-12)
+        assert strict_json(result.stdout)["duration_s"] == pytest.approx(expected, rel=1e-12)
 
 
 def test_latin1_on_stdin_is_bad_input():

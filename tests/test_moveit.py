@@ -15,6 +15,7 @@ from mmtrack.errors import InputError
 from mmtrack.plan.files import parse_plan_text, read_plan_file
 from mmtrack.plan.moveit import _base_pose
 from mmtrack.plan.validate import build_plan
+from tests.strict import strict_json
 
 from .conftest import TRAJECTORIES
 
@@ -127,10 +128,9 @@ def test_moveit_plan_through_the_cli(robot, tmp_path):
     reference = runner.invoke(
         app, ["plan", str(TRAJECTORIES / "straight_pass.yaml"), "--json", "-q"]
     )
-    import json
 
-    assert json.loads(result.stdout)["duration_s"] == pytest.approx(
-        json.loads(reference.stdout)["duration_s"], rel=1e-6
+    assert strict_json(result.stdout)["duration_s"] == pytest.approx(
+        strict_json(reference.stdout)["duration_s"], rel=1e-6
     )
 
 
@@ -152,3 +152,39 @@ def test_base_pose_from_a_transform(theta, x, y):
     bx, by, btheta = _base_pose(point, "p")
     assert (bx, by) == (x, y)
     assert math.isclose(math.remainder(btheta - theta, 2 * math.pi), 0.0, abs_tol=1e-9)
+
+
+def test_moveit_messages_as_ros2_topic_echo_prints_them(robot, tmp_path, caplog):
+    doc, expected = moveit_document(robot)
+    once = dump(doc) + "---\n"  # ros2 topic echo --once: the message, then a separator
+    plan = build_plan(parse_plan_text(once, "yaml", "echo.yaml"), robot)
+    np.testing.assert_allclose(plan.base, expected.base, atol=1e-9)
+    # a stream of messages: the last is planned, and the user is told which
+    first = yaml.safe_load(dump(doc))
+    first["trajectory"][0]["joint_trajectory"]["points"] = first["trajectory"][0][
+        "joint_trajectory"
+    ]["points"][:5]
+    stream = dump(first) + "---\n" + once
+    with caplog.at_level("WARNING", logger="mmtrack"):
+        plan = build_plan(parse_plan_text(stream, "yaml", "echo.yaml"), robot)
+    np.testing.assert_allclose(plan.base, expected.base, atol=1e-9)
+    assert "2 MoveIt messages in the stream; planning the last (message 2)" in caplog.text
+    path = tmp_path / "echo.yaml"
+    path.write_text(stream)
+    result = runner.invoke(app, ["plan", str(path)])
+    assert result.exit_code == 0, result.output
+    assert "warning: " in result.stderr and "planning the last" in result.stderr
+    # a stream of plans that are not MoveIt messages: refused, as before
+    plain = (TRAJECTORIES / "straight_pass.yaml").read_text()
+    with pytest.raises(InputError, match="2 YAML documents separated by '---'"):
+        parse_plan_text(plain + "---\n" + plain, "yaml", "two.yaml")
+
+
+def test_moveit_gripper_hint_is_balanced(robot):
+    doc, _ = moveit_document(robot)
+    no_gripper = {k: v for k, v in doc.items() if k != "mmtrack"}
+    with pytest.raises(InputError) as caught:
+        parse_plan_text(dump(no_gripper), "yaml", "m.yaml")
+    message = str(caught.value)
+    assert message.count("{") == message.count("}")
+    assert "{gripper: {joint: NAME, closed_above: VALUE}}" in message

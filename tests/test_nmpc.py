@@ -1,7 +1,5 @@
 """The NMPC: optimum at the reference, agreement with the LTV-MPC near it, Hessian variants."""
 
-import json
-
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -14,6 +12,7 @@ from mmtrack.model.collision import Obstacle
 from mmtrack.model.state import reference_trajectory
 from mmtrack.model.symbolic import CasadiArmDynamics
 from mmtrack.sim.plant import Plant
+from tests.strict import strict_json
 
 from .conftest import ROOT
 
@@ -180,7 +179,7 @@ def test_simulate_cli_with_the_nmpc(tmp_path):
     # and this short horizon loses the base (2.3 m; the default LTV-MPC: 0.2 mm).
     result = runner.invoke(app, [*args, "--set", "mpc.horizon=3"])
     assert result.exit_code == 0, result.output
-    summary = json.loads(result.stdout)
+    summary = strict_json(result.stdout)
     assert summary["controller"] == "nmpc_ipopt_gn"
     assert summary["solver"]["failures"] == 0
     assert summary["errors"]["ee_pos_max_mm"] < 5.0

@@ -181,8 +181,7 @@ def test_side_is_kept_for_an_obstacle_near_the_centre_line(pick) -> None:  # typ
         base = base_spheres(robot, replanner.ctx.spheres)
         conflict = find_conflict(post, replanner.swept, base, k, len(reference.t), 0.15)
         assert conflict is not None
-        side, _ = replanner._side(conflict)
-        sides.add(side)
+        sides.update(side for side, _ in replanner._sides(conflict))
     assert sides == {-1}
 
 

@@ -1,7 +1,5 @@
 """The robot travels with the reference: files record it, simulate tracks with it."""
 
-import json
-
 import h5py
 from typer.testing import CliRunner
 
@@ -9,6 +7,7 @@ from mmtrack.cli.app import app
 from mmtrack.io.hdf5 import read_reference
 from mmtrack.model.robot import load_robot, robot_config_path
 from mmtrack.model.robot_file import robot_fingerprint, robot_from_record
+from tests.strict import strict_json
 
 from .conftest import TRAJECTORIES
 
@@ -34,7 +33,7 @@ def test_reference_records_its_robot_and_it_round_trips(tmp_path):
     args = ["plan", PLAN, "--robot", str(robot_file), "-q", "-o", str(ref)]
     assert runner.invoke(app, args).exit_code == 0
     with h5py.File(ref) as f:
-        assert json.loads(f["robot/config"][()])["name"] == "slow_smb"
+        assert strict_json(f["robot/config"][()])["name"] == "slow_smb"
         assert b"<robot" in f["robot/urdf"][()]
     _, meta = read_reference(ref)
     recorded = robot_from_record(meta, str(ref))
@@ -52,10 +51,10 @@ def test_simulate_tracks_with_the_recorded_robot_and_refuses_another(tmp_path):
     fast = ["--set", "mpc.horizon=10"]
     result = runner.invoke(app, ["simulate", str(ref), "-q", "--json", "-o", str(run), *fast])
     assert result.exit_code == 0, result.output
-    stats = json.loads(result.stdout)
+    stats = strict_json(result.stdout)
     assert stats["robot"] == "slow_smb" and stats["limits"]["base_v"]["peak_pct"] > 90
     with h5py.File(run) as f:  # the run carries it on
-        assert json.loads(f["robot/config"][()])["limits"]["base_v"] == 0.5
+        assert strict_json(f["robot/config"][()])["limits"]["base_v"] == 0.5
     result = runner.invoke(app, ["simulate", str(ref), "-q", "--robot", "smb_ur5", *fast])
     assert result.exit_code == 2
     assert "retimed for robot 'slow_smb'" in result.stderr.replace("\n", " ")

@@ -14,6 +14,7 @@ from mmtrack.sim.loop import simulate
 from mmtrack.sim.plant import PlantConfig
 from mmtrack.sim.runtime import scenario_plant
 from mmtrack.sim.scenario import Scenario, load_scenarios
+from tests.strict import strict_json
 
 from .conftest import TRAJECTORIES
 
@@ -143,9 +144,8 @@ def test_cli_scenarios_and_seed(tmp_path):
         ],
     )
     assert result.exit_code == 0, result.output
-    import json
 
-    summary = json.loads(result.stdout)
+    summary = strict_json(result.stdout)
     assert summary["scenario"]["name"] == "slip+part_offset" and summary["scenario"]["seed"] == 5
     bad = CliRunner().invoke(
         app, ["simulate", str(TRAJECTORIES / "straight_pass.yaml"), "--scenario", "meteor"]

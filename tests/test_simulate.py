@@ -1,7 +1,6 @@
 """Closed-loop tracking on the shipped plans: the targets of the simulate issue, and the CLI."""
 
 import dataclasses
-import json
 
 import numpy as np
 import pytest
@@ -17,6 +16,7 @@ from mmtrack.model.trajectory import Reference
 from mmtrack.report.statistics import summarize
 from mmtrack.sim.loop import InitialOffset, simulate
 from mmtrack.sim.plant import Plant
+from tests.strict import strict_json
 
 from .conftest import TRAJECTORIES
 
@@ -110,7 +110,7 @@ def test_simulate_cli_run_file(tmp_path):
         app, ["simulate", plan, "-o", str(out), "--json", "-q", "--set", "mpc.horizon=30"]
     )
     assert result.exit_code == 0, result.output
-    summary = json.loads(result.stdout)
+    summary = strict_json(result.stdout)
     assert summary["output"] == str(out)
     ref, data, meta = read_run(out)
     assert meta["kind"] == "run" and meta["config"]["mpc"]["horizon"] == 30
@@ -127,7 +127,7 @@ def test_plan_then_simulate_through_stdin(tmp_path):
     assert planned.exit_code == 0
     result = runner.invoke(app, ["simulate", "-", "--json", "-q"], input=planned.stdout_bytes)
     assert result.exit_code == 0, result.output
-    assert json.loads(result.stdout)["steps"] > 100
+    assert strict_json(result.stdout)["steps"] > 100
 
 
 @pytest.mark.parametrize(

@@ -1,7 +1,6 @@
 """``mmtrack sweep``: cases, the Wilson interval, the process pool and a real Dask
 ``LocalCluster`` giving the same rows, resume, failing cases, Ctrl-C, the report."""
 
-import json
 import math
 import subprocess
 import sys
@@ -15,12 +14,14 @@ from typer.testing import CliRunner
 
 from mmtrack.cli.app import app
 from mmtrack.errors import ConfigError
+from mmtrack.io.text import to_json
 from mmtrack.jobs import sweep as sweep_job
 from mmtrack.jobs.sweep import grid_config, run_sweep, sweep_report
 from mmtrack.sweep.cases import expand
-from mmtrack.sweep.report import wilson
+from mmtrack.sweep.report import group_report, wilson
 from mmtrack.sweep.results import read_results
 from mmtrack.sweep.worker import run_case
+from tests.strict import strict_json
 
 from .conftest import TRAJECTORIES
 
@@ -152,10 +153,10 @@ def test_sweep_cli(tmp_path):
     args = ["sweep", PLAN, "--seeds", "0:1", "-o", str(out), "--json", "-q", "--jobs", "1"]
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
-    assert json.loads(result.stdout)["ran"] == 1
+    assert strict_json(result.stdout)["ran"] == 1
     report = runner.invoke(app, ["sweep-report", str(out), "--json"])
     assert report.exit_code == 0, report.output
-    assert json.loads(report.stdout)["groups"][0]["successes"] == 1
+    assert strict_json(report.stdout)["groups"][0]["successes"] == 1
     assert "Wilson" in report.stderr
     png = tmp_path / "sweep.png"
     drawn = runner.invoke(app, ["sweep-report", str(out), "--plot", str(png)])
@@ -248,3 +249,16 @@ def test_a_case_is_the_run_simulate_gives(tmp_path):
     assert row["status"] == "ok"
     assert row["ee_rms_mm"] == stats.errors.ee_pos_rms_mm
     assert row["grasp_error_mm"] == stats.scenario.grasp_error_max_mm
+
+
+def test_report_of_a_group_that_all_errored_is_strict_json(tmp_path):
+    out = tmp_path / "r.parquet"
+    run_sweep(grid_config([PLAN], ["nominal"], [], "0:1", [], None), tmp_path, out)
+    rows = [{**r, "status": "error", "success": False} for r in read_results(out)]
+    (group,) = group_report(rows)
+    assert math.isnan(group["collision_rate"])  # no case ran: the rate is undefined
+    doc = strict_json(to_json({"groups": [group]}))
+    assert doc["groups"][0]["collision_rate"] is None
+    assert doc["groups"][0]["violation_rate"] is None
+    with pytest.raises(ValueError, match="not JSON"):
+        strict_json('{"x": NaN}')

@@ -26,6 +26,7 @@ from typer.testing import CliRunner
 from mmtrack.cli.app import app
 from mmtrack.io import file_schema
 from mmtrack.sim.metrics import SIGNED_ERRORS
+from tests.strict import strict_json
 
 from .conftest import TRAJECTORIES
 
@@ -119,7 +120,7 @@ ATTRIBUTES = {
 
 
 def _limits(f: h5py.File, how: str) -> str:
-    limits = json.loads(f.attrs["limits"])
+    limits = strict_json(f.attrs["limits"])
     if how == "zero":
         limits["base_v"] = 0.0
     elif how == "negative":

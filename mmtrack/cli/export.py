@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import shutil
 import sys
 from pathlib import Path
@@ -26,6 +25,7 @@ from mmtrack.cli.common import (
 from mmtrack.cli.console import printable, stderr
 from mmtrack.cli.help import CompareFormat, ExportFormat, ExportWhat, FigureFormat
 from mmtrack.errors import UsageError
+from mmtrack.io.text import to_json
 
 
 def export(
@@ -115,7 +115,7 @@ def compare(
     def job() -> None:
         from mmtrack.jobs.export import compare as compare_runs
         from mmtrack.report.compare import render_table
-        from mmtrack.report.writers import rows_csv, to_json
+        from mmtrack.report.writers import rows_csv
 
         rows = compare_runs(runs)
         chosen = "json" if json_output else fmt or ("table" if sys.stdout.isatty() else "csv")
@@ -155,6 +155,6 @@ def report(
         for path in files if not quiet else ():
             stderr.print(f"wrote {path}")
         if json_output:
-            typer.echo(json.dumps({"files": [str(p) for p in files]}))
+            typer.echo(to_json({"files": [str(p) for p in files]}), nl=False)
 
     guarded(job)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
@@ -30,6 +29,7 @@ from mmtrack.cli.console import print_plan_summary, stderr
 from mmtrack.cli.help import PlanFormat, Shape
 from mmtrack.cli.progress import progress
 from mmtrack.config import apply_overrides, from_dict
+from mmtrack.io.text import to_json
 
 
 def plan(
@@ -63,7 +63,7 @@ def plan(
         check_output(output, json_output, force)
         cfg = load_plan_config(config, with_topic(set_, topic), robot)
         source, data = read_binary_input(plan_file)
-        with progress("off" if quiet else "auto", verbose and not quiet):
+        with progress("off" if quiet else "auto", verbose and not quiet, quiet=quiet):
             result = run_plan(source, cfg, data)
         summary = result.summary()
         if output is not None:
@@ -74,7 +74,7 @@ def plan(
         if not quiet:
             print_plan_summary(summary)
         if json_output:
-            typer.echo(json.dumps(summary))
+            typer.echo(to_json(summary), nl=False)
 
     guarded(job)
 
@@ -114,15 +114,12 @@ def generate(
         if output != "-" and not quiet:
             stderr.print(f"wrote {output}")
         if json_output:
-            typer.echo(
-                json.dumps(
-                    {
-                        "output": output,
-                        "rows": plan.n_rows,
-                        "format": chosen,
-                        "grasp_window_rows": plan.grasp_window,
-                    }
-                )
-            )
+            summary = {
+                "output": output,
+                "rows": plan.n_rows,
+                "format": chosen,
+                "grasp_window_rows": plan.grasp_window,
+            }
+            typer.echo(to_json(summary), nl=False)
 
     guarded(job)

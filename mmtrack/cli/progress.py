@@ -22,18 +22,28 @@ from mmtrack.errors import UsageError
 
 PLAIN_EVERY = 0.1  # plain progress: a line per tenth of the run (and at its first step)
 Update = Callable[[int, int], None]
+Message = Callable[[str], None]
 
 
 class _Stages(logging.Handler):
-    """Sends the library's stages to ``on_stage`` and (verbose) details to ``on_detail``."""
+    """Sends the library's stages to ``on_stage``, (verbose) details to ``on_detail`` and
+    warnings to ``on_warning`` (a line in every mode: something the user should know)."""
 
-    def __init__(self, on_stage: Callable[[str], None], on_detail: Callable[[str], None]):
+    def __init__(
+        self,
+        on_stage: Callable[[str], None],
+        on_detail: Callable[[str], None],
+        on_warning: Callable[[str], None],
+    ):
         super().__init__(logging.DEBUG)
-        self.on_stage, self.on_detail = on_stage, on_detail
+        self.on_stage, self.on_detail, self.on_warning = on_stage, on_detail, on_warning
 
     def emit(self, record: logging.LogRecord) -> None:
         message = record.getMessage()
-        (self.on_stage if record.levelno >= logging.INFO else self.on_detail)(message)
+        if record.levelno >= logging.WARNING:
+            self.on_warning(f"warning: {message}")
+        else:
+            (self.on_stage if record.levelno >= logging.INFO else self.on_detail)(message)
 
 
 @contextlib.contextmanager
@@ -51,13 +61,18 @@ def _listening(handler: _Stages, verbose: bool) -> Iterator[None]:
 
 @contextlib.contextmanager
 def progress(
-    mode: str, verbose: bool = False, label: str = "simulating", stages: bool = True
+    mode: str,
+    verbose: bool = False,
+    label: str = "simulating",
+    stages: bool = True,
+    quiet: bool = False,
 ) -> Iterator[Update | None]:
     """Progress on stderr: ``auto`` a bar labelled with the current stage on a terminal
     (nothing elsewhere), ``plain`` a line per stage and, while ``label`` runs, at its first
     step and every tenth (``simulating DONE/TOTAL (about T left)``), ``off`` nothing.
     ``verbose`` prints every stage and detail as a line, whatever the mode. Without
-    ``stages`` (a sweep: its workers' stages are per case) only ``verbose`` shows them."""
+    ``stages`` (a sweep: its workers' stages are per case) only ``verbose`` shows them.
+    Warnings are a line on stderr in every mode, unless ``quiet``."""
     if mode not in PROGRESS_MODES:
         raise UsageError(f"--progress must be one of {', '.join(PROGRESS_MODES)}, got {mode!r}")
     start = time.monotonic()
@@ -68,25 +83,32 @@ def progress(
     def line(message: str) -> None:
         print(stamped(message), file=sys.stderr, flush=True)
 
-    quiet_line: Callable[[str], None] = line if verbose else lambda message: None
+    def nothing(message: str) -> None:
+        pass
+
+    def warning(message: str) -> None:
+        print(message, file=sys.stderr, flush=True)
+
+    quiet_line = line if verbose else nothing
     if mode == "auto" and stderr.is_terminal:
         with _bar(stamped if verbose else None, "starting" if stages else label) as bar:
-            update, on_stage, on_detail = bar
-            with _listening(_Stages(on_stage if stages else on_detail, on_detail), verbose):
+            update, on_stage, on_detail, on_warning = bar
+            stage = on_stage if stages else on_detail
+            with _listening(_Stages(stage, on_detail, nothing if quiet else on_warning), verbose):
                 yield update
         return
     plain = mode == "plain"
     on_stage = line if (plain and stages) or verbose else quiet_line
-    with _listening(_Stages(on_stage, quiet_line), verbose):
+    with _listening(_Stages(on_stage, quiet_line, nothing if quiet else warning), verbose):
         yield _plain_progress(start, label) if plain else None
 
 
 @contextlib.contextmanager
 def _bar(
     stamped: Callable[[str], str] | None, first: str
-) -> Iterator[tuple[Update, Callable[[str], None], Callable[[str], None]]]:
+) -> Iterator[tuple[Update, Message, Message, Message]]:
     """A bar labelled ``first``, then with each stage; ``stamped`` (verbose) also prints
-    every message."""
+    every message; warnings are printed above it."""
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -111,7 +133,10 @@ def _bar(
             bar.update(task, description=message, completed=0, total=None)
             on_detail(message)
 
-        yield update, on_stage, on_detail
+        def on_warning(message: str) -> None:
+            bar.console.print(message, markup=False, highlight=False)
+
+        yield update, on_stage, on_detail, on_warning
 
 
 def _plain_progress(start: float, label: str) -> Update:

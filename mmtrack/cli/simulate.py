@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from pathlib import Path
@@ -30,7 +29,7 @@ from mmtrack.cli.help import ProgressMode, shipped_or_file
 from mmtrack.cli.progress import progress as progress_bar
 from mmtrack.configs import shipped
 from mmtrack.errors import UsageError
-from mmtrack.io.text import read_stream
+from mmtrack.io.text import read_stream, to_json
 
 if TYPE_CHECKING:
     from mmtrack.jobs.simulate import SimulateJob
@@ -116,7 +115,7 @@ def simulate(
         data = read_stream(sys.stdin.buffer, "input") if input_file == "-" else None
         source = "<stdin>" if input_file == "-" else input_file
         shown = "off" if quiet and progress == "auto" else progress
-        with progress_bar(shown, verbose and not quiet) as update:
+        with progress_bar(shown, verbose and not quiet, quiet=quiet) as update:
             result = run_simulate(
                 source,
                 cfg,
@@ -136,7 +135,7 @@ def simulate(
         if not quiet:
             print_run_summary(statistics)
         if json_output:
-            typer.echo(json.dumps(summary))
+            typer.echo(to_json(summary), nl=False)
 
     guarded(job)
 

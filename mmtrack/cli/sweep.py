@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -21,6 +20,7 @@ from mmtrack.cli.console import printable, stderr
 from mmtrack.cli.progress import progress as progress_bar
 from mmtrack.cli.simulate import ProgressOption
 from mmtrack.errors import UsageError
+from mmtrack.io.text import to_json
 
 SourcesArgument = Annotated[
     list[str], typer.Argument(help="A sweep definition (YAML with plans:), or plan files")
@@ -89,7 +89,9 @@ def sweep(
         if fresh and output.exists():
             _drop(output)
         shown = "off" if quiet and progress == "auto" else progress
-        with progress_bar(shown, verbose and not quiet, label="cases", stages=False) as update:
+        with progress_bar(
+            shown, verbose and not quiet, label="cases", stages=False, quiet=quiet
+        ) as update:
             outcome = run_sweep(config, base, output, jobs, scheduler, update)
         summary = {
             "output": str(outcome.output),
@@ -105,7 +107,7 @@ def sweep(
                 f"{outcome.workers} workers, {outcome.wall_s:.1f} s"
             )
         if json_output:
-            typer.echo(json.dumps(summary))
+            typer.echo(to_json(summary), nl=False)
 
     guarded(job)
 
@@ -146,11 +148,11 @@ def sweep_report(
             from mmtrack.report.plots import write_sweep_figure
 
             write_sweep_figure(groups, read_results(results), plot, force)
-        text = json.dumps({"schema": "mmtrack-sweep-report/1", "groups": groups}, indent=1)
+        text = to_json({"schema": "mmtrack-sweep-report/1", "groups": groups}, indent=1)
         if output is not None:
-            write_text(output, text + "\n", force)
+            write_text(output, text, force)
         if json_output:
-            typer.echo(text)
+            typer.echo(text, nl=False)
 
     guarded(job)
 

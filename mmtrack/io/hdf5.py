@@ -44,6 +44,7 @@ from mmtrack import __version__
 from mmtrack.errors import IOFailure
 from mmtrack.io import file_schema as schema
 from mmtrack.io.hdf5_guard import check_file
+from mmtrack.io.text import to_json
 from mmtrack.model.trajectory import PHASES, Plan, Reference
 
 SCHEMA = "mmtrack/2"
@@ -134,10 +135,9 @@ def _write_root(f: h5py.File, kind: str, meta: dict[str, Any]) -> None:
     f.attrs["seed"] = int(meta.get("seed", 0))
     f.attrs["wall_s"] = float(meta.get("wall_s", 0.0))
     for key in JSON_ATTRIBUTES:
-        f.attrs[key] = json.dumps(
-            meta.get(key, {} if key in ("config", "limits", "scenario") else [])
-        )
-    f.create_group("summary").attrs["json"] = json.dumps(meta.get("summary", {}))
+        value = meta.get(key, {} if key in ("config", "limits", "scenario") else [])
+        f.attrs[key] = to_json(value).rstrip()
+    f.create_group("summary").attrs["json"] = to_json(meta.get("summary", {})).rstrip()
     if all(f"robot_{key}" in meta for key in ROBOT_RECORD):  # datasets: no 64 KiB limit
         group = f.create_group("robot")
         for key in ROBOT_RECORD:

@@ -13,10 +13,12 @@ loader of mmtrack).
 from __future__ import annotations
 
 import json
+import math
 import re
 from pathlib import Path
 from typing import Any, BinaryIO
 
+import numpy as np
 import yaml
 
 from mmtrack.errors import InputError, IOFailure
@@ -110,8 +112,18 @@ def decode_text(raw: bytes, source: str) -> str:
 
 
 def load_yaml_text(text: str) -> Any:
-    """The data of YAML ``text``; raises :class:`yaml.YAMLError` on bad YAML or a duplicate key."""
-    return yaml.load(text, Loader=_StrictLoader)
+    """The data of YAML ``text`` (one document; a trailing ``---`` is allowed); raises
+    :class:`yaml.YAMLError` on bad YAML, a duplicate key or several documents."""
+    documents = load_yaml_documents(text)
+    if len(documents) > 1:
+        raise yaml.YAMLError(f"{len(documents)} documents separated by '---', expected one")
+    return documents[0] if documents else None
+
+
+def load_yaml_documents(text: str) -> list[Any]:
+    """The non-empty documents of a YAML stream (``ros2 topic echo`` ends each message
+    with ``---``); raises :class:`yaml.YAMLError` on bad YAML or a duplicate key."""
+    return [d for d in yaml.load_all(text, Loader=_StrictLoader) if d is not None]
 
 
 def _unique(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
@@ -137,3 +149,23 @@ def load_json_text(text: str) -> Any:
         if depth > MAX_DEPTH:
             raise ValueError(f"nested deeper than {MAX_DEPTH} levels (offset {match.start()})")
     return json.loads(text, object_pairs_hook=_unique)
+
+
+def to_json(data: Any, indent: int | None = None) -> str:
+    """One JSON document (RFC 8259), newline-terminated: NaN and infinities become null
+    (JSON has no NaN), numpy values plain numbers."""
+    return json.dumps(_clean(data), indent=indent, allow_nan=False) + "\n"
+
+
+def _clean(data: Any) -> Any:
+    if isinstance(data, dict):
+        return {str(k): _clean(v) for k, v in data.items()}
+    if isinstance(data, list | tuple):
+        return [_clean(v) for v in data]
+    if isinstance(data, np.ndarray):
+        return _clean(data.tolist())
+    if isinstance(data, np.generic):
+        return _clean(data.item())
+    if isinstance(data, float) and not math.isfinite(data):
+        return None
+    return data

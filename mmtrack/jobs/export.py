@@ -10,12 +10,13 @@ import yaml
 from mmtrack.choices import EXPORT_FORMATS, EXPORT_WHAT
 from mmtrack.errors import InputError, IOFailure, UsageError
 from mmtrack.io.hdf5 import read_run
+from mmtrack.io.text import to_json
 from mmtrack.model.robot import RobotModel
 from mmtrack.report.compare import compare_rows
 from mmtrack.report.run import RunData
 from mmtrack.report.statistics import run_statistics
 from mmtrack.report.tables import Table, command_table, error_table, resample, ros_trajectory
-from mmtrack.report.writers import table_csv, table_dict, to_json
+from mmtrack.report.writers import table_csv, table_dict
 
 WHAT, FORMATS = EXPORT_WHAT, EXPORT_FORMATS
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import csv
 import io
-import json
+import logging
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -32,9 +32,11 @@ import yaml
 
 from mmtrack.choices import PLAN_FORMATS
 from mmtrack.errors import InputError
-from mmtrack.io.text import decode_text, load_json_text, load_yaml_text, read_bytes
+from mmtrack.io.text import decode_text, load_json_text, load_yaml_documents, read_bytes, to_json
 from mmtrack.model.trajectory import Plan, Pose
 from mmtrack.plan.moveit import is_moveit, moveit_rows
+
+log = logging.getLogger(__name__)
 
 FORMATS = PLAN_FORMATS
 METADATA_KEYS = ("joint_names", "part", "stations", "allow_reverse", "grasp_window", "notes")
@@ -77,12 +79,32 @@ def parse_plan_text(text: str, fmt: str, source: str = "<memory>") -> RawPlan:
             raise InputError(f"{source}: not valid JSON ({exc})") from exc
     elif fmt == "yaml":
         try:
-            data = load_yaml_text(text)
+            documents = load_yaml_documents(text)
         except yaml.YAMLError as exc:
             raise InputError(f"{source}: not valid YAML ({exc})") from exc
+        data = _one_document(documents, source)
     else:
         raise InputError(f"{source}: unknown plan format '{fmt}' (one of {', '.join(FORMATS)})")
     return _parse_mapping(data, source)
+
+
+def _one_document(documents: list[Any], source: str) -> Any:
+    """The plan of a YAML stream: its one document, or the last of several MoveIt messages
+    (``ros2 topic echo`` without ``--once`` writes one per message, each ended by ``---``)."""
+    if len(documents) <= 1:
+        return documents[0] if documents else None
+    if not all(is_moveit(d) for d in documents):
+        raise InputError(
+            f"{source}: {len(documents)} YAML documents separated by '---': a plan is one "
+            "(a stream of several is read only when each is a MoveIt trajectory message)"
+        )
+    log.warning(
+        "%s: %d MoveIt messages in the stream; planning the last (message %d)",
+        source,
+        len(documents),
+        len(documents),
+    )
+    return documents[-1]
 
 
 def read_plan_file(path: str | Path, raw: bytes | None = None) -> RawPlan:
@@ -245,7 +267,7 @@ def format_plan(plan: Plan, fmt: str) -> str:
     data: dict[str, Any] = {"joint_names": list(plan.joint_names), **plan_metadata(plan)}
     data["columns"] = columns
     if fmt == "json":
-        return json.dumps(data, indent=1) + "\n"
+        return to_json(data, indent=1)
     if fmt == "yaml":
         return yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=120)
     raise InputError(f"unknown plan format '{fmt}' (one of {', '.join(FORMATS)})")

@@ -136,7 +136,7 @@ def _gripper(spec: Any, columns: dict[str, list[Any]], source: str) -> list[int]
     if not isinstance(spec, Mapping):
         raise InputError(
             f"{source}: a MoveIt trajectory carries no gripper: add mmtrack: {{gripper: {{joint: "
-            "NAME, closed_above: VALUE}}}} or mmtrack: {gripper: {close_at: T, open_at: T}}"
+            "NAME, closed_above: VALUE}} or mmtrack: {gripper: {close_at: T, open_at: T}}"
         )
     times = columns["t"]
     if "joint" in spec:

@@ -19,6 +19,7 @@ from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import Reference
 
 BISECTION_STEPS = 24  # offset resolved to max_offset / 2^24
+CHUNK = 50  # samples a conflict is followed by at a time
 
 
 class SweptSpheres:
@@ -69,26 +70,46 @@ def find_conflict(
     margin: float,
 ) -> Conflict | None:
     """The first conflict of ``obstacle`` with the ``base`` spheres (mask) in samples
-    ``first … stop − 1``; its extent followed to its end, even past ``stop``."""
+    ``first … stop − 1``, followed to its end even past ``stop``, and widened to where any
+    sphere (the arm's too: it moves with the base) is within the margin."""
     t, radii = swept.reference.t, swept.spheres.radii
     d = sphere_clearance(obstacle, t[first:stop], swept.centres(first, stop)[:, base], radii[base])
     close = np.flatnonzero(d.min(axis=1) < margin)
     if close.size == 0:
         return None
-    start = first + int(close[0])
-    end, K = start, len(t)
-    while True:  # follow the conflict in chunks until the base is clear again
-        chunk = min(K, end + 50)
-        d = sphere_clearance(
-            obstacle, t[end:chunk], swept.centres(end, chunk)[:, base], radii[base]
-        )
-        clear = np.flatnonzero(d.min(axis=1) >= margin)
-        if clear.size or chunk == K:
-            end = end + (int(clear[0]) - 1 if clear.size else chunk - end - 1)
-            break
-        end = chunk
+    hit = first + int(close[0])
+    every = np.ones_like(base)
+    start = _follow(obstacle, swept, every, hit, -1, first, margin)
+    end = _follow(
+        obstacle, swept, every, _follow(obstacle, swept, base, hit, 1, 0, margin), 1, 0, margin
+    )
     d = sphere_clearance(obstacle, t[start : end + 1], swept.centres(start, end + 1), radii)
     return Conflict(obstacle, start, end, float(d.min()))
+
+
+def _follow(
+    obstacle: Obstacle,
+    swept: SweptSpheres,
+    mask: np.ndarray,
+    k: int,
+    step: int,
+    floor: int,
+    margin: float,
+) -> int:
+    """The last sample from ``k`` on in direction ``step`` (±1, not before ``floor``) up to
+    which the ``mask`` spheres stay within ``margin`` of ``obstacle`` (in chunks)."""
+    t, radii = swept.reference.t, swept.spheres.radii
+    end = len(t) - 1 if step > 0 else floor
+    while k != end:
+        a, b = (k + 1, min(end, k + CHUNK) + 1) if step > 0 else (max(end, k - CHUNK), k)
+        centres = swept.centres(a, b)[:, mask]
+        d = sphere_clearance(obstacle, t[a:b], centres, radii[mask]).min(axis=1)
+        order = np.arange(b - a) if step > 0 else np.arange(b - a)[::-1]
+        clear = order[d[order] >= margin]
+        if clear.size:
+            return a + int(clear[0]) - step
+        k = b - 1 if step > 0 else a
+    return k
 
 
 def required_offsets(

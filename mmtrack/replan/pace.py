@@ -22,6 +22,7 @@ COARSE = 10  # the searches check at check_rate / COARSE; the result at the full
 PROFILE_STEP = 0.01  # s, the grid of the rate profile
 WINDOW = 0.1  # s, the rate profile's smoothing boxes (a sliding minimum of three first)
 C_MIN = 0.3  # the smallest safety factor on the caps tried
+BACK_OFF, RETRIES = 0.85, 3  # the factor found, then smaller ones, on the full-rate check
 
 
 def _grid(horizon: float) -> np.ndarray:
@@ -50,16 +51,20 @@ def within_limits(
         return Slowdown(w, rate_profile(w, np.maximum(c * cap, floor), slope, WINDOW))
 
     coarse = motion.cfg.check_rate / COARSE
-    best = profile(1.0)
-    if not motion.feasible(best, coarse):
+    low = 1.0
+    if not motion.feasible(profile(1.0), coarse):
         if not motion.feasible(profile(C_MIN), coarse):
             return None
         low, high = C_MIN, 1.0  # the largest safety factor that passes
         for _ in range(BISECTION_STEPS):
             mid = 0.5 * (low + high)
             low, high = (mid, high) if motion.feasible(profile(mid), coarse) else (low, mid)
-        best = profile(low)
-    return whole_periods(motion, best)
+    # a factor just passing the coarse check may fail between its samples: back off
+    for c in low * BACK_OFF ** np.arange(RETRIES):
+        timed = whole_periods(motion, profile(float(c)))
+        if timed is not None:
+            return timed
+    return None
 
 
 def giving_way(

@@ -74,8 +74,7 @@ class Replanner:
             if any(conflict.obstacle.velocity):
                 detour = give_way(self.ctx, ref, start, conflict, obstacles)
             else:
-                side, need = self._side(conflict)
-                detour = swerve(self.ctx, ref, start, conflict, side, need, obstacles)
+                side, detour = self._swerve(start, conflict, obstacles)
         except (Blocked, Unreachable) as exc:
             self.given_up.add(name)
             reason = "part unreachable" if isinstance(exc, Unreachable) else "blocked"
@@ -142,9 +141,30 @@ class Replanner:
             "old_path_xy": _polyline(ref.base[start : detour.span.stop, :2]),  # for the plots
         }
 
-    def _side(self, conflict: Conflict) -> tuple[int, np.ndarray]:
-        """The side to pass on (kept once chosen, one switch at most) and the offsets [m]
-        needed there at each sample of the conflict."""
+    def _swerve(
+        self, start: int, conflict: Conflict, obstacles: list[Obstacle]
+    ) -> tuple[int, Detour]:
+        """The detour on the side :meth:`_sides` prefers, else on the other while none is
+        kept for this obstacle yet (the side is chosen once: where a detour exists)."""
+        name, failure = conflict.obstacle.name, None
+        for side, need in self._sides(conflict):
+            try:
+                detour = swerve(self.ctx, self.reference, start, conflict, side, need, obstacles)
+            except (Blocked, Unreachable) as exc:
+                failure = failure or exc
+                continue
+            if self.sides.get(name, side) != side:
+                self.switches[name] = 1
+            self.sides[name] = side
+            return side, detour
+        assert failure is not None
+        raise failure
+
+    def _sides(self, conflict: Conflict) -> list[tuple[int, np.ndarray]]:
+        """The sides to try passing on, in order, with the offsets [m] needed there at each
+        sample of the conflict: the side kept once chosen (the other once, if it cannot
+        pass at all), else the one needing the smaller offset (a tie: away from the arm)
+        and then the other."""
         cfg, name = self.ctx.config, conflict.obstacle.name
         span = (conflict.first, conflict.last + 1)
         need = {
@@ -153,17 +173,20 @@ class Replanner:
         }
         size = {s: float(need[s].max()) for s in need}
         side = self.sides.get(name)
-        if side is None:
-            if abs(size[1] - size[-1]) <= cfg.side_hysteresis:  # a tie: away from the arm
+        if side is not None:
+            if math.isinf(size[side]) and self.switches.get(name, 0) == 0:
+                side = -side
+            order = [side]
+        else:
+            if abs(size[1] - size[-1]) <= cfg.side_hysteresis:
                 side = -tool_side(self.reference, conflict.first)
             else:
                 side = 1 if size[1] < size[-1] else -1
-        elif math.isinf(size[side]) and self.switches.get(name, 0) == 0:
-            side, self.switches[name] = -side, 1
-        if math.isinf(size[side]):
+            order = [side, -side]
+        sides = [(s, need[s]) for s in order if not math.isinf(size[s])]
+        if not sides:
             raise Blocked(f"no lateral offset up to {cfg.max_offset:g} m passes {name!r}")
-        self.sides[name] = side
-        return side, need[side]
+        return sides
 
 
 def _polyline(xy: np.ndarray, points: int = 30) -> list[list[float]]:

@@ -60,22 +60,3 @@ def rows_csv(rows: list[dict[str, Any]]) -> str:
     writer.writeheader()
     writer.writerows(rows)
     return out.getvalue()
-
-
-def to_json(data: Any) -> str:
-    """One JSON document; NaN and infinities become null (JSON has no NaN)."""
-    return json.dumps(_clean(data)) + "\n"
-
-
-def _clean(data: Any) -> Any:
-    if isinstance(data, dict):
-        return {str(k): _clean(v) for k, v in data.items()}
-    if isinstance(data, list | tuple):
-        return [_clean(v) for v in data]
-    if isinstance(data, np.ndarray):
-        return _clean(data.tolist())
-    if isinstance(data, np.generic):
-        return _clean(data.item())
-    if isinstance(data, float) and not math.isfinite(data):
-        return None
-    return data
