@@ -17,3 +17,6 @@ FIGURE_FORMATS = ("png", "svg", "pdf")
 """The formats of ``mmtrack report``'s plots (:mod:`mmtrack.report.plots`)."""
 PROGRESS_MODES = ("auto", "plain", "off")
 """``--progress``: a bar on a terminal, plain lines for logs, or nothing."""
+NOTICE = 25
+"""The ``logging`` level of what the user should see once without ``-v`` (between ``INFO``,
+a stage, and ``WARNING``): e.g. a library being compiled for this machine on its first run."""

@@ -61,3 +61,24 @@ def test_anchor_errors(shipped_reference):
         place(Obstacle(anchor=Anchor(frame="grasp")), no_grasp)
     with pytest.raises(ValueError, match="anchor frame"):
         Anchor(frame="station")
+
+
+@pytest.mark.parametrize("arc_length, left", [(0.0, 0.0), (0.4, 0.3), (-1.5, -0.2)])
+def test_anchored_obstacle_is_never_placed_on_the_robot_at_its_start(
+    shipped_reference, arc_length, left
+):
+    from mmtrack.model.collision import footprint_reach
+    from mmtrack.model.robot import load_robot
+    from mmtrack.sim.scenario import START_CLEARANCE
+
+    ref = shipped_reference("straight_pass.yaml")
+    reach = footprint_reach(load_robot())
+    anchor = Anchor(arc_length=arc_length, from_grasp=arc_length < 0, offset=(0.0, left, 0.0))
+    # (1.5 m before the grasp, which starts 2.36 m along: 0.86 m from the start)
+    obstacle = Obstacle(shape="cylinder", radius=0.25, anchor=anchor)
+    placed = place(obstacle, ref, reach)
+    gap = np.hypot(*(np.array(placed.position[:2]) - ref.base[0, :2]))
+    assert gap >= reach + 0.25 + START_CLEARANCE - 1e-9
+    assert gap <= reach + 0.25 + START_CLEARANCE + 0.06  # pushed no further than needed
+    far = Obstacle(shape="cylinder", radius=0.25, anchor=Anchor(arc_length=3.0))
+    assert place(far, ref, reach).position == place(far, ref).position  # clear: untouched

@@ -240,3 +240,46 @@ def test_shell_completion_offers_shipped_names():
     done = subprocess.run([script], env=env, capture_output=True, text=True, timeout=60)
     assert set(done.stdout.split()) == {"ltv_mpc", "ltv_mpc_full", "ltv_mpc_precise"}
     assert "--install-completion" in run("-h").stdout
+
+
+def test_tables_and_lines_off_a_terminal_are_written_at_full_width():
+    import io
+
+    from rich.table import Table
+
+    from mmtrack.cli.console import plain_console
+
+    out = io.StringIO()
+    console = plain_console(file=out)  # a pipe or a log: not a terminal
+    table = Table()
+    for name in ("plan", "scenario", "controller", "setting", "n", "success", "95 % interval"):
+        table.add_column(name)
+    table.add_row("straight_pass.yaml", "nominal", "ltv_mpc", "–", "1000", "99.4 %", "98.9–99.7 %")
+    console.print(table)
+    line = "duration 15.00 s → 10.225 s + 1.00 s settling " * 4
+    console.print(line)
+    text = out.getvalue()
+    assert "98.9–99.7 %" in text and "straight_pass.yaml" in text  # no cell cut
+    assert line.strip() in text  # not wrapped inside a number (nor anywhere)
+
+
+@pytest.mark.parametrize("mode", ["auto", "plain", "off"])
+def test_notices_and_warnings_reach_stderr_in_every_mode_unless_quiet(mode, capsys):
+    import logging
+
+    from mmtrack.choices import NOTICE
+    from mmtrack.cli.progress import progress
+
+    log = logging.getLogger("mmtrack.test")
+    with progress(mode):
+        log.log(NOTICE, "compiling the dynamics library for this machine")
+        log.warning("3 MoveIt messages in the stream")
+        log.info("retiming")  # a stage: a bar label or a plain line, never a notice
+    err = capsys.readouterr().err
+    assert "compiling the dynamics library for this machine" in err
+    assert "warning: 3 MoveIt messages in the stream" in err
+    assert ("retiming" in err) == (mode == "plain")
+    with progress(mode, quiet=True):
+        log.log(NOTICE, "compiling")
+        log.warning("careful")
+    assert capsys.readouterr().err == ""

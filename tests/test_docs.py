@@ -43,3 +43,22 @@ def test_config_schemas_are_generated_from_the_configs():
     for name in SCHEMAS:
         committed = (schema_folder() / f"{name}.schema.json").read_text()
         assert committed == schema_text(name), f"stale: python -m mmtrack.jobs.schemas ({name})"
+
+
+def test_cli_examples_name_files_that_ship():
+    """Every shipped file an example of ``mmtrack CMD -h`` names exists (the outputs it
+    writes and the user's own plan.yaml aside)."""
+    import re
+
+    from mmtrack.cli.help import EXAMPLES
+
+    named = set()
+    for text in EXAMPLES.values():
+        for token in re.findall(r"(?:trajectories|configs|examples)/[\w./*-]+", text):
+            named.add(token)
+    assert named
+    for token in named:
+        if token.startswith("examples/bags/"):  # made by the script that ships beside them
+            assert (ROOT / "examples" / "make_example_bags.py").exists()
+            continue
+        assert list(ROOT.glob(token)), f"a -h example names {token}: no such file ships"

@@ -9,11 +9,9 @@ import json
 
 import pytest
 
-from tests.strict import strict_json
-
 from . import golden
 
-GOLDEN = strict_json(golden.GOLDEN.read_text())
+GOLDEN = json.loads(golden.GOLDEN.read_text())
 QUICK = [c for c in golden.cases() if c[0] == "straight_pass.yaml"] + [
     ("curved_pass.yaml", "nominal", "ltv_mpc"),
     ("pick_and_place.yaml", "obstacle_path", "ltv_mpc"),

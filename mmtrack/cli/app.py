@@ -7,7 +7,6 @@ listed in :mod:`mmtrack.errors` and the README. One module per job: :mod:`.plan`
 
 from __future__ import annotations
 
-import sys
 from typing import Annotated
 
 import typer
@@ -18,6 +17,7 @@ from mmtrack.cli.common import Terminated, handle_sigterm, open_missing_streams
 from mmtrack.cli.console import stderr
 from mmtrack.cli.help import EXAMPLES, Command
 from mmtrack.errors import EXIT_CODES
+from mmtrack.interrupts import leave
 
 app = typer.Typer(
     add_completion=True,
@@ -61,11 +61,15 @@ def main() -> None:
     """Console-script entry point."""
     handle_sigterm()
     open_missing_streams()
+    code: int | str | None = 0
     try:
         app()
+    except SystemExit as exc:
+        code = exc.code
     except KeyboardInterrupt:  # outside a command's own handling (argument parsing, startup)
         stderr.print("interrupted")
-        sys.exit(130)
+        code = 130
     except Terminated:
         stderr.print("terminated")
-        sys.exit(143)
+        code = 143
+    leave(code)

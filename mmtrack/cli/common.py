@@ -5,7 +5,6 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import signal
 import sys
 from collections.abc import Callable
 from contextlib import AbstractContextManager
@@ -18,6 +17,8 @@ from rich.text import Text
 from mmtrack.cli.console import shorten_quoted, stderr
 from mmtrack.cli.help import shipped_or_file
 from mmtrack.errors import IOFailure, MmtrackError, UsageError
+from mmtrack.interrupts import Terminated, reraise_pending
+from mmtrack.interrupts import install as install_signal_handlers
 from mmtrack.io.text import read_stream
 
 SetOption = Annotated[
@@ -50,17 +51,10 @@ def with_topic(overrides: list[str] | None, topic: str | None) -> list[str]:
     return [*(overrides or []), *([f"bag.topic={json.dumps(topic)}"] if topic else [])]
 
 
-class Terminated(BaseException):
-    """SIGTERM arrived: unwinds like Ctrl-C, so no temp or half-written file stays."""
-
-
-def _raise_terminated(signum: int, frame: object) -> None:
-    raise Terminated
-
-
 def handle_sigterm() -> None:
-    """Turn SIGTERM into :class:`Terminated` (exit 143 after the cleanup)."""
-    signal.signal(signal.SIGTERM, _raise_terminated)
+    """Turn SIGTERM into :class:`Terminated` (exit 143 after the cleanup) and Ctrl-C into
+    ``KeyboardInterrupt`` (exit 130), also inside a foreign library's call."""
+    install_signal_handlers()
 
 
 class ClosedStream:
@@ -117,6 +111,7 @@ def guarded(job: Callable[[], None]) -> None:
         stderr.print(Text("error: ", style="bold red"), message, sep="")
         raise typer.Exit(5) from None
     except Exception as exc:
+        reraise_pending()  # an interrupt a foreign library turned into an error
         if os.environ.get("MMTRACK_DEBUG"):
             raise
         stderr.print(

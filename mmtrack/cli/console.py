@@ -54,9 +54,16 @@ class PlainConsole(Console):
         super().print(*(clean(o) for o in objects), **options)
 
 
+OFF_TERMINAL_WIDTH = 10_000  # a pipe or a log: lines and tables at their full width
+
+
 def plain_console(**options: Any) -> Console:
-    """A :class:`PlainConsole`."""
-    return PlainConsole(markup=False, emoji=False, highlight=False, **options)
+    """A :class:`PlainConsole`; off a terminal (a pipe, a log file) nothing is wrapped or
+    cut at 80 columns: every line and table is written at its full width."""
+    console = PlainConsole(markup=False, emoji=False, highlight=False, **options)
+    if not console.is_terminal and "width" not in options:
+        console.width = OFF_TERMINAL_WIDTH
+    return console
 
 
 stderr = plain_console(stderr=True)
@@ -165,14 +172,23 @@ def print_run_summary(stats: RunStatistics) -> None:
         soft_wrap=True,
     )
 
-    def listed(names: list[str]) -> str:
-        return ", ".join(f"{n} {stats.limits[n].peak_pct:.1f} %" for n in names) or "none"
+    stderr.print(_limits_line(stats), soft_wrap=True)
 
-    stderr.print(
-        f"limits over 100 %: hardware (1 kHz) {listed(stats.violations)}; "
-        f"planning {listed(stats.planning_exceeded)}",
-        soft_wrap=True,
+
+def _limits_line(stats: RunStatistics) -> str:
+    """The verdict on the hardware limits, and the plan's smoothness bounds apart."""
+
+    def listed(names: list[str]) -> str:
+        return ", ".join(f"{n} {stats.limits[n].peak_pct:.1f} %" for n in names)
+
+    hardware = f"exceeded: {listed(stats.violations)}" if stats.violations else "none exceeded"
+    planning = (
+        f"; above the plan's smoothness bounds (joint accelerations and jerks the retimer "
+        f"keeps; feedback on top of them, not a fault): {listed(stats.planning_exceeded)}"
+        if stats.planning_exceeded
+        else ""
     )
+    return f"hardware limits (1 kHz check): {hardware}{planning}"
 
 
 def _replans(s: ScenarioOutcome) -> str:

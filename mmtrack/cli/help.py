@@ -144,7 +144,7 @@ EXAMPLES = {
     ),
     "sweep": examples(
         "mmtrack sweep trajectories/*.yaml --scenario realistic --seeds 0:1000 -o realistic.parquet",
-        "mmtrack sweep sweeps/payload.yaml --scheduler local",
+        "mmtrack sweep configs/sweeps/shipped_plans.yaml --scheduler local",
         "mmtrack sweep plan.yaml --controller ltv_mpc,classical --set mpc.horizon=20,40",
     ),
     "sweep-report": examples(

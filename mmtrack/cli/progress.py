@@ -16,7 +16,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 
-from mmtrack.choices import PROGRESS_MODES
+from mmtrack.choices import NOTICE, PROGRESS_MODES
 from mmtrack.cli.console import stderr
 from mmtrack.errors import UsageError
 
@@ -26,8 +26,9 @@ Message = Callable[[str], None]
 
 
 class _Stages(logging.Handler):
-    """Sends the library's stages to ``on_stage``, (verbose) details to ``on_detail`` and
-    warnings to ``on_warning`` (a line in every mode: something the user should know)."""
+    """Sends the library's stages to ``on_stage``, (verbose) details to ``on_detail``, and
+    notices and warnings to ``on_warning`` (a line in every mode: what the user should know,
+    e.g. that the first run compiles)."""
 
     def __init__(
         self,
@@ -42,6 +43,8 @@ class _Stages(logging.Handler):
         message = record.getMessage()
         if record.levelno >= logging.WARNING:
             self.on_warning(f"warning: {message}")
+        elif record.levelno >= NOTICE:
+            self.on_warning(message)
         else:
             (self.on_stage if record.levelno >= logging.INFO else self.on_detail)(message)
 

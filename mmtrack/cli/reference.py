@@ -23,7 +23,7 @@ def _parameter(param: Any, ctx: typer.Context) -> str:
     names = ", ".join(f"`{n}`" for n in (*param.opts, *param.secondary_opts))
     kind = "flag" if getattr(param, "is_flag", False) else str(param.metavar)
     default = param.default if not callable(param.default) else None
-    hidden = default is None or default is False or default == () or param.required
+    hidden = default in (None, False, (), "") or param.required
     shown = "" if hidden else f"`{default}`"
     text = getattr(param, "help", None) or ""
     required = "yes" if param.required else ""

@@ -38,10 +38,13 @@ SchedulerOption = Annotated[
     typer.Option("--scheduler", help="Dask: 'local' (a LocalCluster) or tcp://host:8786"),
 ]
 ScenariosOption = Annotated[
-    str, typer.Option("--scenario", help="Scenarios, comma-separated; a+b merges; nominal")
+    str,
+    typer.Option(
+        "--scenario", help="Scenarios, comma-separated; a+b merges (default: nominal, none)"
+    ),
 ]
 ControllersOption = Annotated[
-    str, typer.Option("--controller", help="Controllers, comma-separated")
+    str, typer.Option("--controller", help="Controllers, comma-separated (default: ltv_mpc)")
 ]
 SeedsOption = Annotated[str, typer.Option("--seeds", help="START:STOP (stop excluded)")]
 GridSetOption = Annotated[
@@ -161,13 +164,16 @@ def _fmt(value: Any, digits: int = 2) -> str:
     return "–" if value is None else f"{value:.{digits}f}"
 
 
+TEXT_COLUMNS = ("plan", "scenario", "controller", "setting", "failures")  # may wrap
+
+
 def _print_table(groups: list[dict[str, Any]]) -> None:
     table = Table(title="sweep: success rate (95 % Wilson interval) and tails")
     for column in (
         "plan", "scenario", "controller", "setting", "n", "success", "95 % interval",
         "grasp err p50/p95/max [mm]", "EE RMS p95 [mm]", "collisions", "failures",
     ):  # fmt: skip
-        table.add_column(column)
+        table.add_column(column, no_wrap=column not in TEXT_COLUMNS)  # numbers never cut
     for g in groups:
         low, high = g["interval_95"]
         grasp, ee = g["grasp_error_mm"], g["ee_rms_mm"]
@@ -179,4 +185,4 @@ def _print_table(groups: list[dict[str, Any]]) -> None:
             f"{_fmt(grasp['p50'])}/{_fmt(grasp['p95'])}/{_fmt(grasp['max'])}",
             _fmt(ee["p95"], 3), f"{100 * g['collision_rate']:.1f} %", failures,
         )  # fmt: skip
-    stderr.print(table, width=max(stderr.width, 180))
+    stderr.print(table)

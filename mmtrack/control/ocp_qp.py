@@ -25,6 +25,7 @@ import scipy.sparse as sp
 
 from mmtrack.control.qp import quiet_stdout
 from mmtrack.errors import SolverError
+from mmtrack.interrupts import reraise_pending
 
 INFINITY = 1e8
 """What HPIPM is given for an infinite bound (it takes finite numbers only)."""
@@ -138,6 +139,7 @@ class HPIPMSolver:
             with quiet_stdout():
                 conic = ca.conic(f"ocp_qp_{mode}", "hpipm", patterns, options)
         except RuntimeError as exc:
+            reraise_pending()
             raise SolverError(f"cannot build the HPIPM solver: {exc}") from exc
         return _Buffers(conic, self._H_sparsity, self._A_sparsity)
 
@@ -306,4 +308,5 @@ class _Buffers:
     def evaluate(self) -> np.ndarray:
         """Solve with the values in :attr:`inputs`: the primal solution."""
         self._evaluate()
+        reraise_pending()
         return self.x

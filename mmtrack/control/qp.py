@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from mmtrack.errors import ConfigError
+from mmtrack.interrupts import reraise_pending
 
 SOLVERS = ("daqp", "qpoases", "osqp", "proxqp")
 
@@ -212,6 +213,8 @@ class QPSolver:
         try:
             z, ok, status, iterations = self._solve(qp)
         except Exception as exc:  # a solver crash is a failed solve, reported, not fatal
+            reraise_pending()
             z, ok, status, iterations = np.zeros(qp.n), False, f"{self.name}:exception {exc}", 0
+        reraise_pending()  # a solver may stop at an interrupt and return
         ok = ok and bool(np.all(np.isfinite(z)))
         return QPResult(z, ok, status, iterations, time.perf_counter() - start)

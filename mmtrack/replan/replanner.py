@@ -93,7 +93,7 @@ class Replanner:
             stop_at = None
             moving = any(conflict.obstacle.velocity)
             if not moving and conflict.clearance < self.ctx.config.stop_below:
-                stop_at = self._stop_before(k, conflict)
+                stop_at = stop_before(self.ctx, self.reference, k, conflict)
             failed["stop_at"] = stop_at
             return Replanned(None, k, [failed], f"{reason}: {exc}", stop_at)
         seconds = time.perf_counter() - tic
@@ -103,14 +103,6 @@ class Replanner:
         event = self._event(k, start, takes_over, seconds, name, side, detour)
         self.reset(detour.reference)
         return Replanned(detour.reference, takes_over, [event])
-
-    def _stop_before(self, k: int, conflict: Conflict) -> float:
-        """When [s] the controlled stop must begin for the base, braking at its limit, to be
-        at rest before the conflict (and ``STOP_SAFETY`` s earlier)."""
-        ref = self.reference
-        speed = float(np.abs(ref.v[k : conflict.first + 1]).max())
-        braking = speed / self.ctx.robot.limits.base_v_dot
-        return max(float(ref.t[k + 1]), float(ref.t[conflict.first]) - braking - STOP_SAFETY)
 
     def _event(
         self,
@@ -187,6 +179,14 @@ class Replanner:
         if not sides:
             raise Blocked(f"no lateral offset up to {cfg.max_offset:g} m passes {name!r}")
         return sides
+
+
+def stop_before(ctx: ReplanContext, ref: Reference, k: int, conflict: Conflict) -> float:
+    """When [s] the controlled stop must begin, from sample ``k`` of ``ref``, for the base
+    braking at its limit to be at rest before the conflict (and ``STOP_SAFETY`` s earlier)."""
+    speed = float(np.abs(ref.v[k : conflict.first + 1]).max())
+    braking = speed / ctx.robot.limits.base_v_dot
+    return max(float(ref.t[k + 1]), float(ref.t[conflict.first]) - braking - STOP_SAFETY)
 
 
 def _polyline(xy: np.ndarray, points: int = 30) -> list[list[float]]:

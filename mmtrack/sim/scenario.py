@@ -20,6 +20,10 @@ from mmtrack.errors import ConfigError
 from mmtrack.model.collision import Obstacle
 from mmtrack.model.trajectory import Reference
 
+# an anchored obstacle is never placed on the robot where it starts: at least its footprint
+# reach, the obstacle's extent and this much [m] away, pushed along the path in steps
+START_CLEARANCE, PUSH_STEP = 0.3, 0.05
+
 
 class PartOffset(ConfigModel):
     """The true part pose differs from the planned one.
@@ -195,26 +199,12 @@ def place(obstacle: Obstacle, reference: Reference, reach: float = 0.0) -> Obsta
         k = min(int(np.searchsorted(reference.t, t_ref)), len(reference.t) - 1)
         origin, heading = reference.ee[k, :3], float(reference.base[k, 2])
     else:
-        xy = reference.base[:, :2]
-        arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))))
-        s = anchor.arc_length if anchor.arc_length >= 0 else arc[-1] + anchor.arc_length
-        where = ""
-        if anchor.from_grasp:
-            if reference.grasp_window is None:
-                raise ConfigError(
-                    f"obstacle {obstacle.name!r} is placed from the grasp: the plan has none"
-                )
-            s = float(np.interp(reference.grasp_window[0], reference.t, arc)) + anchor.arc_length
-            where = " from the grasp"
-        if not 0.0 <= s <= arc[-1]:
-            raise ConfigError(
-                f"obstacle {obstacle.name!r}: arc_length {anchor.arc_length} m{where} is off "
-                f"the base path ({arc[-1]:.2f} m long)"
-            )
-        k = min(int(np.searchsorted(arc, s)), len(arc) - 1)
-        heading = float(reference.base[k, 2])
-        origin = np.array([np.interp(s, arc, xy[:, 0]), np.interp(s, arc, xy[:, 1]), 0.0])
-        t_ref = float(np.interp(s, arc, reference.t))
+        s = _arc_position(obstacle, reference)
+        if reach > 0.0:  # never on the robot where it starts: pushed along the path
+            clear, end = reach + obstacle.extent + START_CLEARANCE, _arc(reference)[-1]
+            while _gap(reference, s, anchor.offset) < clear and s < end:
+                s = min(s + PUSH_STEP, end)
+        origin, heading, t_ref = _path_frame(reference, s)
     c, s_ = np.cos(heading), np.sin(heading)
     along, left, up = anchor.offset
     position = (
@@ -237,6 +227,51 @@ def place(obstacle: Obstacle, reference: Reference, reach: float = 0.0) -> Obsta
             "anchor": None,
         }
     )
+
+
+def _arc(reference: Reference) -> np.ndarray:
+    """The base path's arc length [m] at each sample."""
+    xy = reference.base[:, :2]
+    return np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))))
+
+
+def _arc_position(obstacle: Obstacle, reference: Reference) -> float:
+    """Where [m along the base path] a path anchor puts ``obstacle``."""
+    anchor, arc = obstacle.anchor, _arc(reference)
+    assert anchor is not None
+    s = anchor.arc_length if anchor.arc_length >= 0 else arc[-1] + anchor.arc_length
+    where = ""
+    if anchor.from_grasp:
+        if reference.grasp_window is None:
+            raise ConfigError(
+                f"obstacle {obstacle.name!r} is placed from the grasp: the plan has none"
+            )
+        s = float(np.interp(reference.grasp_window[0], reference.t, arc)) + anchor.arc_length
+        where = " from the grasp"
+    if not 0.0 <= s <= arc[-1]:
+        raise ConfigError(
+            f"obstacle {obstacle.name!r}: arc_length {anchor.arc_length} m{where} is off "
+            f"the base path ({arc[-1]:.2f} m long)"
+        )
+    return float(s)
+
+
+def _path_frame(reference: Reference, s: float) -> tuple[np.ndarray, float, float]:
+    """The base path's point, heading [rad] and time [s] at arc length ``s`` [m]."""
+    arc, xy = _arc(reference), reference.base[:, :2]
+    k = min(int(np.searchsorted(arc, s)), len(arc) - 1)
+    origin = np.array([np.interp(s, arc, xy[:, 0]), np.interp(s, arc, xy[:, 1]), 0.0])
+    return origin, float(reference.base[k, 2]), float(np.interp(s, arc, reference.t))
+
+
+def _gap(reference: Reference, s: float, offset: tuple[float, float, float]) -> float:
+    """How far [m] the point ``offset`` (along, left) from the path at ``s`` is from
+    where the base starts."""
+    origin, heading, _ = _path_frame(reference, s)
+    along, left = offset[0], offset[1]
+    c, s_ = np.cos(heading), np.sin(heading)
+    point = origin[:2] + np.array((c * along - s_ * left, s_ * along + c * left))
+    return float(np.hypot(*(point - reference.base[0, :2])))
 
 
 def load_scenarios(paths: list[Path]) -> Scenario:

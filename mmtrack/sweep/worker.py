@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from mmtrack.errors import InfeasibleError, InputError, MmtrackError, SolverError
+from mmtrack.interrupts import reraise_pending
 from mmtrack.io.text import read_bytes
 from mmtrack.jobs.plan import PlanJobConfig, run_plan
 from mmtrack.jobs.simulate import load_simulate_config, scenario_path, track
@@ -63,6 +64,7 @@ def run_case(case: Case) -> dict[str, Any]:
         status = "infeasible" if isinstance(exc, InfeasibleError) else "error"
         row.update(status=status, message=str(exc))
     except Exception as exc:  # a bug in one case must not end a sweep of thousands
+        reraise_pending()
         row.update(status="error", message=f"{type(exc).__name__}: {exc}")
     row["wall_s"] = time.perf_counter() - start
     return row

@@ -21,6 +21,7 @@ from mmtrack.control.solvers.base import Solution
 from mmtrack.control.solvers.nmpc import call_nlp_solver, nlp_parameters, shifted_guess
 from mmtrack.control.solvers.stage_nlp import SLACKS, StageNLP
 from mmtrack.errors import SolverError
+from mmtrack.interrupts import reraise_pending, responsive
 from mmtrack.model.state import state_difference
 from mmtrack.sim.plant import Plant
 
@@ -56,8 +57,11 @@ class FatropSolver:
         }
         try:
             with quiet_stdout():
-                self._solver = ca.nlpsol("nmpc_fatrop", "fatrop", nlp.nlp, options)
+                self._solver = responsive(
+                    lambda: ca.nlpsol("nmpc_fatrop", "fatrop", nlp.nlp, options)
+                )
         except RuntimeError as exc:
+            reraise_pending()
             raise SolverError(f"cannot build the FATROP NMPC: {exc}") from exc
         self._nlp, self._built_for = nlp, key
 

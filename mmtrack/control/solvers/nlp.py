@@ -16,6 +16,7 @@ import numpy as np
 from mmtrack.control.config import MPCConfig, NMPCConfig
 from mmtrack.control.problem import TrackingProblem
 from mmtrack.errors import SolverError
+from mmtrack.interrupts import reraise_pending, responsive
 from mmtrack.model.symbolic import CasadiArmDynamics
 from mmtrack.sim.plant import Plant, rk4
 
@@ -65,8 +66,9 @@ class TrackingNLP:
         if self.nmpc.hessian == "gauss_newton":
             opts["hess_lag"] = self._gauss_newton_hessian(w, p.vector, J, g)
         try:
-            self.solver = ca.nlpsol("nmpc", self.nmpc.solver, nlp, opts)
+            self.solver = responsive(lambda: ca.nlpsol("nmpc", self.nmpc.solver, nlp, opts))
         except RuntimeError as exc:
+            reraise_pending()
             raise SolverError(f"cannot build the NMPC ({self.nmpc.solver}): {exc}") from exc
         u_max, nx = problem.u_max, L.nx
         self.lbw = np.concatenate((np.full(nx * N, -np.inf), np.tile(-u_max, N), np.zeros(SLACKS)))

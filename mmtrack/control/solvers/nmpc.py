@@ -34,6 +34,7 @@ from mmtrack.control.qp import quiet_stdout
 from mmtrack.control.solvers.base import Solution
 from mmtrack.control.solvers.nlp import SLACKS, TrackingNLP
 from mmtrack.errors import SolverError
+from mmtrack.interrupts import reraise_pending, responsive
 from mmtrack.model.state import state_difference
 from mmtrack.sim.plant import Plant
 
@@ -147,9 +148,11 @@ def call_nlp_solver(
     tic = time.perf_counter()
     with quiet_stdout():
         try:
-            solution = solver(**args)
+            solution = responsive(lambda: solver(**args))
         except RuntimeError as exc:
+            reraise_pending()
             raise SolverError(f"{what} failed: {exc}") from exc
+    reraise_pending()  # IPOPT stops at an interrupt and returns ("user requested stop")
     return solution, time.perf_counter() - tic, solver.stats()
 
 

@@ -26,6 +26,9 @@ from pathlib import Path
 
 import casadi as ca
 
+from mmtrack.choices import NOTICE
+from mmtrack.interrupts import reraise_pending
+
 HERE = Path(__file__).resolve().parent
 GENERATED = "mm_generated"
 # no fused multiply-adds: the C must round as CasADi's virtual machine does (the fallback)
@@ -75,6 +78,7 @@ def build_library(functions: list[ca.Function]) -> Path:
             generated = (Path(scratch) / f"{GENERATED}.c").read_bytes()
             header = (Path(scratch) / f"{GENERATED}.h").read_bytes()
     except (OSError, RuntimeError) as exc:  # no temporary folder, no home, CasADi's codegen
+        reraise_pending()
         raise BuildError(f"cannot generate the C: {exc}") from exc
     files = {f"{GENERATED}.c": generated, f"{GENERATED}.h": header, "driver.c": driver}
     return compile_library("dynamics", files, FLAGS)
@@ -97,7 +101,7 @@ def compile_library(name: str, files: dict[str, bytes], flags: tuple[str, ...]) 
             work = Path(scratch)
             for file_name, text in files.items():
                 (work / file_name).write_bytes(text)
-            log.info("compiling %s (once per machine)", name)
+            log.log(NOTICE, "compiling the %s library for this machine (once: a few seconds)", name)
             sources = [file_name for file_name in files if file_name.endswith(".c")]
             command = [*cc, *flags, "-o", "lib.so", *sources, "-lm"]
             try:
