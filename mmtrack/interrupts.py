@@ -33,7 +33,6 @@ class Terminated(BaseException):
 
 
 _pending: list[type[BaseException]] = []
-_abandoned: list[threading.Thread] = []  # foreign calls still running after an interrupt
 
 
 def _on_signal(signum: int, frame: FrameType | None) -> None:
@@ -74,12 +73,8 @@ def responsive(call: Callable[[], T]) -> T:
 
     worker = threading.Thread(target=run, name="mmtrack-foreign-call", daemon=True)
     worker.start()
-    try:
-        while worker.is_alive():
-            worker.join(POLL)
-    finally:
-        if worker.is_alive():  # interrupted: the call goes on in C until the process ends
-            _abandoned.append(worker)
+    while worker.is_alive():  # only a signal ends the wait early: the call goes on in C
+        worker.join(POLL)
     if "error" in outcome:
         raise outcome["error"]  # type: ignore[misc]
     return outcome["value"]  # type: ignore[return-value]
@@ -91,7 +86,7 @@ def leave(code: int | str | None) -> NoReturn:
     still running in its worker, or CasADi's state cut off in the middle of building a
     solver, crashes the finalization (a segmentation fault instead of exit 130)."""
     status = code if isinstance(code, int) else (0 if code is None else 1)
-    if _pending or any(worker.is_alive() for worker in _abandoned):
+    if _pending:
         for stream in (sys.stdout, sys.stderr):
             with contextlib.suppress(Exception):
                 stream.flush()

@@ -308,5 +308,4 @@ class _Buffers:
     def evaluate(self) -> np.ndarray:
         """Solve with the values in :attr:`inputs`: the primal solution."""
         self._evaluate()
-        reraise_pending()
         return self.x

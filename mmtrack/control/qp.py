@@ -215,6 +215,5 @@ class QPSolver:
         except Exception as exc:  # a solver crash is a failed solve, reported, not fatal
             reraise_pending()
             z, ok, status, iterations = np.zeros(qp.n), False, f"{self.name}:exception {exc}", 0
-        reraise_pending()  # a solver may stop at an interrupt and return
         ok = ok and bool(np.all(np.isfinite(z)))
         return QPResult(z, ok, status, iterations, time.perf_counter() - start)

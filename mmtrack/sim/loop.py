@@ -149,18 +149,8 @@ class _Log:
 
     def grow(self, K: int) -> None:
         """Room for ``K`` control steps (a replanned reference may be longer)."""
-        for name in (
-            "state",
-            "setpoint",
-            "command",
-            "controller_seconds",
-            "solve_seconds",
-            "iterations",
-            "ok",
-            "clearance",
-        ):
-            old = getattr(self, name)
-            if len(old) < K:
+        for name, old in list(vars(self).items()):
+            if isinstance(old, np.ndarray) and len(old) < K:  # the per-step arrays
                 new = np.empty((K, *old.shape[1:]), dtype=old.dtype)
                 new[: len(old)] = old
                 setattr(self, name, new)

@@ -19,6 +19,7 @@ from mmtrack.config import ConfigModel, NonNegative, Positive, from_dict, load_y
 from mmtrack.errors import ConfigError
 from mmtrack.model.collision import Obstacle
 from mmtrack.model.trajectory import Reference
+from mmtrack.plan.path import chord_length
 
 # an anchored obstacle is never placed on the robot where it starts: at least its footprint
 # reach, the obstacle's extent and this much [m] away, pushed along the path in steps
@@ -199,12 +200,13 @@ def place(obstacle: Obstacle, reference: Reference, reach: float = 0.0) -> Obsta
         k = min(int(np.searchsorted(reference.t, t_ref)), len(reference.t) - 1)
         origin, heading = reference.ee[k, :3], float(reference.base[k, 2])
     else:
-        s = _arc_position(obstacle, reference)
+        arc = chord_length(reference.base[:, :2])  # the base path's arc length [m]
+        s = _arc_position(obstacle, reference, arc)
         if reach > 0.0:  # never on the robot where it starts: pushed along the path
-            clear, end = reach + obstacle.extent + START_CLEARANCE, _arc(reference)[-1]
-            while _gap(reference, s, anchor.offset) < clear and s < end:
-                s = min(s + PUSH_STEP, end)
-        origin, heading, t_ref = _path_frame(reference, s)
+            clear = reach + obstacle.extent + START_CLEARANCE
+            while _gap(reference, arc, s, anchor.offset) < clear and s < arc[-1]:
+                s = min(s + PUSH_STEP, float(arc[-1]))
+        origin, heading, t_ref = _path_frame(reference, arc, s)
     c, s_ = np.cos(heading), np.sin(heading)
     along, left, up = anchor.offset
     position = (
@@ -229,15 +231,9 @@ def place(obstacle: Obstacle, reference: Reference, reach: float = 0.0) -> Obsta
     )
 
 
-def _arc(reference: Reference) -> np.ndarray:
-    """The base path's arc length [m] at each sample."""
-    xy = reference.base[:, :2]
-    return np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))))
-
-
-def _arc_position(obstacle: Obstacle, reference: Reference) -> float:
-    """Where [m along the base path] a path anchor puts ``obstacle``."""
-    anchor, arc = obstacle.anchor, _arc(reference)
+def _arc_position(obstacle: Obstacle, reference: Reference, arc: np.ndarray) -> float:
+    """Where [m along the base path, of arc lengths ``arc``] a path anchor puts ``obstacle``."""
+    anchor = obstacle.anchor
     assert anchor is not None
     s = anchor.arc_length if anchor.arc_length >= 0 else arc[-1] + anchor.arc_length
     where = ""
@@ -256,18 +252,20 @@ def _arc_position(obstacle: Obstacle, reference: Reference) -> float:
     return float(s)
 
 
-def _path_frame(reference: Reference, s: float) -> tuple[np.ndarray, float, float]:
+def _path_frame(reference: Reference, arc: np.ndarray, s: float) -> tuple[np.ndarray, float, float]:
     """The base path's point, heading [rad] and time [s] at arc length ``s`` [m]."""
-    arc, xy = _arc(reference), reference.base[:, :2]
+    xy = reference.base[:, :2]
     k = min(int(np.searchsorted(arc, s)), len(arc) - 1)
     origin = np.array([np.interp(s, arc, xy[:, 0]), np.interp(s, arc, xy[:, 1]), 0.0])
     return origin, float(reference.base[k, 2]), float(np.interp(s, arc, reference.t))
 
 
-def _gap(reference: Reference, s: float, offset: tuple[float, float, float]) -> float:
+def _gap(
+    reference: Reference, arc: np.ndarray, s: float, offset: tuple[float, float, float]
+) -> float:
     """How far [m] the point ``offset`` (along, left) from the path at ``s`` is from
     where the base starts."""
-    origin, heading, _ = _path_frame(reference, s)
+    origin, heading, _ = _path_frame(reference, arc, s)
     along, left = offset[0], offset[1]
     c, s_ = np.cos(heading), np.sin(heading)
     point = origin[:2] + np.array((c * along - s_ * left, s_ * along + c * left))
