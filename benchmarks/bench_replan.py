@@ -7,7 +7,10 @@ Usage: python benchmarks/bench_replan.py [--seeds N] [--first-seed S] [--jobs J]
 Part 1, one run each: every plan (shipped, and generated with other lengths, curvatures and
 stations: benchmarks/results/plans/) × obstacle_path, obstacle_posts, obstacle_crossing,
 obstacle_wall. Part 2, seeds 0…N−1 per plan: obstacles_random (one post or box within
-±0.6 m of the path, before or after the grasp, 1.5–3 s warning) and realistic_in_path.
+±0.6 m of the path on its free stretches: before, between or after the grasp and the place,
+1.5–3 s warning), realistic_in_path, and obstacles_at_pick (the same obstacles within
+±1.5 m of the pick, where the grasp as planned is mostly impossible). A draw the plan has no
+room for (no free stretch) is counted apart (n/a), not as a failure.
 
 Per row: goal reached, grasp made, collisions, least clearance [mm], hardware limits
 exceeded (1 kHz), replans, time lost [s], replan compute [ms], the replanner's verdict when
@@ -38,7 +41,7 @@ OTHER_PLANS = {  # name: generator settings (mmtrack generate --set …)
     "gen_pick_place_far": ("pick_place", ["place_distance=5.0", "station_distance=3.5"]),
 }
 FIXED = ("obstacle_path", "obstacle_posts", "obstacle_crossing", "obstacle_wall")
-RANDOM = ("obstacles_random", "realistic_in_path")
+RANDOM = ("obstacles_random", "realistic_in_path", "obstacles_at_pick")
 
 
 def plans() -> dict[str, Path]:
@@ -54,14 +57,16 @@ def plans() -> dict[str, Path]:
 
 
 def case(plan: str, path: str, scenario: str, seed: int) -> dict[str, Any]:
-    from mmtrack.errors import MmtrackError
+    from mmtrack.errors import MmtrackError, NotApplicable
     from mmtrack.jobs.simulate import SimulateConfig, run_simulate
 
     row: dict[str, Any] = {"plan": plan, "scenario": scenario, "seed": seed}
     try:
         job = run_simulate(path, SimulateConfig(), scenarios=[scenario], seed=seed)
+    except NotApplicable as exc:  # the plan has no room for the draw: counted apart
+        return {**row, "error": str(exc), "applicable": False}
     except MmtrackError as exc:
-        return {**row, "error": str(exc)}
+        return {**row, "error": str(exc), "applicable": True}
     stats, events = job.statistics, job.run.events
     replans = [e for e in events if e["event"] == "replan"]
     failed = [e for e in events if e["event"] == "replan_failed"]
@@ -74,6 +79,7 @@ def case(plan: str, path: str, scenario: str, seed: int) -> dict[str, Any]:
     return {
         **row,
         "error": None,
+        "applicable": True,
         "goal": bool(stats.goal.reached),
         "grasp": s.grasp_success is not False,
         "collisions": s.collision_count,
@@ -130,7 +136,8 @@ def print_fixed(rows: list[dict[str, Any]]) -> None:
         )
 
 
-def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+def summary(every: list[dict[str, Any]]) -> dict[str, Any]:
+    rows = [r for r in every if r["applicable"]]
     ok = [r for r in rows if r["error"] is None]
     wins = sum(success(r) for r in rows)
     low, high = wilson(wins, len(rows))
@@ -139,6 +146,7 @@ def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     stated = sum(bool(r["verdict"]) and not r["collisions"] for r in ok if not success(r))
     return {
         "cases": len(rows),
+        "not_applicable": len(every) - len(rows),
         "success": wins,
         "success_rate": wins / len(rows) if rows else math.nan,
         "wilson95": (low, high),
@@ -164,7 +172,8 @@ def print_summary(name: str, s: dict[str, Any]) -> None:
         f"{s['limits_exceeded']:3d}  verdicts {s['failed_with_a_verdict_no_contact']:3d}  "
         f"lost p50/p95 {s['time_lost_p50_s']:.2f}/{s['time_lost_p95_s']:.2f} s  compute "
         f"p50/p99/max {s['compute_p50_ms']:.0f}/{s['compute_p99_ms']:.0f}/"
-        f"{s['compute_max_ms']:.0f} ms  switches {s['side_switches']}  errors {s['errors']}"
+        f"{s['compute_max_ms']:.0f} ms  switches {s['side_switches']}  errors {s['errors']}  "
+        f"n/a {s['not_applicable']}"
     )
 
 
@@ -198,7 +207,7 @@ def main() -> None:
             print_summary(f"  {plan}", group)
         verdicts: dict[str, int] = {}
         for r in rows:
-            if not success(r):
+            if r["applicable"] and not success(r):
                 key = (
                     r["error"]
                     or r["verdict"]

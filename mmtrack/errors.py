@@ -39,6 +39,11 @@ class ConfigError(InputError):
     """A configuration file or ``--set`` override is invalid."""
 
 
+class NotApplicable(ConfigError):
+    """A scenario cannot be laid out on this plan (e.g. no stretch of its path leaves an
+    obstacle clear of the robot where it starts, ends and holds the part)."""
+
+
 class InfeasibleError(MmtrackError):
     """The path cannot be retimed within the limits."""
 

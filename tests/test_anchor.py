@@ -8,7 +8,8 @@ import pytest
 from mmtrack.errors import ConfigError
 from mmtrack.jobs.simulate import scenario_path
 from mmtrack.model.collision import Anchor, Obstacle
-from mmtrack.sim.scenario import load_scenarios, place
+from mmtrack.sim.placement import place
+from mmtrack.sim.scenario import load_scenarios
 
 
 def arc_lengths(reference):
@@ -69,7 +70,7 @@ def test_anchored_obstacle_is_never_placed_on_the_robot_at_its_start(
 ):
     from mmtrack.model.collision import footprint_reach
     from mmtrack.model.robot import load_robot
-    from mmtrack.sim.scenario import START_CLEARANCE
+    from mmtrack.sim.placement import CLEARANCE as START_CLEARANCE
 
     ref = shipped_reference("straight_pass.yaml")
     reach = footprint_reach(load_robot())
@@ -82,3 +83,36 @@ def test_anchored_obstacle_is_never_placed_on_the_robot_at_its_start(
     assert gap <= reach + 0.25 + START_CLEARANCE + 0.06  # pushed no further than needed
     far = Obstacle(shape="cylinder", radius=0.25, anchor=Anchor(arc_length=3.0))
     assert place(far, ref, reach).position == place(far, ref).position  # clear: untouched
+
+
+@pytest.mark.parametrize("left", [-0.6, 0.0, 0.45])
+def test_free_fraction_keeps_the_obstacle_off_the_start_goal_and_held_part(shipped_reference, left):
+    """``free_fraction`` places an obstacle only where it stands clear of the robot at its
+    start and goal and wherever the plan has the base and tool while the tool holds the
+    part; the fraction runs monotonically along those stretches; a plan without one is
+    refused as not applicable."""
+    from mmtrack.errors import NotApplicable
+    from mmtrack.model.collision import footprint_reach
+    from mmtrack.model.robot import load_robot
+    from mmtrack.sim.placement import CLEARANCE
+
+    ref = shipped_reference("pick_and_place.yaml")
+    reach = footprint_reach(load_robot())
+    held = np.zeros(len(ref.t), dtype=bool)
+    for t0, t1 in (ref.grasp_window, ref.place_window):
+        held |= (ref.t >= t0) & (ref.t <= t1)
+    arc, previous = arc_lengths(ref), -1.0
+    for fraction in np.linspace(0.0, 1.0, 9):
+        anchor = Anchor(free_fraction=float(fraction), offset=(0.0, left, 0.0))
+        placed = place(Obstacle(shape="cylinder", radius=0.2, anchor=anchor), ref, reach)
+        xy = np.array(placed.position[:2])
+        base = np.vstack((ref.base[[0, -1], :2], ref.base[held, :2]))
+        assert np.hypot(*(base - xy).T).min() >= reach + 0.2 + CLEARANCE - 1e-6
+        assert np.hypot(*(ref.ee[held, :2] - xy).T).min() >= 0.2 + CLEARANCE - 1e-6
+        # the foot of the obstacle on the path moves on as the fraction grows
+        along = float(arc[np.argmin(np.hypot(*(ref.base[:, :2] - xy).T))])
+        assert along >= previous - 0.05
+        previous = along
+    huge = Obstacle(shape="cylinder", radius=1.5, anchor=Anchor(free_fraction=0.5))
+    with pytest.raises(NotApplicable, match="no stretch of the base path"):
+        place(huge, shipped_reference("straight_pass.yaml"), reach)

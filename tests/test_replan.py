@@ -23,8 +23,9 @@ from mmtrack.replan.detour import (
     deform,
     smoothstep,
 )
-from mmtrack.replan.warp import Slowdown, rate_caps, rate_profile
-from mmtrack.sim.scenario import Scenario, place
+from mmtrack.replan.warp import JERK_SHARE, Slowdown, rate_caps, rate_profile, rate_slopes
+from mmtrack.sim.placement import place
+from mmtrack.sim.scenario import Scenario
 
 
 def test_smoothstep_and_its_peaks() -> None:
@@ -93,6 +94,33 @@ def test_slowdown_keeps_the_moving_state_and_loses_its_integral() -> None:
     assert wd.min() == pytest.approx(0.6, abs=1e-3)
     np.testing.assert_allclose(slow.inverse(ws[::1000]), t[::1000], atol=1e-4)
     assert slow.scaled(0.0).lost == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("bounded", [True, False])
+def test_rate_slopes_keep_a_moving_joints_acceleration_and_jerk(bounded: bool) -> None:
+    """A joint turning at 2 rad/s whose rate must fall to 0.3: slowed with the slopes of
+    :func:`rate_slopes` its acceleration (finite differences at 1 kHz) keeps the share of
+    the limit asked and its jerk the limit; with the base's braking slope alone it does not."""
+    a_max, j_max, share = 4.0, 40.0, 0.8
+    w = np.arange(601) * 0.01
+    old_t = np.linspace(0.0, 6.0, 61)
+    qd, qdd = np.full(61, 2.0), np.zeros(61)
+    cap = np.where((w > 2.0) & (w < 4.0), 0.3, 2.0)
+    slope = rate_slopes(w, old_t, [(qd, qdd, (3.14, a_max, j_max), 1e-3)], share)
+    if not bounded:
+        slope = np.full(w.shape, 0.8 / 0.1)  # a still base braking at 0.8 m/s²
+    slow = Slowdown(w, rate_profile(w, cap, slope, 0.1))
+    t = np.arange(0.0, 8.0, 1e-3)
+    q = 2.0 * slow(t)[0]
+    acceleration = np.gradient(np.gradient(q, t), t)
+    jerk = np.gradient(acceleration, t)[5:-5]
+    if bounded:
+        assert np.abs(acceleration).max() <= share * a_max * 1.02
+        assert np.abs(jerk).max() <= j_max
+        assert slow.rate.min() == pytest.approx(0.3, abs=1e-6)
+    else:
+        assert np.abs(jerk).max() > j_max
+    assert 0.0 < JERK_SHARE <= 1.0
 
 
 @pytest.fixture(scope="module")

@@ -34,7 +34,12 @@ class Anchor(ConfigModel):
     appears ``lead_time`` [s] before the reference base reaches that point (``lead_to:
     contact``: before the reference first brings the base's footprint, its spheres' reach,
     within reach of the obstacle: the warning the robot has before it would touch it, the
-    same at any speed). An anchored
+    same at any speed). With ``free_fraction`` (0–1) it stands that fraction of the way
+    along the path's free stretches instead (``arc_length`` and ``from_grasp`` unused): the
+    path less where the obstacle, at its offset, would stand within reach of the robot where
+    it starts or ends or while the tool holds the part (grasp and place windows):
+    an obstacle in the way before, between or after them, which a detour can get around
+    without moving the base off the grasp (:mod:`mmtrack.sim.placement`). An anchored
     obstacle's ``velocity`` is in the anchor's frame too (a person crossing the path:
     ``(0, 1.4, 0)`` walks from its right to its left on any plan). ``frame: grasp``: at the
     part (the end effector where the grasp window starts), ``offset`` = (forward, left, up)
@@ -47,6 +52,7 @@ class Anchor(ConfigModel):
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     lead_time: Annotated[float, Field(ge=0.0)] = 1.5
     from_grasp: bool = False
+    free_fraction: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
     lead_to: str = "centre"
 
     @model_validator(mode="after")

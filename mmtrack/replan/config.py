@@ -48,7 +48,7 @@ class ReplanConfig(ConfigModel):
     measured_latency: bool = False
     max_offset: Positive = 1.2
     side_hysteresis: NonNegative = 0.05
-    max_slowdown: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.8
+    max_slowdown: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.9
     hold_blend: Positive = 0.6
     min_speed: Positive = 0.05
     max_wait: Positive = 6.0

@@ -45,7 +45,7 @@ def within_limits(
     cap = np.minimum(rate_caps(first.t, first.series, dense), rate_caps(dense, first.jerk, dense))
     w = _grid(horizon)
     cap = np.minimum.reduceat(cap, np.searchsorted(dense, w).clip(0, dense.size - 1))
-    floor, slope = 1.0 - max_slowdown, motion.slope(w, braking)
+    floor, slope = 1.0 - max_slowdown, motion.slope(w, braking, first)
 
     def profile(c: float) -> Slowdown:
         return Slowdown(w, rate_profile(w, np.maximum(c * cap, floor), slope, WINDOW))

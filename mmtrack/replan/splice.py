@@ -28,7 +28,7 @@ from mmtrack.plan.refine import Checked, rescore, sample
 from mmtrack.plan.retime import RetimeConfig
 from mmtrack.replan.context import MIN_SPEED
 from mmtrack.replan.detour import Offset, smoothstep
-from mmtrack.replan.warp import Slowdown, WarpedLaw
+from mmtrack.replan.warp import Slowdown, WarpedLaw, rate_slopes
 
 PAD = 10  # old samples on each side of the span the splines run through (no end effects)
 # the span's law is a C² spline of the old law's 50 Hz samples: where the old law rides a
@@ -174,7 +174,7 @@ class SpanMotion:
         self.robot, self.limited, self.cfg, self.plan = robot, limited, cfg, plan
         self.path = PlanPath(plan, cfg.angle_weight)
         self.old_t = reference.t[span.rows] - reference.t[span.start]
-        self.old_v = reference.v[span.rows]  # the base speed [m/s] at the old times
+        self.reference, self.span = reference, span
         # the joints as planned: the slowed law's tool speed is ẇ ≤ 1 times the plan's,
         # within its limit already (the per-sample Jacobians are most of a check's time)
         self.arm_moved = not np.array_equal(plan.q, reference.q[span.rows])
@@ -189,11 +189,31 @@ class SpanMotion:
             (rates.u[:, 0] >= -1e-6).all()
         )
 
-    def slope(self, w: np.ndarray, braking: float) -> np.ndarray:
-        """How fast [1/s] the rate may change at old times ``w`` [s] for the base to brake
-        with ``braking`` [m/s²] at most (slower bases change their rate faster)."""
-        speed = np.abs(np.interp(w, self.old_t, self.old_v))
-        return braking / np.maximum(speed, MIN_SPEED)
+    def slope(self, w: np.ndarray, braking: float, unslowed: Checked | None = None) -> np.ndarray:
+        """How fast [1/s] the rate may change at old times ``w`` [s]
+        (:func:`mmtrack.replan.warp.rate_slopes`): the base braking with ``braking`` [m/s²]
+        at most and every other rate with the same share of its limit, from the span's
+        ``unslowed`` check (its times are the old ones), else from the old reference."""
+        lim = self.robot.limits
+        if unslowed is not None:
+            t, m = unslowed.t, unslowed.samples
+            assert m.qdd is not None
+            motion = (m.v, m.omega, m.qd), (m.v_dot, m.omega_dot, m.qdd)
+        else:
+            t, ref, rows = self.old_t, self.reference, self.span.rows
+            motion = (
+                (ref.v[rows], ref.omega[rows], ref.qd[rows]),
+                (ref.v_dot[rows], ref.omega_dot[rows], ref.qdd[rows]),
+            )
+        (v, omega, qd), (v_dot, omega_dot, qdd) = motion
+        channels = [
+            (v, v_dot, (lim.base_v, lim.base_v_dot, lim.base_v_ddot), MIN_SPEED),
+            (omega, omega_dot, (lim.base_omega, lim.base_omega_dot, lim.base_omega_ddot), 1e-3),
+        ]
+        jerk = lim.joint_jerk or (None,) * len(lim.joint_acceleration)
+        for j, bounds in enumerate(zip(lim.joint_velocity, lim.joint_acceleration, jerk)):
+            channels.append((qd[:, j], qdd[:, j], bounds, 1e-3))
+        return rate_slopes(w, t, channels, braking / lim.base_v_dot)
 
     def law(self, slowdown: Slowdown) -> WarpedLaw:
         return WarpedLaw(self.old_t, self.path.row_s, slowdown)

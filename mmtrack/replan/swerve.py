@@ -3,6 +3,8 @@ the arm re-solved where the tool holds the part, the span slowed where the limit
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from mmtrack.model.collision import Obstacle
@@ -16,6 +18,7 @@ from mmtrack.replan.ramps import place_ramps
 from mmtrack.replan.splice import PAD, Blocked, Detour, Span, finish, hold_tool, span_motion
 
 ATTEMPTS = 3  # offsets tried when the deformed reference is still too close
+WIDEN = 0.2  # s of old time the full offset is held longer at each end on every new attempt
 
 
 def swerve(
@@ -32,19 +35,36 @@ def swerve(
     by the margin (the offset grown by the deficit while it is not). Raises
     :class:`Blocked` or :class:`mmtrack.replan.splice.Unreachable`."""
     static = [o for o in obstacles if not any(o.velocity)]
-    extra = 0.01
+    extra, pad = 0.01, 0
     for _ in range(ATTEMPTS):
-        detour = _build(ctx, reference, start, conflict, side, need, extra)
+        wider, need_wider = _widened(conflict, need, pad, start, len(reference.t))
+        detour = _build(ctx, reference, start, wider, side, need_wider, extra)
         ref = detour.reference
         stop = min(len(ref.t), detour.span.stop + round(detour.slowdown.lost / ref.dt))
         swept = SweptSpheres(ctx.robot, ctx.spheres, ref)
         deficit = clearance_deficit(swept, start, stop, static, ctx.config.margin)
         if deficit <= 0.0:
             return detour
+        # still too close: a larger offset, held longer (the ramps turn the arm with the base)
         extra += deficit + 0.01
+        pad += round(WIDEN / ref.dt)
         if need.max() + extra > ctx.config.max_offset:
             break
     raise Blocked(f"no detour within {ctx.config.max_offset:g} m clears every obstacle")
+
+
+def _widened(
+    conflict: Conflict, need: np.ndarray, pad: int, start: int, samples: int
+) -> tuple[Conflict, np.ndarray]:
+    """``conflict`` and its ``need``-ed offsets held ``pad`` samples longer at each end (not
+    before the splice ``start``, nor past the reference's ``samples``)."""
+    before = max(0, min(pad, conflict.first - start - 3))
+    after = max(0, min(pad, samples - 1 - conflict.last))
+    if before == after == 0:
+        return conflict, need
+    first, last = conflict.first - before, conflict.last + after
+    wider = dataclasses.replace(conflict, first=first, last=last)
+    return wider, np.concatenate((np.full(before, need[0]), need, np.full(after, need[-1])))
 
 
 def _build(

@@ -59,6 +59,33 @@ def rate_caps(times: np.ndarray, usage: dict[str, np.ndarray], at: np.ndarray) -
     return cap
 
 
+# a change of the rate by ṙ [1/s] adds about (3 |ẋ| + 0.75 |x| / SMOOTHING) ṙ to the jerk
+# of a motion x (the profile's box filters turn a kink of slope ṙ into ẍ ≈ 0.75 ṙ / window):
+# JERK_SHARE of the jerk limit at most
+JERK_SHARE, SMOOTHING = 0.5, 0.1
+
+
+def rate_slopes(
+    w: np.ndarray,
+    t: np.ndarray,
+    channels: list[tuple[np.ndarray, np.ndarray, tuple[float, float, float | None], float]],
+    share: float,
+) -> np.ndarray:
+    """How fast [1/s] the rate may change at old times ``w`` [s] for every motion of
+    ``channels`` = (x, ẋ at times ``t`` on the old law, its (speed, acceleration, jerk or
+    None) limits, the smallest |x| counted) to keep ``share`` of its acceleration limit and
+    ``JERK_SHARE`` of its jerk limit for the rate's change (``x r ṙ`` is added to ẋ; ``x r``
+    and ``ẋ r²`` are within their limits where the rate keeps them)."""
+    slope = np.full(w.shape, np.inf)
+    for x, x_dot, (top, accel, jerk), least in channels:
+        speed = np.clip(np.abs(np.interp(w, t, x)), least, top)
+        slope = np.minimum(slope, share * accel / speed)
+        if jerk is not None:
+            rising = np.minimum(np.abs(np.interp(w, t, x_dot)), accel)
+            slope = np.minimum(slope, JERK_SHARE * jerk / (3.0 * rising + 0.75 * speed / SMOOTHING))
+    return slope
+
+
 def rate_profile(
     w: np.ndarray, cap: np.ndarray, slope: np.ndarray | float, window: float
 ) -> np.ndarray:

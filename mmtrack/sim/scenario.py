@@ -19,11 +19,7 @@ from mmtrack.config import ConfigModel, NonNegative, Positive, from_dict, load_y
 from mmtrack.errors import ConfigError
 from mmtrack.model.collision import Obstacle
 from mmtrack.model.trajectory import Reference
-from mmtrack.plan.path import chord_length
-
-# an anchored obstacle is never placed on the robot where it starts: at least its footprint
-# reach, the obstacle's extent and this much [m] away, pushed along the path in steps
-START_CLEARANCE, PUSH_STEP = 0.3, 0.05
+from mmtrack.sim.placement import place
 
 
 class PartOffset(ConfigModel):
@@ -184,92 +180,6 @@ def _assign(data: dict[str, Any], key: str, value: Any) -> None:
                 raise ConfigError(
                     f"vary.{key}: the scenario has no {where} (set its section first)"
                 )
-
-
-def place(obstacle: Obstacle, reference: Reference, reach: float = 0.0) -> Obstacle:
-    """``obstacle`` in world coordinates on ``reference`` (unchanged without an anchor)."""
-    anchor = obstacle.anchor
-    if anchor is None:
-        return obstacle
-    if anchor.frame == "grasp":
-        if reference.grasp_window is None:
-            raise ConfigError(
-                f"obstacle {obstacle.name!r} is anchored at the grasp: the plan has none"
-            )
-        t_ref = reference.grasp_window[0]
-        k = min(int(np.searchsorted(reference.t, t_ref)), len(reference.t) - 1)
-        origin, heading = reference.ee[k, :3], float(reference.base[k, 2])
-    else:
-        arc = chord_length(reference.base[:, :2])  # the base path's arc length [m]
-        s = _arc_position(obstacle, reference, arc)
-        if reach > 0.0:  # never on the robot where it starts: pushed along the path
-            clear = reach + obstacle.extent + START_CLEARANCE
-            while _gap(reference, arc, s, anchor.offset) < clear and s < arc[-1]:
-                s = min(s + PUSH_STEP, float(arc[-1]))
-        origin, heading, t_ref = _path_frame(reference, arc, s)
-    c, s_ = np.cos(heading), np.sin(heading)
-    along, left, up = anchor.offset
-    position = (
-        origin[0] + c * along - s_ * left,
-        origin[1] + s_ * along + c * left,
-        origin[2] + up,
-    )
-    along, left, up = obstacle.velocity  # in the anchor's frame
-    velocity = (c * along - s_ * left, s_ * along + c * left, up)
-    if anchor.lead_to == "contact":  # warned before the footprint would reach it
-        gap = np.hypot(*(reference.base[:, :2] - np.asarray(position[:2])).T)
-        near = np.flatnonzero(gap <= reach + obstacle.extent)
-        t_ref = float(reference.t[near[0]]) if near.size else t_ref
-    return obstacle.model_copy(
-        update={
-            "position": tuple(float(v) for v in position),
-            "velocity": tuple(float(v) for v in velocity),
-            "yaw": obstacle.yaw + heading,
-            "appears_at": max(0.0, t_ref - anchor.lead_time),
-            "anchor": None,
-        }
-    )
-
-
-def _arc_position(obstacle: Obstacle, reference: Reference, arc: np.ndarray) -> float:
-    """Where [m along the base path, of arc lengths ``arc``] a path anchor puts ``obstacle``."""
-    anchor = obstacle.anchor
-    assert anchor is not None
-    s = anchor.arc_length if anchor.arc_length >= 0 else arc[-1] + anchor.arc_length
-    where = ""
-    if anchor.from_grasp:
-        if reference.grasp_window is None:
-            raise ConfigError(
-                f"obstacle {obstacle.name!r} is placed from the grasp: the plan has none"
-            )
-        s = float(np.interp(reference.grasp_window[0], reference.t, arc)) + anchor.arc_length
-        where = " from the grasp"
-    if not 0.0 <= s <= arc[-1]:
-        raise ConfigError(
-            f"obstacle {obstacle.name!r}: arc_length {anchor.arc_length} m{where} is off "
-            f"the base path ({arc[-1]:.2f} m long)"
-        )
-    return float(s)
-
-
-def _path_frame(reference: Reference, arc: np.ndarray, s: float) -> tuple[np.ndarray, float, float]:
-    """The base path's point, heading [rad] and time [s] at arc length ``s`` [m]."""
-    xy = reference.base[:, :2]
-    k = min(int(np.searchsorted(arc, s)), len(arc) - 1)
-    origin = np.array([np.interp(s, arc, xy[:, 0]), np.interp(s, arc, xy[:, 1]), 0.0])
-    return origin, float(reference.base[k, 2]), float(np.interp(s, arc, reference.t))
-
-
-def _gap(
-    reference: Reference, arc: np.ndarray, s: float, offset: tuple[float, float, float]
-) -> float:
-    """How far [m] the point ``offset`` (along, left) from the path at ``s`` is from
-    where the base starts."""
-    origin, heading, _ = _path_frame(reference, arc, s)
-    along, left = offset[0], offset[1]
-    c, s_ = np.cos(heading), np.sin(heading)
-    point = origin[:2] + np.array((c * along - s_ * left, s_ * along + c * left))
-    return float(np.hypot(*(point - reference.base[0, :2])))
 
 
 def load_scenarios(paths: list[Path]) -> Scenario:
