@@ -17,7 +17,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from mmtrack.errors import ConfigError
-from mmtrack.io.text import decode_text, load_yaml_text, read_at_most
+from mmtrack.io.text import decode_text, load_yaml_text, read_at_most, yaml_problem
 
 M = TypeVar("M", bound=BaseModel)
 Positive = Annotated[float, Field(gt=0.0)]
@@ -33,7 +33,7 @@ def load_yaml(path: Path) -> Any:
     try:
         return load_yaml_text(text)
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({exc})") from exc
+        raise ConfigError(f"{path}: not valid YAML ({yaml_problem(exc)})") from exc
 
 
 class ConfigModel(BaseModel):

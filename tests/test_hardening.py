@@ -254,7 +254,8 @@ def test_urdf_parser_lines_become_one_message(tmp_path):
 @pytest.mark.parametrize(
     ("override", "message"),
     [
-        ("mpc.horizon=" + "9" * 80, "horizon must be in 1..500"),
+        ("mpc.horizon=" + "9" * 80, "mpc.horizon: cannot parse value"),  # out of range
+        ("mpc.horizon=100000", "horizon must be in 1..500"),
         ("retime.gridpoints=100000000", "gridpoints must be in 10..200000 and grid_step"),
     ],
 )
@@ -354,7 +355,7 @@ def test_inputs_that_expand_or_nest_without_bound_are_refused(tmp_path, suffix, 
     ("args", "message"),
     [
         (["simulate", PLAN, "--set", "plant.dt=1e-7"], "plant.dt"),
-        (["generate", "--set", "row_spacing=1e-6"], "at most 1,000,000"),
+        (["generate", "--set", "row_spacing=1e-6"], "at most 200,000"),
     ],
 )
 def test_config_values_that_imply_unbounded_work_are_refused(tmp_path, args, message):

@@ -81,7 +81,10 @@ class ClosedStream:
 
 
 def open_missing_streams() -> None:
-    """Put a :class:`ClosedStream` where the shell closed stdin or stdout."""
+    """Put a :class:`ClosedStream` where the shell closed stdin or stdout; messages to a
+    closed stderr (``2>&-``) go nowhere, and the exit code still says what happened."""
+    if sys.stderr is None:
+        sys.stderr = open(os.devnull, "w")  # noqa: SIM115 (the process's stderr until exit)
     if sys.stdin is None:
         sys.stdin = ClosedStream("stdin")
     if sys.stdout is None:

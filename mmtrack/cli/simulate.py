@@ -36,6 +36,9 @@ if TYPE_CHECKING:
     from mmtrack.sim.loop import InitialOffset
 
 
+MAX_OFFSET = 5.0  # m, the largest initial base error along x or y
+
+
 def _parse_offset(text: str | None) -> InitialOffset | None:
     from mmtrack.sim.loop import InitialOffset
 
@@ -47,6 +50,12 @@ def _parse_offset(text: str | None) -> InitialOffset | None:
         values = []
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         raise UsageError(f"--initial-offset expects DX,DY,DTHETA (m, m, rad), got {text!r}")
+    dx, dy, dtheta = values
+    if max(abs(dx), abs(dy)) > MAX_OFFSET or abs(dtheta) > math.pi:
+        raise UsageError(
+            f"--initial-offset {text!r}: an initial error is at most {MAX_OFFSET:g} m along x "
+            "and y and pi rad in heading (a tracking error, not another start)"
+        )
     return InitialOffset(*values)
 
 
@@ -69,7 +78,10 @@ ConfigOption = Annotated[
 ]
 OffsetOption = Annotated[
     str | None,
-    typer.Option("--initial-offset", help="Initial base error DX,DY,DTHETA [m, m, rad]"),
+    typer.Option(
+        "--initial-offset",
+        help="Initial base error DX,DY,DTHETA [m, m, rad]; at most 5 m and pi rad",
+    ),
 ]
 ScenarioOption = Annotated[
     list[str] | None,

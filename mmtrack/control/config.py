@@ -7,7 +7,7 @@ from typing import Self
 
 from pydantic import Field, model_validator
 
-from mmtrack.config import ConfigModel
+from mmtrack.config import ConfigModel, NonNegative, Positive
 from mmtrack.control.basis import BASES
 
 
@@ -18,18 +18,18 @@ class MPCWeights(ConfigModel):
     place windows.
     """
 
-    ee_position: float = 1e5
-    ee_orientation: float = 1e3
-    grasp_factor: float = 10.0
-    base_position: float = 1e2
-    base_heading: float = 1e2
-    base_twist: float = 1.0
-    joint_position: float = 1.0
-    joint_velocity: float = 0.1
-    base_acceleration: float = 1.0
-    torque: float = 1e-2
-    base_acceleration_rate: float = 0.1
-    torque_rate: float = 1e-3
+    ee_position: NonNegative = 1e5
+    ee_orientation: NonNegative = 1e3
+    grasp_factor: NonNegative = 10.0
+    base_position: NonNegative = 1e2
+    base_heading: NonNegative = 1e2
+    base_twist: NonNegative = 1.0
+    joint_position: NonNegative = 1.0
+    joint_velocity: NonNegative = 0.1
+    base_acceleration: NonNegative = 1.0
+    torque: NonNegative = 1e-2
+    base_acceleration_rate: NonNegative = 0.1
+    torque_rate: NonNegative = 1e-3
 
 
 JERK_ROWS = ("none", "base", "all")
@@ -52,8 +52,8 @@ class MPCConfig(ConfigModel):
     weight_growth: float = 1.05
     linearize_about: str = "reference"
     solver: str = "daqp"
-    slack_weight: float = 1e4
-    slack_linear: float = 1e7
+    slack_weight: Positive = 1e4
+    slack_linear: NonNegative = 1e7
     constraint_screen: float = 0.5
     state_margin: float = 0.015
     disturbance_gain: float = 0.2

@@ -234,18 +234,21 @@ def _open(path: Path | bytes, name: str | None = None) -> h5py.File:
         raise IOFailure(f"{label}: no such file") from exc
     except OSError as exc:
         raise IOFailure(f"{label}: not an HDF5 file or truncated ({exc})") from exc
-    schema = f.attrs.get("schema")
-    if schema is None:
-        f.close()
-        raise IOFailure(f"{label}: not an mmtrack file (no schema attribute)")
-    if schema not in READABLE:
-        f.close()
-        raise IOFailure(f"{label}: schema {schema!r}, this mmtrack reads {', '.join(READABLE)}")
     try:
+        schema = f.attrs.get("schema")
+        if schema is None:
+            raise IOFailure(f"{label}: not an mmtrack file (no schema attribute)")
+        if not isinstance(schema, str) or schema not in READABLE:
+            raise IOFailure(
+                f"{label}: schema {str(schema)[:40]!r}, this mmtrack reads {', '.join(READABLE)}"
+            )
         check_file(f, label)
     except IOFailure:
         f.close()
         raise
+    except (OSError, ValueError, TypeError) as exc:  # an attribute h5py cannot decode
+        f.close()
+        raise IOFailure(f"{label}: damaged mmtrack file ({exc})") from exc
     return f
 
 
@@ -288,7 +291,7 @@ def read_reference(path: Path | bytes, name: str | None = None) -> tuple[Referen
             raise IOFailure(f"{label}: no reference group")
         try:
             reference = _reference(label, f["reference"])
-            meta = {k: f.attrs[k] for k in f.attrs}
+            meta = _root_meta(label, f)
             for key in JSON_ATTRIBUTES:
                 if key in meta:
                     meta[key] = json.loads(meta[key])
@@ -297,9 +300,36 @@ def read_reference(path: Path | bytes, name: str | None = None) -> tuple[Referen
                 meta[f"robot_{key}"] = f["robot"][key][()].decode("utf-8")
             if meta["schema"] == "mmtrack/1":
                 _upgrade(meta)
-        except (KeyError, ValueError, OSError) as exc:
+        except (KeyError, ValueError, TypeError, OSError) as exc:
             raise IOFailure(f"{label}: incomplete or damaged mmtrack file ({exc})") from exc
     return reference, meta
+
+
+TEXT_ATTRIBUTES = (
+    "schema",
+    "kind",
+    "command_line",
+    "input_sha256",
+    "robot",
+    "source",
+    "controller",
+    "controller_config",
+    *JSON_ATTRIBUTES,
+)
+
+
+def _root_meta(label: str, f: h5py.File) -> dict[str, Any]:
+    """The root attributes of an open mmtrack file: the text ones text, and (``mmtrack/2``)
+    every JSON one there (:class:`IOFailure` otherwise)."""
+    meta = {k: f.attrs[k] for k in f.attrs}
+    for key in TEXT_ATTRIBUTES:
+        if key in meta and not isinstance(meta[key], str):
+            raise IOFailure(f"{label}: root attribute {key!r} is not text (damaged file)")
+    required = ("kind", *JSON_ATTRIBUTES) if meta["schema"] == SCHEMA else ("kind",)
+    missing = [k for k in required if k not in meta]
+    if missing:
+        raise IOFailure(f"{label}: incomplete mmtrack file (no root attribute {missing[0]!r})")
+    return meta
 
 
 def _upgrade(meta: dict[str, Any]) -> None:

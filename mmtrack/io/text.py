@@ -54,7 +54,11 @@ class _StrictLoader(yaml.SafeLoader):
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         seen: set[Any] = set()
         for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)
+            key = self.construct_object(key_node, deep=deep) if _is_text(key_node) else None
+            if not isinstance(key, str):
+                raise yaml.constructor.ConstructorError(
+                    None, None, "a mapping key must be text (quote it)", key_node.start_mark
+                )
             if key in seen:
                 raise yaml.constructor.ConstructorError(
                     None, None, f"duplicate key {key!r}", key_node.start_mark
@@ -63,7 +67,29 @@ class _StrictLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
+def _is_text(node: yaml.Node) -> bool:
+    return isinstance(node, yaml.ScalarNode) and node.tag == "tag:yaml.org,2002:str"
+
+
+def _bounded_int(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> int:
+    """A YAML integer within ±2^63 (a 400-digit one overflowed a float field, a 5000-digit
+    one Python's integer-string limit)."""
+    digits = str(node.value).lstrip("+-").replace("_", "")
+    if len(digits) > MAX_INT_DIGITS:
+        raise yaml.constructor.ConstructorError(
+            None, None, f"integer of {len(digits)} digits out of range", node.start_mark
+        )
+    value = yaml.SafeLoader.construct_yaml_int(loader, node)
+    if abs(value) >= 2**63:
+        raise yaml.constructor.ConstructorError(
+            None, None, "integer out of range (beyond ±2^63)", node.start_mark
+        )
+    return int(value)
+
+
+MAX_INT_DIGITS = 64  # any base: 0b… of 64 bits
 _StrictLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12, list("-+0123456789."))
+_StrictLoader.add_constructor("tag:yaml.org,2002:int", _bounded_int)
 
 
 MAX_INPUT_BYTES = 256 << 20
@@ -118,6 +144,16 @@ def load_yaml_text(text: str) -> Any:
     if len(documents) > 1:
         raise yaml.YAMLError(f"{len(documents)} documents separated by '---', expected one")
     return documents[0] if documents else None
+
+
+def yaml_problem(exc: yaml.YAMLError) -> str:
+    """What is wrong with a YAML text and where (line and column), without quoting it (the
+    file may be one the user did not mean to show: a secrets file named as a robot)."""
+    if isinstance(exc, yaml.MarkedYAMLError):
+        mark = exc.problem_mark or exc.context_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+        return f"{where}{exc.problem or exc.context or 'not YAML'}"
+    return str(exc)
 
 
 def load_yaml_documents(text: str) -> list[Any]:

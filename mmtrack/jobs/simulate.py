@@ -10,6 +10,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Self
 
+import numpy as np
 from pydantic import Field, model_validator
 
 from mmtrack.config import ConfigModel, load_layers, to_dict
@@ -218,6 +219,7 @@ def run_simulate(
         reference, ref_meta = read_reference(raw, source)
         plan_source, scene = str(ref_meta.get("source", "")), dict(ref_meta.get("scene", {}))
         robot = _reference_robot(source, reference, ref_meta, cfg.robot, robot_given)
+        _within_joint_limits(source, reference, robot)
     else:
         job = run_plan(source, cfg.plan_job, raw)
         robot, reference, plan = job.robot, job.result.reference, job.plan
@@ -265,6 +267,9 @@ def track(
     )
 
 
+LIMIT_TOLERANCE = 1e-6  # rad beyond a joint position limit still accepted in a reference
+
+
 def _reference_robot(
     source: str, reference: Reference, meta: dict[str, Any], robot: str, given: bool
 ) -> RobotModel:
@@ -286,3 +291,17 @@ def _reference_robot(
             f"robot '{chosen.name}' ({', '.join(chosen.joint_names)}): pass --robot"
         )
     return chosen
+
+
+def _within_joint_limits(source: str, reference: Reference, robot: RobotModel) -> None:
+    """A reference whose joints leave the robot's position limits is refused (it came from
+    another robot or was edited; a retimed plan keeps them)."""
+    lower, upper = robot.q_lower - LIMIT_TOLERANCE, robot.q_upper + LIMIT_TOLERANCE
+    outside = (reference.q < lower) | (reference.q > upper)
+    if outside.any():
+        k, j = (int(i[0]) for i in np.nonzero(outside))
+        raise InputError(
+            f"{source}: joint {reference.joint_names[j]} at {reference.q[k, j]:.4g} rad "
+            f"(t = {reference.t[k]:.2f} s) is outside robot '{robot.name}''s limits "
+            f"[{robot.q_lower[j]:.4g}, {robot.q_upper[j]:.4g}] rad"
+        )

@@ -39,7 +39,7 @@ from mmtrack.io.rosbag import (
     write_bag,
     yaw_quaternion,
 )
-from mmtrack.io.text import decode_text, load_yaml_text, read_bytes
+from mmtrack.io.text import decode_text, load_yaml_text, read_bytes, yaml_problem
 from mmtrack.model.trajectory import Plan
 from mmtrack.plan.files import RawPlan, plan_metadata
 from mmtrack.plan.moveit import moveit_rows, yaw_of
@@ -151,7 +151,9 @@ def _mapping(text: str, where: str) -> dict[str, Any]:
     try:
         data = load_yaml_text(text)
     except yaml.YAMLError as exc:
-        raise InputError(f"{where}: plan options are not valid YAML ({exc})") from None
+        raise InputError(
+            f"{where}: plan options are not valid YAML ({yaml_problem(exc)})"
+        ) from None
     if not isinstance(data, Mapping):
         raise InputError(f"{where}: plan options must be a mapping")
     return dict(data)

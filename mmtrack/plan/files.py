@@ -32,13 +32,22 @@ import yaml
 
 from mmtrack.choices import PLAN_FORMATS
 from mmtrack.errors import InputError
-from mmtrack.io.text import decode_text, load_json_text, load_yaml_documents, read_bytes, to_json
+from mmtrack.io.text import (
+    decode_text,
+    load_json_text,
+    load_yaml_documents,
+    read_bytes,
+    to_json,
+    yaml_problem,
+)
 from mmtrack.model.trajectory import Plan, Pose
 from mmtrack.plan.moveit import is_moveit, moveit_rows
 
 log = logging.getLogger(__name__)
 
 FORMATS = PLAN_FORMATS
+MAX_PLAN_ROWS = 200_000
+"""Most rows a plan may have (a 7 m plan has a few hundred; 10^6 rows took 2.9 GB to plan)."""
 METADATA_KEYS = ("joint_names", "part", "stations", "allow_reverse", "grasp_window", "notes")
 
 
@@ -81,11 +90,14 @@ def parse_plan_text(text: str, fmt: str, source: str = "<memory>") -> RawPlan:
         try:
             documents = load_yaml_documents(text)
         except yaml.YAMLError as exc:
-            raise InputError(f"{source}: not valid YAML ({exc})") from exc
+            raise InputError(f"{source}: not valid YAML ({yaml_problem(exc)})") from exc
         data = _one_document(documents, source)
     else:
         raise InputError(f"{source}: unknown plan format '{fmt}' (one of {', '.join(FORMATS)})")
-    return _parse_mapping(data, source)
+    raw = _parse_mapping(data, source)
+    if len(raw.row_labels) > MAX_PLAN_ROWS:  # a MoveIt trajectory's points
+        raise _too_many_rows(len(raw.row_labels), source)
+    return raw
 
 
 def _one_document(documents: list[Any], source: str) -> Any:
@@ -116,11 +128,22 @@ def read_plan_file(path: str | Path, raw: bytes | None = None) -> RawPlan:
     return parse_plan_text(text, detect_format(name, text), name)
 
 
+def _too_many_rows(rows: int, source: str) -> InputError:
+    return InputError(
+        f"{source}: {rows:,} rows (a plan has at most {MAX_PLAN_ROWS:,}: thin it; the retiming "
+        "interpolates between rows)"
+    )
+
+
 def _parse_csv(text: str, source: str) -> RawPlan:
+    if text.count("\n") > 2 * MAX_PLAN_ROWS:  # refused before its lines are split
+        raise _too_many_rows(text.count("\n"), source)
     lines = [(i + 1, ln) for i, ln in enumerate(text.splitlines())]
     lines = [(n, ln) for n, ln in lines if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:
         raise InputError(f"{source}: empty CSV plan (no header row)")
+    if len(lines) - 1 > MAX_PLAN_ROWS:
+        raise _too_many_rows(len(lines) - 1, source)
     try:
         rows = list(csv.reader(io.StringIO("\n".join(ln for _, ln in lines))))
     except csv.Error as exc:
@@ -158,6 +181,8 @@ def _parse_mapping(data: Any, source: str) -> RawPlan:
         points = data["points"]
         if not isinstance(points, list):
             raise InputError(f"{source}: 'points' must be a list")
+        if len(points) > MAX_PLAN_ROWS:
+            raise _too_many_rows(len(points), source)
         columns: dict[str, list[Any]] = {}
         for i, point in enumerate(points):
             if not isinstance(point, Mapping):
@@ -176,6 +201,8 @@ def _parse_mapping(data: Any, source: str) -> RawPlan:
         for key, values in cols.items():
             if not isinstance(values, list):
                 raise InputError(f"{source}: column '{key}' must be a list")
+            if len(values) > MAX_PLAN_ROWS:
+                raise _too_many_rows(len(values), source)
             if key == "q":
                 rows = [
                     _expand_q({"q": v}, names, f"{source}: column q, row {i}")

@@ -26,10 +26,10 @@ from mmtrack.errors import InputError
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import Part, Plan, Pose, Station
 from mmtrack.plan.blends import ends_curved, ends_with, smoothstep, starts_curved, starts_with
+from mmtrack.plan.files import MAX_PLAN_ROWS
 from mmtrack.plan.ik import first_solution, solve_ik
 
 SHAPES = GENERATOR_SHAPES
-MAX_ROWS = 1_000_000  # a plan of more rows is a mistake (IK at every row)
 IK_TOLERANCE = 1e-10  # SE(3) log error: rows 0.2 mm apart must not differ by IK noise
 
 
@@ -239,10 +239,10 @@ def generate_plan(robot: RobotModel, cfg: GeneratorConfig) -> Plan:
 def _row_positions(path: BasePath, cfg: GeneratorConfig) -> np.ndarray:
     """Base arc length σ [m] of every row, ``row_spacing`` apart."""
     n_rows = max(2, round(path.length / cfg.row_spacing) + 1)
-    if n_rows > MAX_ROWS:
+    if n_rows > MAX_PLAN_ROWS:
         raise InputError(
             f"generate: row_spacing {cfg.row_spacing:g} m over {path.length:.1f} m makes "
-            f"{n_rows:,} rows (at most {MAX_ROWS:,})"
+            f"{n_rows:,} rows (at most {MAX_PLAN_ROWS:,})"
         )
     return np.linspace(0.0, path.length, n_rows)
 

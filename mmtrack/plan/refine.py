@@ -177,6 +177,7 @@ def _shrink(
     return shrunk
 
 
+MAX_DURATION = 3600.0  # s, the longest retimed motion (checked at 1 kHz: 3.6 M samples)
 JERK_OF = {
     "joint_jerk": "joint_acceleration",
     "base_v_ddot": "base_v_dot",
@@ -223,6 +224,11 @@ def refine(
     the number of solves."""
     coeffs = Coefficients(limited, path, plan, grid, cfg.window)
     first = plain = solve(path, coeffs, grid, plan)
+    if first.duration > MAX_DURATION:  # its check would need duration × check_rate samples
+        raise InfeasibleError(
+            f"{plan.source}: the fastest motion within the limits lasts {first.duration:.3g} s "
+            f"(more than {MAX_DURATION:g} s): a limit of the robot is far too small for it"
+        )
     window = jerk_window(limited.limits) if cfg.limit_jerk else 0.0
     law: TimeLaw = SmoothedTiming(plain, window) if window else plain
     solves = 1

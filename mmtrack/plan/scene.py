@@ -81,6 +81,8 @@ def stations(raw: RawPlan) -> tuple[Station, ...]:
         where = f"{raw.source}: stations[{k}]"
         pose = _pose(st, where)
         size = None if st.get("size") is None else _vector(st["size"], 3, f"{where}.size")
+        if size is not None and min(size) <= 0.0:
+            raise InputError(f"{where}.size: expected 3 positive lengths [m], got {list(size)}")
         name = str(st.get("name", f"station{k}"))
         stations.append(Station(name, pose, None if size is None else (size[0], size[1], size[2])))
     return tuple(stations)
