@@ -10,6 +10,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from mmtrack.cli.app import app
@@ -261,6 +263,34 @@ def test_tables_and_lines_off_a_terminal_are_written_at_full_width():
     text = out.getvalue()
     assert "98.9–99.7 %" in text and "straight_pass.yaml" in text  # no cell cut
     assert line.strip() in text  # not wrapped inside a number (nor anywhere)
+
+
+@given(
+    words=st.lists(
+        st.one_of(
+            st.from_regex(r"[a-z]{1,9}[;:,]?", fullmatch=True),
+            st.from_regex(r"[0-9]{1,4}\.[0-9]{1,3}", fullmatch=True),
+            st.sampled_from(["s", "mm", "%", "m/s³", "→", "+"]),
+        ),
+        min_size=1,
+        max_size=40,
+    ),
+    width=st.integers(20, 90),
+)
+def test_a_line_on_a_terminal_is_never_cut_inside_a_number_or_before_its_unit(words, width):
+    """``PlainConsole.wrapped``'s breaks: only at spaces, none after a word ending in a
+    digit, lines within the width where the words allow, nothing lost."""
+    from mmtrack.cli.console import keep_numbers_whole
+
+    text = " ".join(words)
+    lines = keep_numbers_whole(text, width).split("\n")
+    assert " ".join(ln.strip() for ln in lines) == text
+    for line in lines[:-1]:
+        assert not line[-1:].isdigit()
+    for line in lines:
+        if len(line) > width:  # one unbreakable group alone: each space after a digit
+            body = line.strip()
+            assert all(body[i - 1].isdigit() for i, c in enumerate(body) if c == " ")
 
 
 @pytest.mark.parametrize("mode", ["auto", "plain", "off"])

@@ -43,6 +43,7 @@ def _interrupt(
         rc = process.wait(timeout=60)
     finally:
         process.kill()
+        process.stderr.close()
     return rc, time.monotonic() - sent
 
 

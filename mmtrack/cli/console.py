@@ -53,11 +53,35 @@ class PlainConsole(Console):
 
         super().print(*(clean(o) for o in objects), **options)
 
+    def wrapped(self, text: str) -> None:
+        """``text`` wrapped at the console's width between words only, never inside a number
+        or between a number and its unit (:func:`keep_numbers_whole`)."""
+        self.print(keep_numbers_whole(text, self.width), soft_wrap=True)
+
+
+def keep_numbers_whole(text: str, width: int, indent: str = "  ") -> str:
+    """``text`` broken into lines of at most ``width`` columns (continuations indented) at
+    spaces, but not after a word that ends in a digit: ``10.225 s``, ``106.6 %`` stay on one
+    line. A word longer than a line is left to the terminal."""
+    groups: list[str] = []
+    for word in text.split(" "):
+        if groups and groups[-1][-1:].isdigit():
+            groups[-1] += " " + word
+        else:
+            groups.append(word)
+    lines = [""]
+    for group in groups:
+        if lines[-1].strip() and len(lines[-1]) + 1 + len(group) > width:
+            lines.append(indent + group)
+        else:
+            lines[-1] += (" " if lines[-1] else "") + group
+    return "\n".join(lines)
+
 
 OFF_TERMINAL_WIDTH = 10_000  # a pipe or a log: lines and tables at their full width
 
 
-def plain_console(**options: Any) -> Console:
+def plain_console(**options: Any) -> PlainConsole:
     """A :class:`PlainConsole`; off a terminal (a pipe, a log file) nothing is wrapped or
     cut at 80 columns: every line and table is written at its full width."""
     console = PlainConsole(markup=False, emoji=False, highlight=False, **options)
@@ -71,9 +95,8 @@ stderr = plain_console(stderr=True)
 
 def print_plan_summary(summary: dict[str, Any]) -> None:
     before = summary["duration_input_s"]
-    stderr.print(
-        Text(str(summary["plan"]), style="bold"),
-        f": {summary['rows']} rows on {summary['robot']}; "
+    stderr.wrapped(
+        f"{summary['plan']}: {summary['rows']} rows on {summary['robot']}; "
         f"duration {'untimed' if before is None else f'{before:.2f} s'} → "
         f"{summary['duration_s']:.3f} s + {summary['settle_s']:.2f} s settling "
         f"(plain TOPP-RA {summary['duration_plain_s']:.3f} s, "
@@ -83,7 +106,7 @@ def print_plan_summary(summary: dict[str, Any]) -> None:
             if summary["jerk_window_s"]
             else ""
         )
-        + f", {summary['solves']} solves)",
+        + f", {summary['solves']} solves)"
     )
     table = Table(title="peak limit usage (1 kHz check)", title_justify="left")
     table.add_column("limit")
@@ -97,7 +120,7 @@ def print_plan_summary(summary: dict[str, Any]) -> None:
     jerk = {k: v for k, v in summary["peak_usage_pct"].items() if is_jerk_limit(k)}
     if jerk:
         shown = ", ".join(f"{k} {v:.0f} %" for k, v in sorted(jerk.items(), key=lambda i: -i[1]))
-        stderr.print(f"jerk over a control period (planning limits): {shown}")
+        stderr.wrapped(f"jerk over a control period (planning limits): {shown}")
     active = summary["active_limits"]
     if active:
         stderr.print("active limits (≥ 98 %):")
@@ -150,29 +173,25 @@ def print_run_summary(stats: RunStatistics) -> None:
             if s.controlled_stop_s is None
             else f"at {s.controlled_stop_s:.2f} s ({s.controlled_stop_reason})"
         )
-        stderr.print(
+        stderr.wrapped(
             f"scenario {s.name} (seed {s.seed}): grasp to the true part {grasp}, success "
             f"{s.grasp_success}; min clearance {clearance}; collisions {s.collision_count}; "
-            f"controlled stop {stop}{_replans(s)}",
-            soft_wrap=True,
+            f"controlled stop {stop}{_replans(s)}"
         )
-    stderr.print(goal_line(stats), soft_wrap=True)
+    stderr.wrapped(goal_line(stats))
     solver = stats.solver
-    stderr.print(
+    stderr.wrapped(
         f"controller time per step: median {solver.median_ms:.3f} ms, p95 {solver.p95_ms:.3f} ms, "
         f"max {solver.max_ms:.3f} ms; solver failures {solver.failures}; "
-        f"real-time factor {stats.real_time_factor:.1f}",
-        soft_wrap=True,
+        f"real-time factor {stats.real_time_factor:.1f}"
     )
     rates = stats.command_rate_rms
     torque = max(v for n, v in rates.items() if n.startswith("torque:"))
-    stderr.print(
+    stderr.wrapped(
         f"command rate RMS: v̇ {rates['base_v_dot']:.2f} m/s³, ω̇ {rates['base_omega_dot']:.2f} "
-        f"rad/s³, torques up to {torque:.1f} N m/s",
-        soft_wrap=True,
+        f"rad/s³, torques up to {torque:.1f} N m/s"
     )
-
-    stderr.print(_limits_line(stats), soft_wrap=True)
+    stderr.wrapped(_limits_line(stats))
 
 
 def _limits_line(stats: RunStatistics) -> str:

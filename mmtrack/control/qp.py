@@ -148,7 +148,7 @@ def _osqp() -> Callable[[QP], tuple[np.ndarray, bool, str, int]]:
             polishing=True,
             max_iter=20_000,
         )
-        res = solver.solve()
+        res = solver.solve(raise_error=False)  # a failed solve is a status, read below
         status = str(res.info.status)
         return np.asarray(res.x), "solved" in status.lower(), f"osqp:{status}", int(res.info.iter)
 
