@@ -120,9 +120,7 @@ def test_recorded_bag_needs_the_gripper_and_takes_it_from_the_options(robot, tmp
     assert with_file.part is not None and with_file.part.mass == 0.7
 
 
-def _path_bag(folder, joints, q, t, base, stamps):
-    """A JointTrajectory + Path bag written here with rosbags' types, independently of
-    mmtrack's plan writer."""
+def _joint_trajectory(joints, q, t):
     empty = np.zeros(0)
     points = [
         T["trajectory_msgs/msg/JointTrajectoryPoint"](
@@ -131,9 +129,16 @@ def _path_bag(folder, joints, q, t, base, stamps):
         )
         for row, tk in zip(q, t)
     ]  # fmt: skip
-    trajectory = T["trajectory_msgs/msg/JointTrajectory"](
+    return T["trajectory_msgs/msg/JointTrajectory"](
         header=header(0.0), joint_names=list(joints), points=points
     )
+
+
+def _path_bag(folder, joints, q, t, base, stamps, gripper=None):
+    """A JointTrajectory + Path bag written here with rosbags' types, independently of
+    mmtrack's plan writer; ``gripper`` = (joint names, positions): a JointTrajectory of
+    its own on ``/gripper`` at the times ``t``."""
+    trajectory = _joint_trajectory(joints, q, t)
     P = T["geometry_msgs/msg/Point"]
     poses = [
         T["geometry_msgs/msg/PoseStamped"](
@@ -144,7 +149,37 @@ def _path_bag(folder, joints, q, t, base, stamps):
     ]  # fmt: skip
     path = T["nav_msgs/msg/Path"](header=header(0.0, "map"), poses=poses)
     topics = {"/plan": "trajectory_msgs/msg/JointTrajectory", "/path": "nav_msgs/msg/Path"}
-    write_bag(folder, topics, [("/plan", 0.0, trajectory), ("/path", 0.0, path)])
+    messages = [("/plan", 0.0, trajectory), ("/path", 0.0, path)]
+    if gripper is not None:
+        topics["/gripper"] = "trajectory_msgs/msg/JointTrajectory"
+        messages.append(("/gripper", 0.0, _joint_trajectory(gripper[0], gripper[1], t)))
+    write_bag(folder, topics, messages)
+
+
+@pytest.mark.parametrize("joints", [["finger_joint"], ["finger_joint", "finger_mimic"]])
+def test_a_gripper_on_a_topic_of_its_own(robot, tmp_path, joints):
+    """A planner's bag: the arm on /plan, the base on /path, the gripper's JointTrajectory
+    on /gripper; ``bag.gripper.topic`` reads where it closes and opens."""
+    plan = shipped(robot, "pick_and_place")
+    t = plan.t - plan.t[0]
+    fingers = np.repeat(0.8 * plan.gripper[:, None], len(joints), axis=1)
+    folder = tmp_path / "bag"
+    _path_bag(folder, robot.joint_names, plan.q, t, plan.base, t, (joints, fingers))
+    spec = GripperSpec(topic="/gripper", joint="finger_joint", closed_above=0.4)
+    imported = build_plan(
+        read_bag_plan(folder, BagImportConfig(topic="/plan", gripper=spec)), robot
+    )
+    assert np.array_equal(imported.gripper, plan.gripper)
+    assert np.array_equal(imported.q, plan.q)
+    args = ["plan", str(folder), "--topic", "/plan", "-o", str(tmp_path / "r.h5"), "-q", "--force",
+            "--set", "bag.gripper.topic=/gripper"]  # fmt: skip
+    result = runner.invoke(app, args)
+    if len(joints) == 1:  # its one joint
+        assert result.exit_code == 0, result.output
+    else:
+        assert result.exit_code == 3 and "finger_joint, finger_mimic" in result.stderr
+    result = runner.invoke(app, [*args[:-1], "bag.gripper.topic=/nothing"])
+    assert result.exit_code == 3 and "no JointTrajectory topic" in result.stderr
 
 
 def test_untimed_path_pairs_by_index_and_a_timed_one_is_interpolated(robot, tmp_path):

@@ -180,6 +180,37 @@ def test_moveit_messages_as_ros2_topic_echo_prints_them(robot, tmp_path, caplog)
         parse_plan_text(plain + "---\n" + plain, "yaml", "two.yaml")
 
 
+def test_a_moveit_file_takes_the_gripper_and_options_from_the_command_line(robot, tmp_path):
+    """The same ``bag.gripper`` and ``bag.options`` as a bag: one way for every MoveIt input;
+    a plan file that is not MoveIt refuses them."""
+    doc, expected = moveit_document(robot)
+    mmtrack = doc.pop("mmtrack")
+    part = mmtrack.pop("part", None)
+    options = tmp_path / "options.yaml"
+    options.write_text(dump({k: v for k, v in mmtrack.items() if k != "gripper"}))
+    path = tmp_path / "display.yaml"
+    path.write_text(dump(doc))
+    gripper = ["--set", "bag.gripper.joint=finger_joint", "--set", "bag.gripper.closed_above=0.4"]
+    args = ["plan", str(path), *gripper, "--set", f"bag.options={options}", "--json", "-q"]
+    result = runner.invoke(app, [*args, "-o", str(tmp_path / "r.h5")])
+    assert result.exit_code == 0, result.output
+    summary = strict_json(result.stdout)
+    assert summary["rows"] == len(expected.base)
+    from mmtrack.plan.bag import BagImportConfig, GripperSpec, given_options
+
+    cfg = BagImportConfig(
+        gripper=GripperSpec(joint="finger_joint", closed_above=0.4), options=str(options)
+    )
+    plan = build_plan(read_plan_file(path, None, given_options(cfg)), robot)
+    np.testing.assert_array_equal(plan.gripper, expected.gripper)
+    assert plan.grasp_window == expected.grasp_window
+    assert part is None or plan.part is not None
+    csv = tmp_path / "plan.csv"
+    csv.write_text("t,x,y,theta\n0,0,0,0\n1,1,0,0\n")
+    result = runner.invoke(app, ["plan", str(csv), *gripper, "-o", str(tmp_path / "c.h5")])
+    assert result.exit_code == 3 and "for MoveIt trajectories and bags" in result.stderr
+
+
 def test_moveit_gripper_hint_is_balanced(robot):
     doc, _ = moveit_document(robot)
     no_gripper = {k: v for k, v in doc.items() if k != "mmtrack"}

@@ -53,20 +53,31 @@ GRIPPER_JOINT = "mmtrack_gripper"  # the gripper's joint in the bags mmtrack wri
 
 class GripperSpec(ConfigModel):
     """Where a trajectory says the gripper closes: a joint of its ``joint_names`` (closed
-    above ``closed_above``), or times [s] of the trajectory."""
+    above ``closed_above``), or times [s] of the trajectory; in a bag, or the ``joint`` of
+    a JointTrajectory on a ``topic`` of its own (a planner's ``/gripper_trajectory``; its
+    one joint if it has one), on the same time base as the arm's trajectory."""
 
     joint: str | None = None
     closed_above: float = 0.5
     close_at: float | None = Field(default=None, ge=0.0)
     open_at: float | None = Field(default=None, ge=0.0)
+    topic: str | None = None
 
     @model_validator(mode="after")
     def _one(self) -> GripperSpec:
-        if (self.joint is None) == (self.close_at is None):
-            raise ValueError("give either joint or close_at")
+        if self.topic is not None:
+            if self.close_at is not None or self.open_at is not None:
+                raise ValueError("give topic (and joint) or close_at, not both")
+        elif (self.joint is None) == (self.close_at is None):
+            raise ValueError("give either joint or close_at (or topic)")
         return self
 
     def as_plan_option(self) -> dict[str, Any]:
+        """The ``mmtrack: gripper`` option of a MoveIt trajectory (without a topic)."""
+        if self.topic is not None:
+            raise InputError(
+                f"bag.gripper.topic {self.topic}: a gripper topic is read from a bag only"
+            )
         if self.joint is not None:
             return {"joint": self.joint, "closed_above": self.closed_above}
         return {
@@ -76,7 +87,8 @@ class GripperSpec(ConfigModel):
 
 
 class BagImportConfig(ConfigModel):
-    """How a plan is read from a rosbag2 folder.
+    """How a MoveIt plan is read: from a rosbag2 folder, and (``gripper``, ``options``) from
+    a MoveIt YAML or JSON file too, over its ``mmtrack:`` section.
 
     Attributes
     ----------
@@ -86,11 +98,11 @@ class BagImportConfig(ConfigModel):
     path_topic : str or None
         Topic of the base's ``nav_msgs/Path`` beside a JointTrajectory; None: the first.
     gripper : GripperSpec or None
-        The gripper, when the bag does not say it.
+        The gripper, when the bag or file does not say it (over what it says).
     options : str or None
         A YAML/JSON file of plan metadata (the keys of a MoveIt file's ``mmtrack:``
         section: ``gripper``, ``part``, ``stations``, ``allow_reverse``, ``grasp_window``,
-        ``notes``), over the bag's own.
+        ``notes``), over the bag's or the file's own.
     """
 
     topic: str | None = None
@@ -126,6 +138,18 @@ def read_bag_plan(folder: Path, cfg: BagImportConfig) -> RawPlan:
     )
 
 
+def given_options(cfg: BagImportConfig) -> dict[str, Any]:
+    """The plan options the user gave (``bag.options``' file, then ``bag.gripper`` without a
+    topic), over what a MoveIt input says itself."""
+    options: dict[str, Any] = {}
+    if cfg.options is not None:
+        text = decode_text(read_bytes(Path(cfg.options), "plan options"), cfg.options)
+        options = _mapping(text, cfg.options)
+    if cfg.gripper is not None and cfg.gripper.topic is None:
+        options["gripper"] = cfg.gripper.as_plan_option()
+    return options
+
+
 def _options(folder: Path, topics: dict[str, str], cfg: BagImportConfig) -> dict[str, Any]:
     options: dict[str, Any] = {}
     stored = (
@@ -133,17 +157,49 @@ def _options(folder: Path, topics: dict[str, str], cfg: BagImportConfig) -> dict
     )
     if stored is not None:
         options = _mapping(stored.data["data"], f"{folder}: {OPTIONS_TOPIC}")
-    if cfg.options is not None:
-        text = decode_text(read_bytes(Path(cfg.options), "plan options"), cfg.options)
-        options = {**options, **_mapping(text, cfg.options)}
-    if cfg.gripper is not None:
-        options["gripper"] = cfg.gripper.as_plan_option()
+    options = {**options, **given_options(cfg)}
+    if cfg.gripper is not None and cfg.gripper.topic is not None:
+        options["gripper"] = _gripper_from_topic(folder, topics, cfg.gripper)
     if "gripper" not in options:
         raise InputError(
             f"{folder}: the bag does not say where the gripper closes: give --set "
             "bag.gripper.joint=NAME (a joint of the trajectory) or --set bag.gripper.close_at=T"
         )
     return options
+
+
+def _gripper_from_topic(folder: Path, topics: dict[str, str], spec: GripperSpec) -> dict[str, Any]:
+    """``close_at``/``open_at`` [s] of the gripper JointTrajectory on ``spec.topic``: its
+    joint's first point above ``closed_above`` and the first below after it."""
+    where = f"{folder}: {spec.topic}"
+    if topics.get(str(spec.topic)) != JOINT_TRAJECTORY:
+        found = ", ".join(f"{t} ({m})" for t, m in topics.items())
+        raise InputError(f"{where}: no JointTrajectory topic of that name; topics: {found}")
+    message = first_message(folder, (JOINT_TRAJECTORY,), spec.topic)
+    if message is None or not message.data["points"]:
+        raise InputError(f"{where}: holds no trajectory points")
+    names = list(message.data["joint_names"])
+    joint = spec.joint or (names[0] if len(names) == 1 else None)
+    if joint not in names:
+        raise InputError(
+            f"{where}: give the gripper's joint, one of {', '.join(names)} "
+            "(--set bag.gripper.joint=NAME)"
+        )
+    j = names.index(joint)
+    t = np.array([_seconds(p["time_from_start"]) for p in message.data["points"]])
+    closed = (
+        np.array([float(p["positions"][j]) for p in message.data["points"]]) > spec.closed_above
+    )
+    if not closed.any():
+        raise InputError(f"{where}: {joint} never goes above {spec.closed_above:g}: no grasp")
+    first = int(np.argmax(closed))
+    option: dict[str, Any] = {"close_at": float(t[first])}
+    opened = np.flatnonzero(~closed[first:])
+    if opened.size:
+        option["open_at"] = float(t[first + opened[0]])
+        if closed[first + opened[0] :].any():
+            raise InputError(f"{where}: {joint} closes twice (one grasp per plan)")
+    return option
 
 
 def _mapping(text: str, where: str) -> dict[str, Any]:

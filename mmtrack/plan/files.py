@@ -77,9 +77,14 @@ def detect_format(name: str, text: str) -> str:
     return "csv" if "," in first and ":" not in first else "yaml"
 
 
-def parse_plan_text(text: str, fmt: str, source: str = "<memory>") -> RawPlan:
-    """Parse plan text of format ``fmt`` into a :class:`RawPlan`."""
+def parse_plan_text(
+    text: str, fmt: str, source: str = "<memory>", moveit_options: Mapping[str, Any] | None = None
+) -> RawPlan:
+    """Parse plan text of format ``fmt`` into a :class:`RawPlan`; ``moveit_options`` (the
+    keys of an ``mmtrack:`` section) go over a MoveIt trajectory's own (any other plan
+    refuses them)."""
     if fmt == "csv":
+        _no_options(moveit_options, source)
         return _parse_csv(text, source)
     if fmt == "json":
         try:
@@ -94,10 +99,22 @@ def parse_plan_text(text: str, fmt: str, source: str = "<memory>") -> RawPlan:
         data = _one_document(documents, source)
     else:
         raise InputError(f"{source}: unknown plan format '{fmt}' (one of {', '.join(FORMATS)})")
+    if moveit_options and is_moveit(data) and isinstance(data.get("mmtrack") or {}, Mapping):
+        data = {**data, "mmtrack": {**(data.get("mmtrack") or {}), **moveit_options}}
+    else:
+        _no_options(moveit_options, source)
     raw = _parse_mapping(data, source)
     if len(raw.row_labels) > MAX_PLAN_ROWS:  # a MoveIt trajectory's points
         raise _too_many_rows(len(raw.row_labels), source)
     return raw
+
+
+def _no_options(options: Mapping[str, Any] | None, source: str) -> None:
+    if options:
+        raise InputError(
+            f"{source}: bag.gripper and bag.options are for MoveIt trajectories and bags; "
+            "this plan is a points/columns file: write its gripper column and metadata in it"
+        )
 
 
 def _one_document(documents: list[Any], source: str) -> Any:
@@ -119,13 +136,15 @@ def _one_document(documents: list[Any], source: str) -> Any:
     return documents[-1]
 
 
-def read_plan_file(path: str | Path, raw: bytes | None = None) -> RawPlan:
+def read_plan_file(
+    path: str | Path, raw: bytes | None = None, moveit_options: Mapping[str, Any] | None = None
+) -> RawPlan:
     """Read a plan file (``raw`` given: its bytes, already read, e.g. from stdin)."""
     name = str(path)
     if raw is None:
         raw = read_bytes(Path(path), "plan")
     text = decode_text(raw, name)
-    return parse_plan_text(text, detect_format(name, text), name)
+    return parse_plan_text(text, detect_format(name, text), name, moveit_options)
 
 
 def _too_many_rows(rows: int, source: str) -> InputError:

@@ -4,8 +4,10 @@ list of them) in the YAML or JSON that ROS 2 tools print (``ros2 topic echo``).
 The arm comes from ``joint_trajectory`` (joint names as in the robot's URDF; the validation
 maps and checks them like any plan's columns), the base from ``multi_dof_joint_trajectory``
 (the planar virtual joint: translation x, y and the yaw of its rotation), the time from
-``time_from_start``. A RobotTrajectory carries no gripper: say it in an ``mmtrack:``
-section beside the ROS fields, with the other plan metadata (``part``, ``stations``,
+``time_from_start``. A RobotTrajectory carries no gripper: say it with ``--set
+bag.gripper.joint=NAME`` (or ``bag.gripper.close_at=T``, and ``bag.options=FILE`` for the
+rest, as for a bag), or in an ``mmtrack:`` section beside the ROS fields, with the other plan
+metadata (``part``, ``stations``,
 ``allow_reverse``, ``grasp_window``, ``notes``, and ``phase``: one phase name per point):
 
     mmtrack:
@@ -135,14 +137,18 @@ def _row(arm: Any, base: Any, joints: list[str], here: str) -> dict[str, Any]:
 def _gripper(spec: Any, columns: dict[str, list[Any]], source: str) -> list[int]:
     if not isinstance(spec, Mapping):
         raise InputError(
-            f"{source}: a MoveIt trajectory carries no gripper: add mmtrack: {{gripper: {{joint: "
-            "NAME, closed_above: VALUE}} or mmtrack: {gripper: {close_at: T, open_at: T}}"
+            f"{source}: a MoveIt trajectory carries no gripper: give --set "
+            "bag.gripper.joint=NAME (a joint of the trajectory) or --set bag.gripper.close_at=T, "
+            "or add mmtrack: {gripper: {joint: NAME, closed_above: VALUE}} to the file"
         )
     times = columns["t"]
     if "joint" in spec:
         name = str(spec["joint"])
         if name not in columns:
-            raise InputError(f"{source}: mmtrack.gripper.joint '{name}' is not in joint_trajectory")
+            raise InputError(
+                f"{source}: gripper joint '{name}' is not in joint_trajectory (a gripper on a "
+                "bag topic of its own: --set bag.gripper.topic=TOPIC)"
+            )
         threshold = float(spec.get("closed_above", 0.5))
         return [int(float(v) > threshold) for v in columns[name]]
     if "close_at" in spec:
