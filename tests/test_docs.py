@@ -62,3 +62,26 @@ def test_cli_examples_name_files_that_ship():
             assert (ROOT / "examples" / "make_example_bags.py").exists()
             continue
         assert list(ROOT.glob(token)), f"a -h example names {token}: no such file ships"
+
+
+def test_every_file_the_readme_and_docs_name_ships():
+    """A path in README.md or docs/*.md (trajectories/…, configs/…, examples/…, benchmarks/…)
+    names a file of the repository (globs match one); generated outputs aside."""
+    import glob
+    import re
+
+    pattern = (
+        r"(?<![\w./-])((?:trajectories|configs|examples|benchmarks|docs|mmtrack|tests)/[\w./*-]+)"
+    )
+    missing = []
+    for doc in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        for token in re.findall(pattern, doc.read_text()):
+            token = token.rstrip(".,)")
+            if token.startswith(("examples/bags", "benchmarks/results")) or re.fullmatch(
+                r"mmtrack/\d+", token
+            ):
+                continue  # generated, or a file schema's name
+            found = [p for base in (ROOT, ROOT / "mmtrack") for p in glob.glob(str(base / token))]
+            if not found:
+                missing.append(f"{doc.name}: {token}")
+    assert not missing, missing
