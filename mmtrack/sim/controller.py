@@ -9,12 +9,29 @@ may stop on its own (:class:`Stops`) says when it did.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Protocol, TypeGuard, TypeVar, runtime_checkable
 
 import numpy as np
 
 from mmtrack.model.collision import Obstacle
 from mmtrack.model.trajectory import Reference
+
+C = TypeVar("C")
+
+
+def declares(controller: object, capability: type[C]) -> TypeGuard[C]:
+    """Whether ``controller``'s class implements every member of ``capability`` (a method or
+    property: an attribute set on one instance declares nothing), remembered per class
+    (``isinstance`` with a Protocol looks up every member each time: tens of µs, and the
+    loop and every layer ask each step)."""
+    key = (type(controller), capability)
+    if key not in _DECLARED:
+        members = {*vars(capability), *getattr(capability, "__annotations__", {})}
+        _DECLARED[key] = all(hasattr(key[0], n) for n in members if not n.startswith("_"))
+    return _DECLARED[key]
+
+
+_DECLARED: dict[tuple[type, type], bool] = {}
 
 
 @dataclass(frozen=True)

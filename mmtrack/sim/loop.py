@@ -16,7 +16,7 @@ from mmtrack.model.collision import footprint_reach
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout, reference_trajectory
 from mmtrack.model.trajectory import Reference
-from mmtrack.sim.controller import Controller, ControlOutput, StopsOnRequest
+from mmtrack.sim.controller import Controller, ControlOutput, StopsOnRequest, declares
 from mmtrack.sim.goal import GoalConfig, GoalMonitor
 from mmtrack.sim.metrics import TrackingErrors, tracking_errors
 from mmtrack.sim.plant import Plant
@@ -271,7 +271,7 @@ class _Replanning:
         tracked = _Tracked(goal_config, robot, self.pending.reference)
         log.grow(tracked.K_max)
         self.runtime.retarget(tracked.extended)
-        if isinstance(self.controller, FollowsNewReference):
+        if declares(self.controller, FollowsNewReference):
             self.controller.retarget(tracked.extended)
         self.pending = None
         return tracked
@@ -291,7 +291,7 @@ class _Replanning:
                     self.stop_at = min(self.stop_at, decision.stop_at)
                 if decision.reference is not None:
                     self.pending = decision
-        if t + 1e-9 >= self.stop_at and isinstance(self.controller, StopsOnRequest):
+        if t + 1e-9 >= self.stop_at and declares(self.controller, StopsOnRequest):
             self.controller.stop_now(t)
 
 

@@ -15,7 +15,14 @@ import numpy as np
 from mmtrack.model.collision import Obstacle, clearances, robot_spheres
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import Reference
-from mmtrack.sim.controller import CarriesPayload, Controller, SeesObstacles, SeesPart, Stops
+from mmtrack.sim.controller import (
+    CarriesPayload,
+    Controller,
+    SeesObstacles,
+    SeesPart,
+    Stops,
+    declares,
+)
 from mmtrack.sim.plant import Plant
 from mmtrack.sim.scenario import Scenario
 
@@ -106,7 +113,7 @@ class ScenarioRuntime:
             if self._once(f"obstacle{j}", t, obstacle.appears_at):
                 self.events.append({"t": t, "event": "obstacle_appears", "name": obstacle.name})
                 self.known.append(obstacle)
-                if isinstance(self.controller, SeesObstacles):
+                if declares(self.controller, SeesObstacles):
                     self.controller.add_obstacle(obstacle)
         if self._once("perceive", t, self.perceive_at):
             assert s.part is not None and self.reference.grasp_window is not None
@@ -120,7 +127,7 @@ class ScenarioRuntime:
                     "yaw_rad": self.part_yaw,
                 }
             )
-            if isinstance(self.controller, SeesPart):
+            if declares(self.controller, SeesPart):
                 self.controller.set_part_offset(
                     perceived, self.part_yaw, t, self.reference.grasp_window
                 )
@@ -136,7 +143,7 @@ class ScenarioRuntime:
                     ):
                         self.controller.set_payload(mass, s.payload.radius)
                     self.events.append({"t": t, "event": f"payload_{key}", "mass_kg": mass})
-        stopped = self.controller.stopped_at if isinstance(self.controller, Stops) else None
+        stopped = self.controller.stopped_at if declares(self.controller, Stops) else None
         if stopped is not None and self._once("stop", t, stopped):
             self.events.append(
                 {"t": stopped, "event": "controlled_stop", "reason": self.stop_reason}

@@ -14,6 +14,7 @@ from mmtrack.sim.controller import (
     SeesPart,
     Stops,
     StopsOnRequest,
+    declares,
 )
 from mmtrack.sim.replanning import FollowsNewReference
 
@@ -25,27 +26,27 @@ class ForwardsEvents:
 
     def retarget(self, reference: Reference) -> None:
         """A replanned reference: the wrapped controller takes it (the layer keeps its state)."""
-        if isinstance(self._controller, FollowsNewReference):
+        if declares(self._controller, FollowsNewReference):
             self._controller.retarget(reference)
 
     def add_obstacle(self, obstacle: Obstacle) -> None:
-        if isinstance(self._controller, SeesObstacles):
+        if declares(self._controller, SeesObstacles):
             self._controller.add_obstacle(obstacle)
 
     def set_part_offset(
         self, offset: np.ndarray, yaw: float, t_perceived: float, window: tuple[float, float]
     ) -> None:
-        if isinstance(self._controller, SeesPart):
+        if declares(self._controller, SeesPart):
             self._controller.set_part_offset(offset, yaw, t_perceived, window)
 
     def set_payload(self, mass: float, radius: float) -> None:
-        if isinstance(self._controller, CarriesPayload):
+        if declares(self._controller, CarriesPayload):
             self._controller.set_payload(mass, radius)
 
     def stop_now(self, t: float) -> None:
-        if isinstance(self._controller, StopsOnRequest):
+        if declares(self._controller, StopsOnRequest):
             self._controller.stop_now(t)
 
     @property
     def stopped_at(self) -> float | None:
-        return self._controller.stopped_at if isinstance(self._controller, Stops) else None
+        return self._controller.stopped_at if declares(self._controller, Stops) else None

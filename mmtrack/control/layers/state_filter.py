@@ -25,6 +25,8 @@ without noise passes through.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from mmtrack.config import ConfigModel, NonNegative
@@ -50,7 +52,18 @@ def steady_state_gains(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Steady-state Kalman gains ``(K_x, K_b)`` per channel (n, 2) of the state-and-offset
     model above (the Riccati recursion iterated to its fixed point) and the innovation
-    variance there (n,); noise-free channels ``(1, 0)`` (the estimate is the measurement)."""
+    variance there (n,); noise-free channels ``(1, 0)`` (the estimate is the measurement).
+    Remembered per process (a sweep's seeds share their noise: 0.37 s a run otherwise)."""
+    key = tuple(tuple(map(float, a)) for a in (process_std, bias_std, noise_std))
+    K, S = _gains(*key, iterations)
+    return K.copy(), S.copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _gains(
+    process: tuple[float, ...], bias: tuple[float, ...], noise: tuple[float, ...], iterations: int
+) -> tuple[np.ndarray, np.ndarray]:
+    process_std, bias_std, noise_std = np.array(process), np.array(bias), np.array(noise)
     n = process_std.size
     F = np.array([[1.0, 1.0], [0.0, 1.0]])
     Q = np.zeros((n, 2, 2))
