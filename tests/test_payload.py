@@ -139,7 +139,7 @@ def test_estimate_learns_from_measurements_behind_a_delay(robot, shipped_referen
     from mmtrack.sim.scenario import load_scenarios
 
     reference = shipped_reference("straight_pass.yaml", headroom=0.05)
-    scenario = load_scenarios([scenario_path(n) for n in names])
+    scenario = load_scenarios([scenario_path(n) for n in names]).drawn(1, reference)
     plant = scenario_plant(robot, scenario, PlantConfig())
     controller = make_controller(robot, load_simulate_config(None, None, []), scenario)
     run = simulate(robot, plant, reference, controller, scenario=scenario, seed=1)

@@ -7,7 +7,7 @@ from typer.testing import CliRunner
 from mmtrack.cli.app import app
 from mmtrack.control.factory import ltv_mpc
 from mmtrack.jobs.simulate import load_simulate_config, make_controller, scenario_path
-from mmtrack.model.collision import Obstacle
+from mmtrack.model.collision import Obstacle, footprint_reach
 from mmtrack.model.trajectory import PHASES
 from mmtrack.report.statistics import summarize
 from mmtrack.sim.loop import simulate
@@ -26,6 +26,7 @@ def references(shipped_reference):
 
 def run_scenario(robot, reference, scenario, seed=0):
     """The default controller as ``mmtrack simulate`` builds it (delay-aware)."""
+    scenario = scenario.drawn(seed, reference, footprint_reach(robot))
     plant = scenario_plant(robot, scenario, PlantConfig())
     controller = make_controller(robot, load_simulate_config(None, None, []), scenario)
     return simulate(robot, plant, reference, controller, scenario=scenario, seed=seed)
@@ -227,7 +228,7 @@ def test_joint_speeds_while_swerving(robot, pick_and_place, options, within_limi
     depend on rounding); the governor keeps every joint inside them and 90 mm clear."""
     from mmtrack.control.config import MPCConfig
 
-    scenario = shipped("obstacle_path")
+    scenario = shipped("obstacle_path").drawn(1, pick_and_place, footprint_reach(robot))
     plant = scenario_plant(robot, scenario, PlantConfig())
     controller = ltv_mpc(robot, MPCConfig(**options))
     run = simulate(robot, plant, pick_and_place, controller, scenario=scenario, seed=1)

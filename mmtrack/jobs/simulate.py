@@ -225,9 +225,8 @@ def run_simulate(
         robot, reference, plan = job.robot, job.result.reference, job.plan
         plan_source, digest, scene = plan.source, job.input_sha256, plan_metadata(plan)
     scenario = load_scenarios([scenario_path(n) for n in scenarios]) if scenarios else Scenario()
-    # also what the run file records
-    scenario = scenario.sampled(seed).placed(reference, footprint_reach(robot))
-    run = track(robot, reference, cfg, scenario, seed, offset, progress)
+    scenario = scenario.drawn(seed, reference, footprint_reach(robot))  # the run file's too
+    run = track_drawn(robot, reference, cfg, scenario, seed, offset, progress)
     return SimulateJob(
         robot, reference, plan, run, digest, cfg, scenario, plan_source, scene, controller or ""
     )
@@ -246,7 +245,20 @@ def track(
     the scenario drawn for ``seed`` and placed on the reference first, so the plant (slip,
     payload, model mismatch) and the controller (known delay, sensor noise) are those of
     the draw, as the loop's events are."""
-    scenario = scenario.sampled(seed).placed(reference, footprint_reach(robot))
+    drawn = scenario.drawn(seed, reference, footprint_reach(robot))
+    return track_drawn(robot, reference, cfg, drawn, seed, offset, progress)
+
+
+def track_drawn(
+    robot: RobotModel,
+    reference: Reference,
+    cfg: SimulateConfig,
+    scenario: Scenario,
+    seed: int = 0,
+    offset: InitialOffset | None = None,
+    progress: Any = None,
+) -> Run:
+    """:func:`track` with ``scenario`` drawn for the run already (:meth:`Scenario.drawn`)."""
     if cfg.plant.dt > reference.dt + 1e-12:
         raise ConfigError(
             f"plant.dt {cfg.plant.dt} s is longer than the control period {reference.dt} s"

@@ -12,7 +12,6 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from mmtrack.errors import SolverError
-from mmtrack.model.collision import footprint_reach
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout, reference_trajectory
 from mmtrack.model.trajectory import Reference
@@ -105,9 +104,10 @@ def simulate(
 ) -> Run:
     """Track ``reference`` with ``controller`` on ``plant`` from the (offset) initial state.
 
-    With a ``scenario`` (build ``plant`` with :func:`mmtrack.sim.runtime.scenario_plant`),
-    its events, noise and delay apply (its ``vary`` parameters drawn for ``seed``, its
-    anchored obstacles placed on ``reference``); every random draw comes from ``seed``.
+    With a ``scenario`` drawn for the run (:meth:`Scenario.drawn
+    <mmtrack.sim.scenario.Scenario.drawn>`; build ``plant`` with
+    :func:`mmtrack.sim.runtime.scenario_plant` from it), its events, noise and delay apply;
+    every random draw of the run comes from ``seed``.
     Past the reference's end the loop goes on tracking its final pose until the robot has
     settled there (``goal``, :mod:`mmtrack.sim.goal`); the run's ``reference`` is what it
     tracked, that tail included. A ``replanner`` (:class:`mmtrack.sim.replanning.Replans`)
@@ -118,8 +118,9 @@ def simulate(
     OpenBLAS threads only add overhead there (measured: a 48-parameter LTV-MPC step
     took 23 ms with two threads on two busy cores, 1.3 ms with one).
     """
-    # the scenario's parameters drawn for the seed, its anchored obstacles placed on the plan
-    placed = (scenario or Scenario()).sampled(seed).placed(reference, footprint_reach(robot))
+    placed = scenario or Scenario()
+    if not placed.is_drawn:
+        raise ValueError("simulate: draw the scenario for the run first (Scenario.drawn)")
     with threadpool_limits(limits=1, user_api="blas"):
         return _closed_loop(
             robot,

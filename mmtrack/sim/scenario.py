@@ -149,6 +149,16 @@ class Scenario(ConfigModel):
         obstacles = tuple(place(o, reference, reach) for o in self.obstacles)
         return self.model_copy(update={"obstacles": obstacles})
 
+    def drawn(self, seed: int, reference: Reference, reach: float = 0.0) -> Scenario:
+        """The scenario of one run: drawn for ``seed`` (:meth:`sampled`), its anchored
+        obstacles placed on ``reference`` (:meth:`placed`)."""
+        return self.sampled(seed).placed(reference, reach)
+
+    @property
+    def is_drawn(self) -> bool:
+        """Nothing left to draw or place (what a run takes)."""
+        return not self.vary and all(o.anchor is None for o in self.obstacles)
+
     @model_validator(mode="after")
     def _check(self) -> Self:
         if not 0 <= self.delay_periods <= 1000:
