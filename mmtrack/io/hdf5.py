@@ -49,6 +49,14 @@ from mmtrack.model.trajectory import PHASES, Plan, Reference
 
 SCHEMA = "mmtrack/2"
 READABLE = ("mmtrack/1", SCHEMA)  # mmtrack/1: run facts only in the summary (see _upgrade)
+STRING_ATTRIBUTES = (  # root attributes written as text (empty when the metadata lacks one)
+    "command_line",
+    "input_sha256",
+    "robot",
+    "source",
+    "controller",
+    "controller_config",
+)
 JSON_ATTRIBUTES = (
     "config",
     "limits",
@@ -123,14 +131,7 @@ def _write_root(f: h5py.File, kind: str, meta: dict[str, Any]) -> None:
     f.attrs["kind"] = kind
     f.attrs["mmtrack_version"] = __version__
     f.attrs["versions"] = json.dumps(_versions())
-    for key in (
-        "command_line",
-        "input_sha256",
-        "robot",
-        "source",
-        "controller",
-        "controller_config",
-    ):
+    for key in STRING_ATTRIBUTES:
         f.attrs[key] = str(meta.get(key, ""))
     f.attrs["seed"] = int(meta.get("seed", 0))
     f.attrs["wall_s"] = float(meta.get("wall_s", 0.0))
@@ -305,17 +306,7 @@ def read_reference(path: Path | bytes, name: str | None = None) -> tuple[Referen
     return reference, meta
 
 
-TEXT_ATTRIBUTES = (
-    "schema",
-    "kind",
-    "command_line",
-    "input_sha256",
-    "robot",
-    "source",
-    "controller",
-    "controller_config",
-    *JSON_ATTRIBUTES,
-)
+TEXT_ATTRIBUTES = ("schema", "kind", *STRING_ATTRIBUTES, *JSON_ATTRIBUTES)
 
 
 def _root_meta(label: str, f: h5py.File) -> dict[str, Any]:

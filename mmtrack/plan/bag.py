@@ -73,11 +73,8 @@ class GripperSpec(ConfigModel):
         return self
 
     def as_plan_option(self) -> dict[str, Any]:
-        """The ``mmtrack: gripper`` option of a MoveIt trajectory (without a topic)."""
-        if self.topic is not None:
-            raise InputError(
-                f"bag.gripper.topic {self.topic}: a gripper topic is read from a bag only"
-            )
+        """The ``mmtrack: gripper`` option of a MoveIt trajectory (a topic is read from the
+        bag instead: :func:`_gripper_from_topic`)."""
         if self.joint is not None:
             return {"joint": self.joint, "closed_above": self.closed_above}
         return {
