@@ -205,6 +205,8 @@ def test_a_moveit_file_takes_the_gripper_and_options_from_the_command_line(robot
     np.testing.assert_array_equal(plan.gripper, expected.gripper)
     assert plan.grasp_window == expected.grasp_window
     assert part is None or plan.part is not None
+    result = runner.invoke(app, ["plan", str(path), "--set", "bag.gripper.topic=/g", "-o", "-"])
+    assert result.exit_code == 3 and "a gripper topic is read from a bag" in result.stderr
     csv = tmp_path / "plan.csv"
     csv.write_text("t,x,y,theta\n0,0,0,0\n1,1,0,0\n")
     result = runner.invoke(app, ["plan", str(csv), *gripper, "-o", str(tmp_path / "c.h5")])

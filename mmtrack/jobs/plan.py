@@ -18,7 +18,7 @@ from mmtrack.io.text import read_bytes
 from mmtrack.model.robot import RobotModel, load_robot
 from mmtrack.model.robot_file import robot_record
 from mmtrack.model.trajectory import Plan
-from mmtrack.plan.bag import BagImportConfig, given_options, read_bag_plan
+from mmtrack.plan.bag import BagImportConfig, file_options, read_bag_plan
 from mmtrack.plan.files import plan_metadata, read_plan_file
 from mmtrack.plan.retime import RetimeConfig, RetimeResult, retime
 from mmtrack.plan.validate import ImportConfig, build_plan
@@ -110,7 +110,7 @@ def run_plan(plan_path: str, config: PlanJobConfig, data: bytes | None = None) -
         raw, digest = read_bag_plan(Path(plan_path), config.bag), bag_sha256(Path(plan_path))
     else:
         data = read_bytes(Path(plan_path), "plan") if data is None else data
-        raw = read_plan_file(plan_path, data, given_options(config.bag))
+        raw = read_plan_file(plan_path, data, file_options(config.bag))
         digest = hashlib.sha256(data).hexdigest()  # of the file's bytes, as ``sha256sum`` says
     plan = build_plan(raw, robot, config.validation)
     log.info("retiming")

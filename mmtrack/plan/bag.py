@@ -147,6 +147,16 @@ def given_options(cfg: BagImportConfig) -> dict[str, Any]:
     return options
 
 
+def file_options(cfg: BagImportConfig) -> dict[str, Any]:
+    """:func:`given_options` for a MoveIt YAML or JSON file (a gripper topic is a bag's)."""
+    if cfg.gripper is not None and cfg.gripper.topic is not None:
+        raise InputError(
+            f"bag.gripper.topic {cfg.gripper.topic}: a gripper topic is read from a bag; "
+            "for a MoveIt file give bag.gripper.joint or bag.gripper.close_at"
+        )
+    return given_options(cfg)
+
+
 def _options(folder: Path, topics: dict[str, str], cfg: BagImportConfig) -> dict[str, Any]:
     options: dict[str, Any] = {}
     stored = (
