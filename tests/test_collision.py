@@ -117,3 +117,32 @@ def test_clearance_matrix_ignores_future_obstacles(robot):
     )
     assert d.shape == (len(spheres.radii), 2)
     assert np.all(np.isinf(d[:, 1])) and np.all(d[:, 0] > 2.0)
+
+
+def test_braking_reserve_holds_only_near_an_obstacle(robot, straight_reference):
+    """The joint speeds keep ``avoid_speed_fraction`` of their bounds on the horizons that
+    pass a known obstacle, and all of them before and after it (a slow plan's fast place
+    motion 3.5 m past a detour was held at 80 % and the base, pulled along, ended 65 mm
+    beside the goal)."""
+    from mmtrack.control.config import MPCConfig
+    from mmtrack.control.problem import TrackingProblem
+    from mmtrack.model.state import StateLayout
+
+    config = MPCConfig(constraint_screen=0.0)  # every bound a row: compare them all
+    problem = TrackingProblem(robot, straight_reference, config, None)
+    qd = StateLayout(robot.n_arm).qd
+    N, K = config.horizon, problem.samples
+    middle = K // 2
+    x, y = problem.X[middle, :2]
+    problem.add_obstacle(Obstacle(position=(x, y + 0.7, 0.5), radius=0.1))
+
+    def qd_upper(k: int) -> np.ndarray:
+        rows, _, upper = problem.state_rows(k, np.zeros((N, problem.layout.nx)))
+        at = rows[:, 1] >= qd.start
+        return upper[at] + problem.X[k + 1 + rows[at, 0], rows[at, 1]]
+
+    full = np.tile(problem.x_hi[qd.start - problem.bounded[0] :], N)
+    assert np.allclose(qd_upper(0), full)
+    assert np.allclose(qd_upper(middle - N // 2), config.avoid_speed_fraction * full)
+    assert np.allclose(qd_upper(K - N - 2), full)
+    assert problem.avoiding(middle - N // 2) and not problem.avoiding(0)

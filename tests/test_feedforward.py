@@ -107,9 +107,10 @@ def test_default_tracks_the_nominal_plan_ten_times_closer(robot, straight_refere
     assert rms[0.01] < 1e-3 and rms[0.01] < 0.1 * rms[None], rms
 
 
-def test_avoiding_basis_is_used_once_an_obstacle_is_known(robot, straight_reference):
-    """``avoid_basis_size``: the QP's coefficients are p = 8 per channel until an obstacle
-    is known, then 4."""
+def test_avoiding_basis_is_used_while_an_obstacle_is_near(robot, straight_reference):
+    """``avoid_basis_size``: the QP's coefficients are p = 8 per channel until a known
+    obstacle comes within the clearance activation of the horizon's reference, then 4; an
+    obstacle known but far from the horizon changes nothing."""
     from mmtrack.control.solvers.ltv_qp import LTVQPSolver
     from mmtrack.model.collision import Obstacle
 
@@ -119,14 +120,16 @@ def test_avoiding_basis_is_used_once_an_obstacle_is_known(robot, straight_refere
     solver = LTVQPSolver(model, config)
     solver.reset(problem)
     nx, nu = model.layout.nx, model.layout.nu
+    ahead = problem.X[config.horizon // 2, :2]
     sizes = []
-    for _ in range(2):
+    for obstacle in ((9.0, 9.0), (ahead[0], ahead[1] + 0.7), None):
         horizon = solver._horizon_model(problem, 0, np.zeros(nx))
         qp = solver._qp_problem(problem, 0, np.zeros(nx), problem.U[0], horizon)
         sizes.append(qp.Phi.shape[1] // nu)
         assert solver.solve(problem, 0, problem.X[0], problem.U[0], np.zeros(nx)).ok
-        problem.add_obstacle(Obstacle(position=(9.0, 9.0, 0.5), radius=0.1))
-    assert sizes == [8, 4]
+        if obstacle is not None:
+            problem.add_obstacle(Obstacle(position=(*obstacle, 0.5), radius=0.1))
+    assert sizes == [8, 8, 4]
     with pytest.raises(ValueError, match="avoid_basis_size"):
         MPCConfig(avoid_basis_size=41)
     with pytest.raises(ValueError, match="avoid_basis_size"):

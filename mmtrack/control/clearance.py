@@ -35,6 +35,7 @@ class ClearanceRows:
         self._C = np.empty((len(X), n_s, 3))  # sphere centres along the reference
         self._G = np.empty((len(X), n_s, 3, self.layout.nx))  # and their state Jacobians
         self._known = np.zeros(len(X), dtype=bool)
+        self._closest = np.full(len(X), np.inf)  # closest pair along the reference [m]
         self.obstacles: list[Obstacle] = []
 
     def add(self, obstacle: Obstacle) -> None:
@@ -43,6 +44,20 @@ class ClearanceRows:
         if not self.obstacles:  # the first one: tabulate the spheres along the whole reference
             self._fill(np.arange(len(self.X)))
         self.obstacles.append(obstacle)
+        assert self.spheres is not None
+        n_s = len(self.spheres.radii)
+        d, _ = distances(
+            obstacle,
+            np.repeat(self.t, n_s),
+            self._C.reshape(-1, 3),
+            np.tile(self.spheres.radii, len(self.X)),
+        )
+        self._closest = np.minimum(self._closest, d.reshape(len(self.X), n_s).min(axis=1))
+
+    def closest(self, first: int, stop: int) -> float:
+        """The smallest sphere–obstacle distance [m] along the reference over samples
+        ``first … stop − 1`` (inf without obstacles)."""
+        return float(self._closest[first:stop].min(initial=np.inf))
 
     def _fill(self, samples: np.ndarray) -> None:
         assert self.spheres is not None

@@ -8,8 +8,8 @@ scaled by the non-decreasing ``w_i = growth^i`` (no terminal ingredient, Alamir 
 
 with ``δx = x − X_ref`` (heading wrapped), ``δu = u − U_ref``, ``δx*`` the end-effector
 target shift towards the true part (zero until it is perceived). Inputs are bounded hard
-at the actuator limits; ``v, ω, q, q̇`` softly (tightened by ``state_margin``; while an
-obstacle is present the joint speeds keep a braking reserve); the tool speed by a soft
+at the actuator limits; ``v, ω, q, q̇`` softly (tightened by ``state_margin``; while a
+known obstacle is near the horizon the joint speeds keep a braking reserve); the tool speed by a soft
 linearized row where the reference uses it (:mod:`mmtrack.control.tool_speed`); obstacle
 clearance by a soft linearized row per close sphere–obstacle pair
 (:mod:`mmtrack.control.clearance`).
@@ -135,6 +135,14 @@ class TrackingProblem:
     def obstacles(self) -> list[Obstacle]:
         return self.clearance.obstacles
 
+    def avoiding(self, k: int) -> bool:
+        """Whether the horizon from ``k`` avoids an obstacle: one the controller knows comes
+        within ``obstacle_activation`` of the robot's spheres along its reference. Only then
+        is the motion expected to leave the reference (rows screened about the guess) and the
+        joint speeds keep their braking reserve; an obstacle passed or far ahead costs none."""
+        stop = k + self.horizon + 1
+        return self.clearance.closest(k + 1, stop) < self.config.obstacle_activation
+
     # -- one horizon ----------------------------------------------------------
     def clamp(self, k: int) -> int:
         """Sample ``k`` held at the reference's last sample."""
@@ -152,9 +160,9 @@ class TrackingProblem:
     def state_rows(self, k: int, dX_guess: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Soft state bounds of the horizon from ``k``: ``(rows, lower, upper)`` with rows
         ``(stage i, state index)`` bounded on ``δx_{i+1}`` and the bounds as deviations.
-        Only the states whose reference uses enough of its range are constrained; with an
-        obstacle present also those the guess ``dX_guess`` (N, nx) takes there."""
-        if not self.obstacles:  # the rows along the reference, found once
+        Only the states whose reference uses enough of its range are constrained; while
+        :meth:`avoiding` also those the guess ``dX_guess`` (N, nx) takes there."""
+        if not self.avoiding(k):  # the rows along the reference, found once
             first, last = np.searchsorted(self._screened[0], (k + 1, k + self.horizon + 1))
             stage, index, lower, upper = (a[first:last] for a in self._screened)
             return np.column_stack((stage - k - 1, index)), lower, upper
@@ -172,8 +180,8 @@ class TrackingProblem:
 
     def tool_rows(self, k: int, dX_guess: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(stage, coefficient, lower)`` tool-speed rows of the horizon from ``k``: about
-        the reference, or about the guess ``dX_guess`` (N, nx) while avoiding an obstacle."""
-        return self.tool.rows(self.stages(k), dX_guess if self.obstacles else None)
+        the reference, or about the guess ``dX_guess`` (N, nx) while :meth:`avoiding`."""
+        return self.tool.rows(self.stages(k), dX_guess if self.avoiding(k) else None)
 
     def target_window(self, k: int) -> np.ndarray | None:
         """EE target shifts (N, nx) of the horizon from ``k``, None before the part is seen."""

@@ -9,7 +9,7 @@ linear rows of the arm's flange Jacobian, world-aligned). About a state ``(q̂, 
 
 the supporting half-space of the speed ball in the direction the tool moves (``q̄̇`` the
 reference, ``δq̇`` the deviation the QP decides). Near the reference the rows are taken
-about the reference and built once; while avoiding an obstacle the motion leaves the
+about the reference and built once; while an obstacle is near the horizon the motion leaves the
 reference, and they are taken about the last prediction. Rows exist only where the tool
 uses at least ``screen`` of its limit.
 """
@@ -41,7 +41,7 @@ class ToolSpeedRows:
             J = self.robot.ee_jacobian(about[k, L.pose], about[k, L.q])[:3, 3:]
             w = J @ about[k, L.qd]
             speed = float(np.linalg.norm(w))
-            if speed >= self.screen:
+            if speed > 0.0 and speed >= self.screen:  # at rest: no direction, no row
                 coeff[k, L.qd] = -(w / speed) @ J
                 lower[k] = -coeff[k, L.qd] @ qd_ref[k] - self.limit
         return coeff, lower

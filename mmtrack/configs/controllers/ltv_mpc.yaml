@@ -7,7 +7,7 @@ mpc:
   basis: linear               # identity | linear | bspline | laguerre
   basis_size: 4               # basis functions per input channel (p); identity needs p = horizon
   knot_growth: 1.0            # linear basis: knot spacing grows by this factor (1 = even)
-  avoid_basis_size: null      # p while an obstacle is known (linear: knots evenly spread; null: basis_size)
+  avoid_basis_size: null      # p while an obstacle is near the horizon (linear: knots evenly spread; null: basis_size)
   laguerre_pole: 0.9          # only for basis: laguerre (0.8 tracked worse on the shipped plans)
   weight_growth: 1.05         # w_i = growth^i (Alamir 2018); 1.0 = constant weights
   feedforward_effort: 0.01    # reference made consistent with the held inputs, input weight x this (null: inverse dynamics as planned)
@@ -25,7 +25,7 @@ mpc:
   avoid_about_prediction: false  # relinearize about the prediction while avoiding (safer, ~8 ms/step)
   jerk_rows: base             # none | base | all: soft rate rows keep these commands within the jerk limits
   speed_governor: true        # check each command with the nonlinear model; land an overspeeding joint on its limit
-  avoid_speed_fraction: 0.8   # while an obstacle is present, predicted joint speeds kept under 80 % of the limits
+  avoid_speed_fraction: 0.8   # while an obstacle is near the horizon, predicted joint speeds kept under 80 % of the limits
   estimate_payload: true      # estimate an untold payload (mass, inertia) while the gripper holds it
   payload_tolerance: 0.1      # kg, estimate change that updates the model (each costs a relinearization)
   payload_radius: 0.05        # m, an estimated payload is modelled as a solid sphere this size

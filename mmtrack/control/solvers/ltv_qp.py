@@ -43,7 +43,7 @@ class LTVQPSolver:
         avoiding = tracking
         if config.avoid_basis_size is not None:  # knots evenly spread (the hat basis)
             avoiding = _Basis(config, model.layout.nu, config.avoid_basis_size, 1.0)
-        self.bases = {False: tracking, True: avoiding}  # by whether an obstacle is known
+        self.bases = {False: tracking, True: avoiding}  # by whether the horizon avoids an obstacle
         self.qp = QPSolver(config.solver)
         self.condense = condenser()  # compiled, or numpy (MMTRACK_BACKEND)
         self.name = "ltv_mpc" if config.basis != "identity" else "ltv_mpc_full"
@@ -73,7 +73,7 @@ class LTVQPSolver:
         (and the rollout stays finite), else about the reference (cached)."""
         cfg, N = self.config, problem.horizon
         if cfg.linearize_about == "prediction" or (
-            bool(problem.obstacles) and cfg.avoid_about_prediction
+            cfg.avoid_about_prediction and problem.avoiding(k)
         ):
             model = _about_prediction(self.model, problem, k, dx0, self._dU)
             if model is not None:
@@ -97,7 +97,7 @@ class LTVQPSolver:
         U = problem.U[k : k + N]
         j = max(k - 1, 0)
         du_prev = u_prev - problem.U[j]  # the last applied input's deviation
-        basis = self.bases[bool(problem.obstacles)]
+        basis = self.bases[problem.avoiding(k)]
         ntheta = basis.Phi.shape[1]
         Phi = np.matmul(self.S[k : k + N], basis.Phi.reshape(N, L.nu, ntheta)).reshape(-1, ntheta)
         qp_problem = LTVProblem(
