@@ -149,3 +149,21 @@ def test_estimate_learns_from_measurements_behind_a_delay(robot, shipped_referen
     delayed = controller._controller._controller  # under the localization and state filters
     assert delayed._learner.observes_in_step is False  # the wrapper fed it the measurements
     assert delayed._learner.payload.payload.carried[0] == pytest.approx(mass, rel=0.1, abs=0.2)
+
+
+def test_a_replan_while_holding_keeps_the_reference_payload_free(robot, straight_reference):
+    """A replanned reference taken while the part is held is made consistent with the model
+    without the payload, as at the start, and the payload stays in the model for the steps:
+    made with the estimate, its inputs kept it past the place (where the gripper has let go)
+    and the transport overshot the tool speed by 6 % (`realistic`, pick_and_place)."""
+    from mmtrack.control.config import MPCConfig
+    from mmtrack.control.factory import ltv_mpc
+
+    controller = ltv_mpc(robot, MPCConfig())
+    controller.reset(straight_reference)
+    planned = controller.problem.U.copy()
+    controller.set_payload(3.0, 0.05)
+    assert controller.model.payload[0] == 3.0
+    controller.retarget(straight_reference)
+    np.testing.assert_array_equal(controller.problem.U, planned)
+    assert controller.model.payload == (3.0, 0.4 * 3.0 * 0.05**2)

@@ -72,7 +72,8 @@ class MPCController:
     def _track(self, reference: Reference, obstacles: list[Obstacle]) -> None:
         """The tracking problem on ``reference`` with ``obstacles`` and the part's offset
         perceived (if any), and the solver prepared for it."""
-        self._problem = TrackingProblem(self.robot, reference, self.config, self.model)
+        with self.payload.unloaded() as model:
+            self._problem = TrackingProblem(self.robot, reference, self.config, model)
         for obstacle in obstacles:
             self._problem.add_obstacle(obstacle)
         if self._part is not None and reference.grasp_window is not None:

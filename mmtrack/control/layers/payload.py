@@ -33,6 +33,9 @@ lighter than a 3 kg part makes it, and the wrist swings at 82–100 % of its spe
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import numpy as np
 import pinocchio as pin
 
@@ -240,6 +243,18 @@ class PayloadLayer:
         """The windows of a replanned ``reference`` (what was estimated is kept)."""
         assert self.payload is not None
         self.payload.holding = _holding(reference)
+
+    @contextmanager
+    def unloaded(self) -> Iterator[Plant]:
+        """The model without the payload it carries now, for what is built along a whole
+        reference (its consistent inputs, as at :meth:`reset`): a replan while the part is
+        held must not carry the estimate past the place, where the gripper has let go."""
+        carried = self.model.payload
+        self.model.set_payload_inertia(0.0, 0.0)
+        try:
+            yield self.model
+        finally:
+            self.model.set_payload_inertia(*carried)
 
     def tell(self, mass: float, radius: float) -> bool:
         """A known payload: a solid sphere of ``mass`` [kg] and ``radius`` [m] (0: released)."""
