@@ -115,7 +115,7 @@ def test_closed_loop_recovers_from_an_offset(robot, controllers, reference):
         u = plant.saturate(out.u)
         assert np.all(np.abs(u) <= plant.u_max + 1e-9)
         x = plant.advance(x, u, reference.dt)
-        tool.append(float(robot.tool_speeds(x[None, L.pose], x[None, L.q], x[None, L.qd])[0]))
+        tool.append(float(robot.arm.tool_speeds(x[None, L.q], x[None, L.qd])[0]))
         u_prev = u
     # a 0.1 s horizon weighs the EE over the base: the base is slow to catch up; the elbow
     # recovers only as fast as the tool speed allows (the reference moves the tool at 97.5 %

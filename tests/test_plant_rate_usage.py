@@ -53,7 +53,7 @@ def test_period_peaks_are_the_max_over_its_substeps(robot, straight_reference):
     names, peaks = usage.finish()
     L = plant.layout
     right, left = robot.wheel_speeds(seen[:, 3], seen[:, 4])
-    tool = robot.tool_speeds(seen[:, L.pose], seen[:, L.q], seen[:, L.qd])
+    tool = robot.arm.tool_speeds(seen[:, L.q], seen[:, L.qd])
     expected = usage_series(
         robot.limits,
         robot.joint_names,

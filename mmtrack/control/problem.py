@@ -67,7 +67,8 @@ class TrackingProblem:
         self.R = np.diag([W.base_acceleration] * 2 + [W.torque] * L.n)
         self.R_rate = np.diag([W.base_acceleration_rate] * 2 + [W.torque_rate] * L.n)
         self.u_max = robot.u_max
-        self._bounds(robot, config)
+        self.bounded = np.arange(L.twist.start, L.nx)  # v, ω, q, q̇
+        self.x_lo, self.x_hi, self.avoiding_bounds = _soft_bounds(robot, config, L)
         X, U = reference_trajectory(reference)
         hold = np.repeat(X[-1:], N + 1, axis=0)  # beyond the end: the last sample, at rest
         hold[:, np.r_[L.twist, L.qd]] = 0.0
@@ -105,19 +106,6 @@ class TrackingProblem:
             model, self.X, self.U, self.Q, effort * self.R, self.dt, length
         )
         return self.U - planned
-
-    def _bounds(self, robot: RobotModel, config: MPCConfig) -> None:
-        """Soft bounds of ``v, ω, q, q̇``, tightened by ``state_margin`` so that the slack never
-        buys a real violation; while avoiding, a braking reserve on ``q̇``."""
-        L, lim = self.layout, robot.limits
-        lo = np.concatenate(([-lim.base_v, -lim.base_omega], robot.q_lower, -robot.qd_max))
-        hi = np.concatenate(([lim.base_v, lim.base_omega], robot.q_upper, robot.qd_max))
-        shrink = config.state_margin * 0.5 * (hi - lo)
-        self.x_lo, self.x_hi = lo + shrink, hi - shrink
-        self.bounded = np.arange(L.twist.start, L.nx)  # v, ω, q, q̇
-        reserve = np.ones(L.nx)
-        reserve[L.qd] = config.avoid_speed_fraction
-        self.avoiding_bounds = reserve[self.bounded] * self.x_lo, reserve[self.bounded] * self.x_hi
 
     # -- what the controller learns during the run --------------------------
     def set_part_offset(
@@ -194,6 +182,22 @@ class TrackingProblem:
         closest ``clearance_rows_per_stage`` of each stage."""
         per_stage = self.config.clearance_rows_per_stage
         return self.clearance.rows(k, self.horizon, dX_guess, per_stage=per_stage)
+
+
+def _soft_bounds(
+    robot: RobotModel, config: MPCConfig, L: StateLayout
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """Soft bounds ``(lower, upper)`` of ``v, ω, q, q̇``, tightened by ``state_margin`` so
+    that the slack never buys a real violation, and the same with the braking reserve
+    ``avoid_speed_fraction`` on ``q̇`` (while avoiding)."""
+    lim = robot.limits
+    lo = np.concatenate(([-lim.base_v, -lim.base_omega], robot.q_lower, -robot.qd_max))
+    hi = np.concatenate(([lim.base_v, lim.base_omega], robot.q_upper, robot.qd_max))
+    shrink = config.state_margin * 0.5 * (hi - lo)
+    reserve = np.ones(L.nx)
+    reserve[L.qd] = config.avoid_speed_fraction
+    reserve = reserve[L.twist.start :]
+    return lo + shrink, hi - shrink, (reserve * (lo + shrink), reserve * (hi - shrink))
 
 
 def _bounds_along(

@@ -37,13 +37,13 @@ class ToolSpeedRows:
         lower bound −inf where the tool is slow (no row)."""
         L = self.layout
         coeff, lower = np.zeros((len(about), L.nx)), np.full(len(about), -np.inf)
-        for k in range(len(about)):
-            J = self.robot.ee_jacobian(about[k, L.pose], about[k, L.q])[:3, 3:]
-            w = J @ about[k, L.qd]
-            speed = float(np.linalg.norm(w))
-            if speed > 0.0 and speed >= self.screen:  # at rest: no direction, no row
-                coeff[k, L.qd] = -(w / speed) @ J
-                lower[k] = -coeff[k, L.qd] @ qd_ref[k] - self.limit
+        J = self.robot.arm.jacobians(about[:, L.q])  # in the mount frame: the rows are
+        w = (J * about[:, None, L.qd]).sum(axis=2)  # invariant to the base's heading
+        speed = np.sqrt((w * w).sum(axis=1))
+        rows = np.flatnonzero((speed > 0.0) & (speed >= self.screen))  # at rest: no direction
+        qd_coeff = coeff[:, L.qd]  # a view: −(w/|w|)ᵀ J on the joint speeds
+        qd_coeff[rows] = -((w[rows] / speed[rows, None])[:, :, None] * J[rows]).sum(axis=1)
+        lower[rows] = -(qd_coeff[rows] * qd_ref[rows]).sum(axis=1) - self.limit
         return coeff, lower
 
     def rows(

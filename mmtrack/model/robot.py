@@ -25,6 +25,7 @@ from pydantic import Field, model_validator
 from mmtrack.config import ConfigModel, Positive, from_dict, load_yaml
 from mmtrack.errors import ConfigError, InputError
 from mmtrack.io.text import decode_text, read_bytes
+from mmtrack.model.arm_chain import arm_kinematics
 from mmtrack.model.urdf import whole_body_model
 
 SHIPPED_ROBOTS = ("smb_ur5",)
@@ -262,6 +263,7 @@ class RobotModel:
         if not self.model.existFrame(config.ee_frame):
             raise InputError(f"{urdf}: no frame named '{config.ee_frame}' (ee_frame)")
         self.ee_frame_id = self.model.getFrameId(config.ee_frame)
+        self.arm = arm_kinematics(self.model, self.ee_frame_id)  # batched, mount frame
         self.wheel_radius = config.base.wheel_radius
         self.track_width = config.base.track_width
         self.limits = _resolved(config.limits, self.model)
@@ -357,22 +359,6 @@ class RobotModel:
             np.concatenate((base_velocity, qd)),
             np.concatenate((base_acceleration, qdd)),
         ).copy()
-
-    def inverse_dynamics_batch(
-        self, base: np.ndarray, q: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray
-    ) -> np.ndarray:
-        """Row-wise :meth:`inverse_dynamics`; ``velocity``/``acceleration`` are (K, 3 + n)."""
-        q_full = self.configurations(base, q)
-        model, data = self.model, self.data
-        return np.array(
-            [pin.rnea(model, data, q_full[k], velocity[k], acceleration[k]) for k in range(len(q))]
-        )
-
-    def tool_speeds(self, base: np.ndarray, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        """Flange speed relative to the arm base [m/s], row-wise (arm joint motion only)."""
-        return np.array(
-            [np.linalg.norm(self.ee_jacobian(base[k], q[k])[:3, 3:] @ qd[k]) for k in range(len(q))]
-        )
 
     def mass_matrix(self, base: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Symmetric whole-body joint-space inertia matrix (3 + n square)."""

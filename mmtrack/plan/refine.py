@@ -53,8 +53,8 @@ def sample(
     rates = path_rates(path, s)
     vel = rates.u * sd[:, None]
     acc = rates.u * sdd[:, None] + rates.du * (sd**2)[:, None]
-    tau = robot.inverse_dynamics_batch(rates.pose, rates.q, vel, acc)[:, 3:]
-    tool = robot.tool_speeds(rates.pose, rates.q, vel[:, 3:]) if with_tool else None
+    tau = robot.arm.torques(rates.q, vel, acc)
+    tool = robot.arm.tool_speeds(rates.q, vel[:, 3:]) if with_tool else None
     ee = np.full((t.size, 7), np.nan)
     if with_ee:
         for k in range(t.size):

@@ -97,9 +97,9 @@ class Coefficients:
         a[:, n + 1], b[:, n + 1] = rates.u[:, 2], rates.du[:, 2]
         # torques: tau = (M u) s_ddot + (RNEA(q, u, u') - g) s_dot^2 + g
         zero = np.zeros_like(rates.u)
-        gravity = robot.inverse_dynamics_batch(rates.pose, rates.q, zero, zero)[:, 3:]
-        inertial = robot.inverse_dynamics_batch(rates.pose, rates.q, zero, rates.u)[:, 3:]
-        coupled = robot.inverse_dynamics_batch(rates.pose, rates.q, rates.u, rates.du)[:, 3:]
+        gravity = robot.arm.torques(rates.q, zero, zero)
+        inertial = robot.arm.torques(rates.q, zero, rates.u)
+        coupled = robot.arm.torques(rates.q, rates.u, rates.du)
         a[:, n + 2 :], b[:, n + 2 :], c[:, n + 2 :] = inertial - gravity, coupled - gravity, gravity
         # first order: the speed-limit usage of the motion at unit s-dot, from the one place
         # that knows every limit (the acceleration and torque entries are zero here)
@@ -113,7 +113,7 @@ class Coefficients:
             tau=zeros,
             wheel_speed=np.column_stack(robot.wheel_speeds(rates.u[:, 0], rates.u[:, 2])),
             qdd=zeros,
-            tool_speed=robot.tool_speeds(rates.pose, rates.q, rates.u[:, 3:]),
+            tool_speed=robot.arm.tool_speeds(rates.q, rates.u[:, 3:]),
             in_window=self.in_window,
         )
         series = usage_series(robot.limits, robot.joint_names, unit, window)

@@ -72,7 +72,7 @@ class PlantRateUsage:
             tau=U[:, L.tau],
             wheel_speed=np.column_stack((right, left)),
             qdd=Xdot[:, L.qd],
-            tool_speed=robot.tool_speeds(X[:, L.pose], X[:, L.q], X[:, L.qd]),
+            tool_speed=robot.arm.tool_speeds(X[:, L.q], X[:, L.qd]),
             q=X[:, L.q],
         )
         series = usage_series(robot.limits, robot.joint_names, samples, WindowLimits())
