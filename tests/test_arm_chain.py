@@ -83,3 +83,22 @@ def test_few_configurations(K):
     assert robot.arm.tool_speeds(q, np.zeros_like(q)).tolist() == [0.0] * K
     zero = np.zeros((K, 3 + robot.n_arm))
     assert robot.arm.torques(q, zero, zero).shape == (K, robot.n_arm)
+
+
+@pytest.mark.parametrize("fallback", [False, True])
+def test_sphere_centres_along_match_one_sample_at_a_time(fallback):
+    """The collision spheres' centres at many poses at once, on the base and every link,
+    equal pinocchio's per-sample ones (with the chain, and with the per-sample arm)."""
+    from mmtrack.model.arm_chain import PerSampleArm
+    from mmtrack.model.collision import robot_spheres, sphere_centres, sphere_centres_along
+
+    robot = load_robot()
+    if fallback:
+        robot.arm = PerSampleArm(robot.model, robot.ee_frame_id)
+    spheres = robot_spheres(robot)
+    rng = np.random.default_rng(3)
+    K = 50
+    q = rng.uniform(robot.q_lower, robot.q_upper, (K, robot.n_arm))
+    base = np.column_stack((rng.uniform(-5, 5, (K, 2)), rng.uniform(-np.pi, np.pi, K)))
+    expected = np.array([sphere_centres(robot, spheres, b, qk)[0] for b, qk in zip(base, q)])
+    np.testing.assert_allclose(sphere_centres_along(robot, spheres, base, q), expected, atol=1e-12)

@@ -50,6 +50,11 @@ class ArmKinematics(Protocol):
         (K, 3 + n): the planar base's ``(v_x, v_y, ω)`` in its frame, then the joints'."""
         ...
 
+    def points(self, q: np.ndarray, joints: np.ndarray, local: np.ndarray) -> np.ndarray:
+        """Positions (K, m, 3) [m] of points ``local`` (m, 3) fixed in the frames of the
+        model's ``joints`` (m,) (1: the base joint, the mount frame itself)."""
+        ...
+
 
 def arm_kinematics(model: pin.Model, frame_id: int) -> ArmKinematics:
     """The vectorized chain of ``model``'s arm up to the flange ``frame_id`` where it is
@@ -79,6 +84,15 @@ class PerSampleArm:
 
     def tool_speeds(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         return _speeds(self.jacobians(q), qd)
+
+    def points(self, q: np.ndarray, joints: np.ndarray, local: np.ndarray) -> np.ndarray:
+        model, data = self.model, self.data
+        out = np.empty((len(q), len(joints), 3))
+        for k, qk in enumerate(q):
+            pin.forwardKinematics(model, data, self._configuration(qk))
+            for i, (j, point) in enumerate(zip(joints, local, strict=True)):
+                out[k, i] = data.oMi[1].actInv(data.oMi[int(j)].act(point))
+        return out
 
     def torques(self, q: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray) -> np.ndarray:
         model, data = self.model, self.data
@@ -145,18 +159,37 @@ class ArmChain:
             out.append(self.R[j][:, :, None] + RS[:, :, None] * s + RSS[:, :, None] * c)
         return out
 
-    def jacobians(self, q: np.ndarray) -> np.ndarray:
-        """Linear flange Jacobians (K, 3, n) [m/rad] of the arm joints ``q`` (K, n), in the
-        arm's mount frame (the base joint's)."""
-        K, n = q.shape
+    def frames(self, q: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Each joint's frame in the mount frame: rotations (3, 3, K), origins (3, K)."""
+        K = len(q)
         R, p = np.broadcast_to(np.eye(3)[:, :, None], (3, 3, K)), np.zeros((3, K))
-        origins, axes = np.empty((n, 3, K)), np.empty((n, 3, K))
+        rotations, origins = [], []
         for j, relative in enumerate(self._rotations(q)):
             p = p + _turn(R, self.p[j][:, None])
             R = (R[:, :, None] * relative[None]).sum(axis=1)
-            origins[j], axes[j] = p, _turn(R, self.axes[j][:, None])
-        r = p + _turn(R, self.flange_p[:, None]) - origins  # (n, 3, K): each joint to the flange
-        return _cross(axes, r).transpose(2, 1, 0)
+            rotations.append(R)
+            origins.append(p)
+        return rotations, origins
+
+    def jacobians(self, q: np.ndarray) -> np.ndarray:
+        """Linear flange Jacobians (K, 3, n) [m/rad] of the arm joints ``q`` (K, n), in the
+        arm's mount frame (the base joint's)."""
+        rotations, origins = self.frames(q)
+        axes = np.array([_turn(R, z[:, None]) for R, z in zip(rotations, self.axes, strict=True)])
+        flange = origins[-1] + _turn(rotations[-1], self.flange_p[:, None])
+        return _cross(axes, flange - np.array(origins)).transpose(2, 1, 0)
+
+    def points(self, q: np.ndarray, joints: np.ndarray, local: np.ndarray) -> np.ndarray:
+        """Positions (K, m, 3) [m] of points ``local`` (m, 3) fixed in the frames of the
+        model's ``joints`` (m,) (1: the base joint, the mount frame itself)."""
+        rotations, origins = self.frames(q)
+        out = np.empty((len(q), len(joints), 3))
+        for i, (j, point) in enumerate(zip(joints, local, strict=True)):
+            if j == 1:
+                out[:, i] = point
+            else:
+                out[:, i] = (origins[j - 2] + _turn(rotations[j - 2], point[:, None])).T
+        return out
 
     def tool_speeds(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Flange speeds [m/s] relative to the mount for joints ``q``, speeds ``qd`` (K, n)."""

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mmtrack.model.collision import Obstacle, RobotSpheres, distances, sphere_centres
+from mmtrack.model.collision import Obstacle, RobotSpheres, distances, sphere_centres_along
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import Reference
 
@@ -35,8 +35,10 @@ class SweptSpheres:
         """Centres of samples ``first … stop − 1``."""
         todo = first + np.flatnonzero(~self._done[first:stop])
         ref = self.reference
-        for k in todo:
-            self._centres[k] = sphere_centres(self.robot, self.spheres, ref.base[k], ref.q[k])[0]
+        if todo.size:
+            self._centres[todo] = sphere_centres_along(
+                self.robot, self.spheres, ref.base[todo], ref.q[todo]
+            )
         self._done[todo] = True
         return self._centres[first:stop]
 
