@@ -94,6 +94,8 @@ def test_slowdown_keeps_the_moving_state_and_loses_its_integral() -> None:
     assert wd.min() == pytest.approx(0.6, abs=1e-3)
     np.testing.assert_allclose(slow.inverse(ws[::1000]), t[::1000], atol=1e-4)
     assert slow.scaled(0.0).lost == pytest.approx(0.0, abs=1e-9)
+    for factor in (0.0, 0.5, 1.0, 1.4):  # the time lost of a scaled profile, not built
+        assert slow.lost_scaled(factor) == pytest.approx(slow.scaled(factor).lost, abs=1e-12)
 
 
 @pytest.mark.parametrize("bounded", [True, False])

@@ -132,6 +132,6 @@ def _scale_losing(slowdown: Slowdown, lost: float) -> float | None:
     """The least factor ≥ 1 on ``slowdown``'s speed loss that loses ``lost`` [s] (the time
     lost grows with it); None if none keeps the rate positive."""
     top = 0.999 / slowdown.alpha if slowdown.alpha > 0.0 else 1.0
-    if slowdown.scaled(top).lost < lost:
+    if slowdown.lost_scaled(top) < lost:
         return None
-    return _least(lambda x: slowdown.scaled(x).lost >= lost, 1.0, top, 40)
+    return _least(lambda x: slowdown.lost_scaled(x) >= lost, 1.0, top, 40)

@@ -118,9 +118,9 @@ class Slowdown:
         self.r = CubicSpline(w, rate, bc_type="clamped")
         self.alpha = float(1.0 - rate.min())  # the most speed lost, as a fraction
         self._w = np.linspace(0.0, w[-1], max(int(w[-1] * GRID), 2) + 1)
-        dtdw = 1.0 / self.r(self._w)
-        steps = 0.5 * (dtdw[1:] + dtdw[:-1]) * np.diff(self._w)
-        self._t = np.concatenate(([0.0], np.cumsum(steps)))
+        self._rate = self.r(self._w)  # on the integration grid
+        self._t = np.concatenate(([0.0], np.cumsum(_steps(self._w, 1.0 / self._rate))))
+        dtdw = 1.0 / self._rate
         self._T = CubicHermiteSpline(self._w, self._t, dtdw)  # t(w), its slope exact
 
     @classmethod
@@ -137,6 +137,12 @@ class Slowdown:
         """Time lost against the old law once the slowdown is over [s]."""
         return float(self._t[-1] - self._w[-1])
 
+    def lost_scaled(self, factor: float) -> float:
+        """:attr:`lost` of :meth:`scaled` ``(factor)`` without building it (the clamped
+        spline is linear in its data: the scaled profile's rate is ``1 − factor (1 − r)``)."""
+        rate = 1.0 - factor * (1.0 - self._rate)
+        return float(np.cumsum(_steps(self._w, 1.0 / rate))[-1] - self._w[-1])
+
     def __call__(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``w, ẇ, ẅ`` at new times ``t`` [s]."""
         inside = t <= self._t[-1]
@@ -149,6 +155,11 @@ class Slowdown:
     def inverse(self, w: np.ndarray) -> np.ndarray:
         """New times [s] of old times ``w``."""
         return np.where(w <= self._w[-1], np.interp(w, self._w, self._t), w + self.lost)
+
+
+def _steps(w: np.ndarray, dtdw: np.ndarray) -> np.ndarray:
+    """The trapezoid steps of ``∫ dt/dw dw`` over the grid ``w``."""
+    return 0.5 * (dtdw[1:] + dtdw[:-1]) * np.diff(w)
 
 
 class WarpedLaw:
