@@ -241,3 +241,28 @@ def test_joint_speeds_while_swerving(robot, pick_and_place, options, within_limi
         assert peak.max() <= 1.0
     else:
         assert peak.max() > 2.0
+
+
+def test_a_part_not_reached_is_not_carried(robot, references, tmp_path):
+    """Stopped at a wall before the station, the gripper closes on nothing: no payload on
+    the arm (it was attached at the grasp window's end wherever the tool was, and its
+    release whipped a wrist of the stopped arm to 1.4× its speed limit), and the run says
+    so; reached, the same payload is carried."""
+    reference = references["straight_pass.yaml"]
+    wall = tmp_path / "wall_before_the_station.yaml"
+    wall.write_text(
+        "obstacles:\n  - {name: wall, shape: box, size: [0.2, 4.0, 1.5],"
+        " position: [1.4, 0.0, 0.75], appears_at: 0.5}\n"
+    )
+    scenario = load_scenarios([wall, scenario_path("payload")])
+    run = run_scenario(robot, reference, scenario, seed=1)
+    events = [e["event"] for e in run.events]
+    assert "controlled_stop" in events and "part_not_picked" in events
+    assert "payload_attach" not in events and "payload_release" not in events
+    missed = next(e for e in run.events if e["event"] == "part_not_picked")
+    assert missed["distance_m"] > 0.5
+    carried = [
+        e["event"] for e in run_scenario(robot, reference, shipped("payload"), seed=1).events
+    ]
+    assert "part_not_picked" not in carried
+    assert "payload_attach" in carried

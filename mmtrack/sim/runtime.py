@@ -26,6 +26,7 @@ from mmtrack.sim.controller import (
 from mmtrack.sim.plant import Plant
 from mmtrack.sim.scenario import Scenario
 
+PICK_REACH = 0.02  # m: the gripper closes on the part only with the tool this close to it
 STOP_REASON = (
     "no input within the limits kept the robot clear of the obstacles within the stop horizon"
 )
@@ -132,17 +133,7 @@ class ScenarioRuntime:
                     perceived, self.part_yaw, t, self.reference.grasp_window
                 )
         if s.payload is not None:
-            for key, due, mass in (
-                ("attach", self.attach_at, s.payload.mass),
-                ("release", self.release_at, 0.0),
-            ):
-                if self._once(key, t, due):
-                    self.plant.set_payload(mass, s.payload.radius)
-                    if s.payload.known_to_controller and isinstance(
-                        self.controller, CarriesPayload
-                    ):
-                        self.controller.set_payload(mass, s.payload.radius)
-                    self.events.append({"t": t, "event": f"payload_{key}", "mass_kg": mass})
+            self._payload_events(t, x)
         stopped = self.controller.stopped_at if declares(self.controller, Stops) else None
         if stopped is not None and self._once("stop", t, stopped):
             self.events.append(
@@ -153,6 +144,38 @@ class ScenarioRuntime:
             x + self.rng.normal(0.0, 1.0, x.size) * self.noise_std if self.noise_std.any() else x
         )
         return measured, clearance
+
+    def _payload_events(self, t: float, x: np.ndarray) -> None:
+        """The payload on the arm from the grasp window's end, if the tool is then within
+        ``PICK_REACH`` of the true part (a robot stopped or off the part picks nothing up:
+        ``part_not_picked``), and off it at the place window's end."""
+        payload = self.scenario.payload
+        assert payload is not None
+        if self._once("attach", t, self.attach_at):
+            miss = self._tool_to_part(t, x)
+            if miss > PICK_REACH:
+                self._fired.add("release")  # nothing to let go of
+                self.events.append({"t": t, "event": "part_not_picked", "distance_m": miss})
+                return
+            self._carry(t, "attach", payload.mass, payload.radius)
+        if self._once("release", t, self.release_at):
+            self._carry(t, "release", 0.0, payload.radius)
+
+    def _carry(self, t: float, key: str, mass: float, radius: float) -> None:
+        self.plant.set_payload(mass, radius)
+        assert self.scenario.payload is not None
+        if self.scenario.payload.known_to_controller and isinstance(
+            self.controller, CarriesPayload
+        ):
+            self.controller.set_payload(mass, radius)
+        self.events.append({"t": t, "event": f"payload_{key}", "mass_kg": mass})
+
+    def _tool_to_part(self, t: float, x: np.ndarray) -> float:
+        """Distance [m] from the tool (true state ``x``) to the true part at time ``t``."""
+        ref, L = self.reference, self.plant.layout
+        k = int(np.clip(np.rint((t - ref.t[0]) / ref.dt), 0, len(ref.t) - 1))
+        tool = self.robot.ee_pose(x[:3], x[L.q]).translation
+        return float(np.linalg.norm(tool - ref.ee[k, :3] - self.part_offset))
 
     def _clearance(self, t: float, x: np.ndarray) -> float:
         if self.spheres is None:
