@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mmtrack.model.arm_chain import ArmChain, PerSampleArm
+from mmtrack.model.arm_chain import CHAIN_FROM, ArmChain, BySize, PerSampleArm
 from mmtrack.model.robot import load_robot
 
 from .test_custom_robot import make_7dof
@@ -47,7 +47,7 @@ def _check_against_pinocchio(robot, seed):
 
 def test_chain_matches_pinocchio_on_the_shipped_arm():
     robot = load_robot()
-    assert isinstance(robot.arm, ArmChain)
+    assert isinstance(robot.arm, BySize)
     _check_against_pinocchio(robot, 0)
 
 
@@ -58,7 +58,7 @@ def test_chain_matches_pinocchio_with_an_unaligned_axis(tmp_path):
     robot = load_robot(path)
     assert robot.n_arm == 7
     assert robot.model.joints[8].shortname() == "JointModelRevoluteUnaligned"
-    assert isinstance(robot.arm, ArmChain)
+    assert isinstance(robot.arm, BySize)
     _check_against_pinocchio(robot, 1)
 
 
@@ -97,8 +97,21 @@ def test_sphere_centres_along_match_one_sample_at_a_time(fallback):
         robot.arm = PerSampleArm(robot.model, robot.ee_frame_id)
     spheres = robot_spheres(robot)
     rng = np.random.default_rng(3)
-    K = 50
+    K = CHAIN_FROM  # the chain's path (BySize) or the fallback's
     q = rng.uniform(robot.q_lower, robot.q_upper, (K, robot.n_arm))
     base = np.column_stack((rng.uniform(-5, 5, (K, 2)), rng.uniform(-np.pi, np.pi, K)))
     expected = np.array([sphere_centres(robot, spheres, b, qk)[0] for b, qk in zip(base, q)])
     np.testing.assert_allclose(sphere_centres_along(robot, spheres, base, q), expected, atol=1e-12)
+
+
+def test_small_batches_take_the_per_sample_path_with_the_same_numbers():
+    robot = load_robot()
+    assert isinstance(robot.arm, BySize)
+    chain, per_sample = robot.arm.chain, robot.arm.per_sample
+    rng = np.random.default_rng(5)
+    for K in (3, CHAIN_FROM - 1):
+        q = rng.uniform(robot.q_lower, robot.q_upper, (K, robot.n_arm))
+        v, a = rng.normal(0, 1, (K, 3 + robot.n_arm)), rng.normal(0, 3, (K, 3 + robot.n_arm))
+        np.testing.assert_allclose(chain.jacobians(q), per_sample.jacobians(q), atol=1e-12)
+        np.testing.assert_allclose(chain.torques(q, v, a), per_sample.torques(q, v, a), atol=1e-10)
+        np.testing.assert_array_equal(robot.arm.torques(q, v, a), per_sample.torques(q, v, a))

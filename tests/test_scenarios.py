@@ -6,6 +6,7 @@ from typer.testing import CliRunner
 
 from mmtrack.cli.app import app
 from mmtrack.control.factory import ltv_mpc
+from mmtrack.errors import SolverError
 from mmtrack.jobs.simulate import load_simulate_config, make_controller, scenario_path
 from mmtrack.model.collision import Obstacle, footprint_reach
 from mmtrack.model.trajectory import PHASES
@@ -224,14 +225,19 @@ def test_joint_speeds_while_swerving(robot, pick_and_place, options, within_limi
     """pick_and_place + obstacle_path: the base swerves ~1 m off the reference, where the
     arm's linearization about the reference no longer holds. Alone, the MPC whips the arm
     past its speed limits (7-14×) and its run is chaotic (whether it ends in a controlled
-    stop, and how close it passes the post inside the 100 mm margin — 74-97 mm measured —
-    depend on rounding); the governor keeps every joint inside them and 90 mm clear."""
+    stop, how close it passes the post inside the 100 mm margin — 74-97 mm measured — and
+    whether it diverges past 50× depend on rounding); the governor keeps every joint inside
+    them and 90 mm clear."""
     from mmtrack.control.config import MPCConfig
 
     scenario = shipped("obstacle_path").drawn(1, pick_and_place, footprint_reach(robot))
     plant = scenario_plant(robot, scenario, PlantConfig())
     controller = ltv_mpc(robot, MPCConfig(**options))
-    run = simulate(robot, plant, pick_and_place, controller, scenario=scenario, seed=1)
+    try:
+        run = simulate(robot, plant, pick_and_place, controller, scenario=scenario, seed=1)
+    except SolverError as exc:  # diverged: the chaos without the governor, at its extreme
+        assert not within_limits and "diverged" in str(exc)
+        return
     summary = summarize(robot, run)
     assert summary.scenario.collision_count == 0
     assert summary.scenario.min_clearance_mm >= (90 if within_limits else 50)

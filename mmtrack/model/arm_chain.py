@@ -27,6 +27,7 @@ from typing import Protocol
 import numpy as np
 import pinocchio as pin
 
+CHAIN_FROM = 200  # configurations: below, one pinocchio call each is faster (measured)
 AXES = {  # pinocchio's revolute joints about a frame axis
     "JointModelRX": (1.0, 0.0, 0.0),
     "JointModelRY": (0.0, 1.0, 0.0),
@@ -57,9 +58,36 @@ class ArmKinematics(Protocol):
 
 
 def arm_kinematics(model: pin.Model, frame_id: int) -> ArmKinematics:
-    """The vectorized chain of ``model``'s arm up to the flange ``frame_id`` where it is
-    one (:meth:`ArmChain.of`), else the same one pinocchio call per sample."""
-    return ArmChain.of(model, frame_id) or PerSampleArm(model, frame_id)
+    """The vectorized chain of ``model``'s arm up to the flange ``frame_id`` for batches of
+    ``CHAIN_FROM`` configurations or more where it is one (:meth:`ArmChain.of`), else one
+    pinocchio call per sample."""
+    per_sample = PerSampleArm(model, frame_id)
+    chain = ArmChain.of(model, frame_id)
+    return per_sample if chain is None else BySize(chain, per_sample)
+
+
+class BySize:
+    """:class:`ArmKinematics` by the chain for large batches, per sample for small ones
+    (the chain's ~150 numpy calls cost more than 40 pinocchio calls: the MPC's horizon);
+    the points always by the chain (a few numpy calls per point)."""
+
+    def __init__(self, chain: ArmChain, per_sample: PerSampleArm) -> None:
+        self.chain, self.per_sample = chain, per_sample
+
+    def _for(self, q: np.ndarray) -> ArmKinematics:
+        return self.chain if len(q) >= CHAIN_FROM else self.per_sample
+
+    def jacobians(self, q: np.ndarray) -> np.ndarray:
+        return self._for(q).jacobians(q)
+
+    def tool_speeds(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        return self._for(q).tool_speeds(q, qd)
+
+    def torques(self, q: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray) -> np.ndarray:
+        return self._for(q).torques(q, velocity, acceleration)
+
+    def points(self, q: np.ndarray, joints: np.ndarray, local: np.ndarray) -> np.ndarray:
+        return self.chain.points(q, joints, local)  # faster at every size (measured)
 
 
 class PerSampleArm:
