@@ -14,6 +14,7 @@ import numpy as np
 
 from mmtrack.model.collision import Obstacle, clearances, robot_spheres
 from mmtrack.model.robot import RobotModel
+from mmtrack.model.state import StateLayout
 from mmtrack.model.trajectory import Reference
 from mmtrack.sim.controller import (
     CarriesPayload,
@@ -24,7 +25,7 @@ from mmtrack.sim.controller import (
     declares,
 )
 from mmtrack.sim.plant import Plant
-from mmtrack.sim.scenario import Scenario
+from mmtrack.sim.scenario import Payload, Scenario
 
 PICK_REACH = 0.02  # m: the gripper closes on the part only with the tool this close to it
 STOP_REASON = (
@@ -133,7 +134,7 @@ class ScenarioRuntime:
                     perceived, self.part_yaw, t, self.reference.grasp_window
                 )
         if s.payload is not None:
-            self._payload_events(t, x)
+            self._payload_events(t, x, s.payload)
         stopped = self.controller.stopped_at if declares(self.controller, Stops) else None
         if stopped is not None and self._once("stop", t, stopped):
             self.events.append(
@@ -145,14 +146,11 @@ class ScenarioRuntime:
         )
         return measured, clearance
 
-    def _payload_events(self, t: float, x: np.ndarray) -> None:
-        """The payload on the arm from the grasp window's end, if the tool is then within
-        ``PICK_REACH`` of the true part (a robot stopped or off the part picks nothing up:
-        ``part_not_picked``), and off it at the place window's end."""
-        payload = self.scenario.payload
-        assert payload is not None
+    def _payload_events(self, t: float, x: np.ndarray, payload: Payload) -> None:
+        """The payload on the arm from the grasp window's end if the tool is then within
+        ``PICK_REACH`` of the true part (else ``part_not_picked``), off it at the place's."""
         if self._once("attach", t, self.attach_at):
-            miss = self._tool_to_part(t, x)
+            miss = tool_to_part(self.robot, self.reference, self.part_offset, t, x)
             if miss > PICK_REACH:
                 self._fired.add("release")  # nothing to let go of
                 self.events.append({"t": t, "event": "part_not_picked", "distance_m": miss})
@@ -163,19 +161,10 @@ class ScenarioRuntime:
 
     def _carry(self, t: float, key: str, mass: float, radius: float) -> None:
         self.plant.set_payload(mass, radius)
-        assert self.scenario.payload is not None
-        if self.scenario.payload.known_to_controller and isinstance(
-            self.controller, CarriesPayload
-        ):
+        told = self.scenario.payload is not None and self.scenario.payload.known_to_controller
+        if told and isinstance(self.controller, CarriesPayload):
             self.controller.set_payload(mass, radius)
         self.events.append({"t": t, "event": f"payload_{key}", "mass_kg": mass})
-
-    def _tool_to_part(self, t: float, x: np.ndarray) -> float:
-        """Distance [m] from the tool (true state ``x``) to the true part at time ``t``."""
-        ref, L = self.reference, self.plant.layout
-        k = int(np.clip(np.rint((t - ref.t[0]) / ref.dt), 0, len(ref.t) - 1))
-        tool = self.robot.ee_pose(x[:3], x[L.q]).translation
-        return float(np.linalg.norm(tool - ref.ee[k, :3] - self.part_offset))
 
     def _clearance(self, t: float, x: np.ndarray) -> float:
         if self.spheres is None:
@@ -186,14 +175,9 @@ class ScenarioRuntime:
             return float("inf")
         k, j = np.unravel_index(int(np.argmin(d)), d.shape)
         if d[k, j] < 0:
-            self.collisions.append(
-                {
-                    "t": t,
-                    "sphere": self.spheres.names[k],
-                    "obstacle": self.scenario.obstacles[j].name,
-                    "depth_m": float(-d[k, j]),
-                }
-            )
+            sphere, obstacle = self.spheres.names[k], self.scenario.obstacles[j].name
+            hit = {"t": t, "sphere": sphere, "obstacle": obstacle, "depth_m": float(-d[k, j])}
+            self.collisions.append(hit)
         return float(d[k, j])
 
     def delayed(self, u: np.ndarray, u_initial: np.ndarray) -> np.ndarray:
@@ -211,3 +195,14 @@ class ScenarioRuntime:
         the reference's first ``len(ee_positions)`` samples."""
         reference = self.reference.ee[: len(ee_positions), :3]
         return np.linalg.norm(ee_positions - reference - self.part_offset, axis=1)
+
+
+def tool_to_part(
+    robot: RobotModel, reference: Reference, part_offset: np.ndarray, t: float, x: np.ndarray
+) -> float:
+    """Distance [m] from the tool at the true state ``x`` to the true part at time ``t``
+    (the reference's end effector there, moved by ``part_offset``)."""
+    k = int(np.clip(np.rint((t - reference.t[0]) / reference.dt), 0, len(reference.t) - 1))
+    q = x[StateLayout(robot.n_arm).q]
+    tool = robot.ee_pose(x[:3], q).translation
+    return float(np.linalg.norm(tool - reference.ee[k, :3] - part_offset))
