@@ -9,8 +9,8 @@ scaled by the non-decreasing ``w_i = growth^i`` (no terminal ingredient, Alamir 
 with ``δx = x − X_ref`` (heading wrapped), ``δu = u − U_ref``, ``δx*`` the end-effector
 target shift towards the true part (zero until it is perceived). Inputs are bounded hard
 at the actuator limits; ``v, ω, q, q̇`` softly (tightened by ``state_margin``; while a
-known obstacle is near the horizon the joint speeds keep a braking reserve); the tool speed by a soft
-linearized row where the reference uses it (:mod:`mmtrack.control.tool_speed`); obstacle
+known obstacle is near the horizon the joint speeds keep a braking reserve); the tool speed
+by a soft linearized row where the reference uses it (:mod:`mmtrack.control.tool_speed`); obstacle
 clearance by a soft linearized row per close sphere–obstacle pair
 (:mod:`mmtrack.control.clearance`).
 

@@ -9,8 +9,8 @@ linear rows of the arm's flange Jacobian, world-aligned). About a state ``(q̂, 
 
 the supporting half-space of the speed ball in the direction the tool moves (``q̄̇`` the
 reference, ``δq̇`` the deviation the QP decides). Near the reference the rows are taken
-about the reference and built once; while an obstacle is near the horizon the motion leaves the
-reference, and they are taken about the last prediction. Rows exist only where the tool
+about the reference and built once; while an obstacle is near the horizon the motion
+leaves the reference, and they are taken about the last prediction. Rows exist only where the tool
 uses at least ``screen`` of its limit.
 """
 

@@ -313,12 +313,6 @@ class RobotModel:
         x, y, theta = base
         return np.concatenate(([x, y, np.cos(theta), np.sin(theta)], q))
 
-    @staticmethod
-    def configurations(base: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """Row-wise :meth:`configuration` of ``base`` (K, 3) and ``q`` (K, n)."""
-        theta = base[:, 2]
-        return np.column_stack((base[:, :2], np.cos(theta), np.sin(theta), q))
-
     # -- kinematics -------------------------------------------------------
     def ee_pose(self, base: np.ndarray, q: np.ndarray) -> pin.SE3:
         """End-effector pose in the world frame."""
