@@ -10,7 +10,9 @@ before reading an error as the library's own (:func:`reraise_pending`).
 Some calls do not poll at all and take seconds (building an IPOPT solver, ~30 s for the
 converged NMPC; a solve, ~2 s): Python runs its handlers in the main thread only, between
 bytecodes, so the signal would wait for them. :func:`responsive` runs such a call in a
-worker thread (CasADi releases the GIL) while the main thread waits, ready for the signal.
+worker thread (CasADi releases the GIL) while the main thread waits, ready for the signal,
+and acts on one a foreign call before took in and returned from normally (CasADi's
+symbolic operations do: the SIGTERM then waited for the next 30 s solver build).
 """
 
 from __future__ import annotations
@@ -71,10 +73,12 @@ def responsive(call: Callable[[], T]) -> T:
         except BaseException as exc:  # re-raised in the caller's thread
             outcome["error"] = exc
 
+    reraise_pending()  # one a foreign call before this one swallowed (CasADi's symbolics)
     worker = threading.Thread(target=run, name="mmtrack-foreign-call", daemon=True)
     worker.start()
     while worker.is_alive():  # only a signal ends the wait early: the call goes on in C
         worker.join(POLL)
+        reraise_pending()
     if "error" in outcome:
         raise outcome["error"]  # type: ignore[misc]
     return outcome["value"]  # type: ignore[return-value]

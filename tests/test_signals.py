@@ -87,3 +87,23 @@ def test_sigterm_while_compiling_for_this_machine(tmp_path, tmp_path_factory):
     assert rc == 143 and seconds < REACTION_S, (rc, seconds)
     assert list(tmp_path.iterdir()) == []
     assert not [p for p in cache.rglob("*") if p.is_file() and "tmp" in p.name]
+
+
+def test_responsive_acts_on_an_interrupt_a_foreign_call_swallowed():
+    """A signal CasADi's symbolics took in and returned from normally (the handler ran, its
+    exception was dropped) is acted on while the next long call runs, not after it: the
+    converged NMPC's 30 s solver build outlived a SIGTERM by over a minute (1 run in 7)."""
+    from mmtrack import interrupts
+
+    def build() -> int:
+        interrupts._pending.append(interrupts.Terminated)  # what the swallowed signal left
+        time.sleep(5.0)
+        return 1
+
+    started = time.monotonic()
+    try:
+        with pytest.raises(interrupts.Terminated):
+            interrupts.responsive(build)
+        assert time.monotonic() - started < 1.0
+    finally:
+        interrupts._pending.clear()
