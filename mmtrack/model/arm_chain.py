@@ -15,8 +15,10 @@ torque):
   spatial forces summed from the flange down.
 
 Tested against pinocchio on random configurations. Only a chain of revolute joints (any
-axis) from the base joint to the flange's joint is supported; for anything else
-:func:`arm_kinematics` gives the same three functions one pinocchio call per sample.
+axis) from the base joint to the flange's joint is supported; for anything else, and for
+batches smaller than :data:`CHAIN_FROM` (where the chain's fixed cost of ~150 numpy calls
+is more than the pinocchio calls), :func:`arm_kinematics` gives the same functions by one
+pinocchio call per sample (``python benchmarks/bench_arm_chain.py`` times both).
 """
 
 from __future__ import annotations
