@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from mmtrack.errors import InfeasibleError
+from mmtrack.interrupts import reraise_pending
 from mmtrack.model.limits import (
     MotionSamples,
     WindowLimits,
@@ -233,6 +234,7 @@ def refine(
     law: TimeLaw = SmoothedTiming(plain, window) if window else plain
     solves = 1
     for iteration in range(1, cfg.max_iterations + 1):
+        reraise_pending()  # a signal a foreign call (TOPP-RA's) took in without raising
         check = check_law(robot, limited.limits, path, plan, law, cfg)
         usage = check.peaks()
         worst = max(usage.values())

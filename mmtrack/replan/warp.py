@@ -62,7 +62,7 @@ def rate_caps(times: np.ndarray, usage: dict[str, np.ndarray], at: np.ndarray) -
 # a change of the rate by ṙ [1/s] adds about (3 |ẋ| + 0.75 |x| / SMOOTHING) ṙ to the jerk
 # of a motion x (the profile's box filters turn a kink of slope ṙ into ẍ ≈ 0.75 ṙ / window):
 # JERK_SHARE of the jerk limit at most
-JERK_SHARE, SMOOTHING = 0.5, 0.1
+JERK_SHARE, SMOOTHING = 0.8, 0.1
 
 
 def rate_slopes(

@@ -12,6 +12,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from mmtrack.errors import SolverError
+from mmtrack.interrupts import reraise_pending
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.state import StateLayout, reference_trajectory
 from mmtrack.model.trajectory import Reference
@@ -217,6 +218,7 @@ def _closed_loop(
     replanning = _Replanning(replanner, controller, runtime)
     k = 0
     while k < tracked.K_max:
+        reraise_pending()  # a signal a foreign call took in without raising ends the run here
         if replanning.due(k):
             tracked = replanning.take_over(goal_config, robot, log)
         log.state[k] = x
