@@ -18,7 +18,7 @@ from functools import partial
 import numpy as np
 
 from mmtrack.model.arm_chain import ArmChain, PerSampleArm
-from mmtrack.model.collision import robot_spheres
+from mmtrack.model.collision import robot_spheres, sphere_mounts
 from mmtrack.model.robot import load_robot
 
 
@@ -40,10 +40,7 @@ def main() -> None:
     chain = ArmChain.of(robot.model, robot.ee_frame_id)
     assert chain is not None
     per_sample = PerSampleArm(robot.model, robot.ee_frame_id)
-    spheres = robot_spheres(robot)
-    frames = [robot.model.frames[int(f)] for f in spheres.frames]
-    joints = np.array([f.parentJoint for f in frames])
-    local = np.array([f.placement.act(o) for f, o in zip(frames, spheres.offsets, strict=True)])
+    joints, local = sphere_mounts(robot, robot_spheres(robot))
     rng = np.random.default_rng(0)
     rows = []
     for K in (40, 1000, 3000):

@@ -90,7 +90,12 @@ def test_sphere_centres_along_match_one_sample_at_a_time(fallback):
     """The collision spheres' centres at many poses at once, on the base and every link,
     equal pinocchio's per-sample ones (with the chain, and with the per-sample arm)."""
     from mmtrack.model.arm_chain import PerSampleArm
-    from mmtrack.model.collision import robot_spheres, sphere_centres, sphere_centres_along
+    from mmtrack.model.collision import (
+        robot_spheres,
+        sphere_centres,
+        sphere_centres_along,
+        sphere_mounts,
+    )
 
     robot = load_robot()
     if fallback:
@@ -101,7 +106,8 @@ def test_sphere_centres_along_match_one_sample_at_a_time(fallback):
     q = rng.uniform(robot.q_lower, robot.q_upper, (K, robot.n_arm))
     base = np.column_stack((rng.uniform(-5, 5, (K, 2)), rng.uniform(-np.pi, np.pi, K)))
     expected = np.array([sphere_centres(robot, spheres, b, qk)[0] for b, qk in zip(base, q)])
-    np.testing.assert_allclose(sphere_centres_along(robot, spheres, base, q), expected, atol=1e-12)
+    along = sphere_centres_along(robot, sphere_mounts(robot, spheres), base, q)
+    np.testing.assert_allclose(along, expected, atol=1e-12)
 
 
 def test_small_batches_take_the_per_sample_path_with_the_same_numbers():

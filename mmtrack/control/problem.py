@@ -128,6 +128,8 @@ class TrackingProblem:
         within ``obstacle_activation`` of the robot's spheres along its reference. Only then
         is the motion expected to leave the reference (rows screened about the guess) and the
         joint speeds keep their braking reserve; an obstacle passed or far ahead costs none."""
+        if not self.obstacles:  # the nominal step pays nothing for it
+            return False
         stop = k + self.horizon + 1
         return self.clearance.closest(k + 1, stop) < self.config.obstacle_activation
 

@@ -226,7 +226,7 @@ def run_simulate(
         plan_source, digest, scene = plan.source, job.input_sha256, plan_metadata(plan)
     scenario = load_scenarios([scenario_path(n) for n in scenarios]) if scenarios else Scenario()
     scenario = scenario.drawn(seed, reference, footprint_reach(robot))  # the run file's too
-    run = track_drawn(robot, reference, cfg, scenario, seed, offset, progress)
+    run = track(robot, reference, cfg, scenario, seed, offset, progress)
     return SimulateJob(
         robot, reference, plan, run, digest, cfg, scenario, plan_source, scene, controller or ""
     )
@@ -242,23 +242,11 @@ def track(
     progress: Any = None,
 ) -> Run:
     """Track ``reference`` in closed loop under ``scenario`` with the controller of ``cfg``:
-    the scenario drawn for ``seed`` and placed on the reference first, so the plant (slip,
-    payload, model mismatch) and the controller (known delay, sensor noise) are those of
-    the draw, as the loop's events are."""
-    drawn = scenario.drawn(seed, reference, footprint_reach(robot))
-    return track_drawn(robot, reference, cfg, drawn, seed, offset, progress)
-
-
-def track_drawn(
-    robot: RobotModel,
-    reference: Reference,
-    cfg: SimulateConfig,
-    scenario: Scenario,
-    seed: int = 0,
-    offset: InitialOffset | None = None,
-    progress: Any = None,
-) -> Run:
-    """:func:`track` with ``scenario`` drawn for the run already (:meth:`Scenario.drawn`)."""
+    the scenario drawn for ``seed`` and placed on the reference first unless it is already
+    (:attr:`Scenario.is_drawn`), so the plant (slip, payload, model mismatch) and the
+    controller (known delay, sensor noise) are those of the draw, as the loop's events are."""
+    if not scenario.is_drawn:
+        scenario = scenario.drawn(seed, reference, footprint_reach(robot))
     if cfg.plant.dt > reference.dt + 1e-12:
         raise ConfigError(
             f"plant.dt {cfg.plant.dt} s is longer than the control period {reference.dt} s"

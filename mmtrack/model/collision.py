@@ -167,16 +167,22 @@ def sphere_centres(
     return centres, J
 
 
-def sphere_centres_along(
-    robot: RobotModel, spheres: RobotSpheres, base: np.ndarray, q: np.ndarray
-) -> np.ndarray:
-    """World centres (K, k, 3) [m] of the spheres at base poses ``base`` (K, 3) and joints
-    ``q`` (K, n), all at once (:meth:`mmtrack.model.arm_chain.ArmKinematics.points`)."""
-    model = robot.model
-    frames = [model.frames[int(f)] for f in spheres.frames]
+def sphere_mounts(robot: RobotModel, spheres: RobotSpheres) -> tuple[np.ndarray, np.ndarray]:
+    """Where the spheres sit on the model: each one's joint (k,) and its centre (k, 3) [m]
+    in that joint's frame (the frame placement and the offset folded together)."""
+    frames = [robot.model.frames[int(f)] for f in spheres.frames]
     joints = np.array([f.parentJoint for f in frames])
     local = np.array([f.placement.act(o) for f, o in zip(frames, spheres.offsets, strict=True)])
-    mounted = robot.arm.points(q, joints, local)  # (K, k, 3) in the base frame
+    return joints, local
+
+
+def sphere_centres_along(
+    robot: RobotModel, mounts: tuple[np.ndarray, np.ndarray], base: np.ndarray, q: np.ndarray
+) -> np.ndarray:
+    """World centres (K, k, 3) [m] of the spheres on ``mounts`` (:func:`sphere_mounts`) at
+    base poses ``base`` (K, 3) and joints ``q`` (K, n), all at once
+    (:meth:`mmtrack.model.arm_chain.ArmKinematics.points`)."""
+    mounted = robot.arm.points(q, *mounts)  # (K, k, 3) in the base frame
     c, s = np.cos(base[:, 2])[:, None], np.sin(base[:, 2])[:, None]
     x, y = mounted[..., 0], mounted[..., 1]
     world = np.stack((c * x - s * y, s * x + c * y, mounted[..., 2]), axis=-1)

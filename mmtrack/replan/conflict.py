@@ -14,7 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mmtrack.model.collision import Obstacle, RobotSpheres, distances, sphere_centres_along
+from mmtrack.model.collision import (
+    Obstacle,
+    RobotSpheres,
+    distances,
+    sphere_centres_along,
+    sphere_mounts,
+)
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import Reference
 
@@ -30,6 +36,7 @@ class SweptSpheres:
         K = len(reference.t)
         self._centres = np.empty((K, len(spheres.radii), 3))
         self._done = np.zeros(K, dtype=bool)
+        self._mounts = sphere_mounts(robot, spheres)
 
     def centres(self, first: int, stop: int) -> np.ndarray:
         """Centres of samples ``first … stop − 1``."""
@@ -37,7 +44,7 @@ class SweptSpheres:
         ref = self.reference
         if todo.size:
             self._centres[todo] = sphere_centres_along(
-                self.robot, self.spheres, ref.base[todo], ref.q[todo]
+                self.robot, self._mounts, ref.base[todo], ref.q[todo]
             )
         self._done[todo] = True
         return self._centres[first:stop]

@@ -250,6 +250,9 @@ class PayloadLayer:
         reference (its consistent inputs, as at :meth:`reset`): a replan while the part is
         held must not carry the estimate past the place, where the gripper has let go."""
         carried = self.model.payload
+        if carried == (0.0, 0.0):  # nothing to take off (a reset: the model is unloaded)
+            yield self.model
+            return
         self.model.set_payload_inertia(0.0, 0.0)
         try:
             yield self.model
