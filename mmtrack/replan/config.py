@@ -35,6 +35,12 @@ class ReplanConfig(ConfigModel):
         in place has no path to deform)
     max_wait : the longest the robot may give way to a moving obstacle [s] (it slows down
         before the crossing so that the obstacle has passed when it gets there)
+    stop_and_go : where no slowdown of the plan's own pace gets around a static obstacle (seen
+        too late at speed, or from a standstill where the plan accelerates at its limits),
+        brake to rest on the plan's path and go around from rest, the rest of the plan
+        retimed by TOPP-RA (false: such an obstacle is ``blocked``)
+    rest_latency : a robot standing still when it must replan holds its pose this long [s]:
+        the budget of a replan from rest (one that brakes first has its braking's duration)
     stop_below : where no replan gets around a static obstacle, the robot is stopped before
         it only if the plan would bring it closer than this [m] (the controller's
         ``mpc.obstacle_margin``); a plan that keeps this much, and a moving obstacle, are
@@ -52,4 +58,6 @@ class ReplanConfig(ConfigModel):
     hold_blend: Positive = 0.6
     min_speed: Positive = 0.05
     max_wait: Positive = 6.0
+    stop_and_go: bool = True
+    rest_latency: NonNegative = 0.5
     stop_below: NonNegative = 0.10

@@ -69,7 +69,7 @@ def give_way(
         detour = finish(motion, ref, span, timed)
         new = detour.reference
         check = SweptSpheres(ctx.robot, ctx.spheres, new)
-        last = min(len(new.t), reach + round(detour.slowdown.lost / ref.dt))
+        last = min(len(new.t), reach + round(detour.time_lost / ref.dt))
         deficit = clearance_deficit(check, start, last, list(obstacles), cfg.margin)
         if deficit <= 0.0:
             return detour

@@ -25,12 +25,14 @@ def place_ramps(
     want: tuple[float, float],
     room: tuple[float, float],
     windows: list[tuple[float, float]],
+    early: bool = False,
 ) -> tuple[float, float, float, float] | None:
     """``(a0, a1, b0, b1)`` [m]: the offset of ``size`` [m] starts rising at ``a0``, is full
     at ``a1``, starts falling at ``b0`` and is gone at ``b1``, at least ``need`` [m] at the
     arc lengths ``at``; ramps of ``want`` = (in, out) [m] or shorter, within ``room`` =
     (first, last) [m], kept out of the ``windows`` (arc-length ranges) where that leaves
-    room. None if nothing fits."""
+    room; ``early``: the ramp-in as early as the room allows instead. None if nothing
+    fits."""
     low, high = room
     bounded_low, bounded_high = low, high
     for w0, w1 in windows:
@@ -39,7 +41,7 @@ def place_ramps(
         if w0 >= at[-1]:  # one after it: rejoin before it
             bounded_high = min(bounded_high, w0)
     for lo, hi in ((bounded_low, bounded_high), (low, high)):
-        rising = _rise(at, need, size, lo, want[0])
+        rising = _rise(at, need, size, lo, want[0], early)
         falling = _fall(at, need, size, hi, want[1])
         if rising is not None and falling is not None:
             return (*rising, *falling)
@@ -47,10 +49,11 @@ def place_ramps(
 
 
 def _rise(
-    at: np.ndarray, need: np.ndarray, size: float, low: float, want: float
+    at: np.ndarray, need: np.ndarray, size: float, low: float, want: float, from_low: bool
 ) -> tuple[float, float] | None:
     """The ramp-in ``(a0, a1)``: as long as ``want`` [m] or as close to it as the offsets
-    ``need``-ed at arc lengths ``at`` allow with ``a0 ≥ low``, and as late as they allow."""
+    ``need``-ed at arc lengths ``at`` allow with ``a0 ≥ low``, and as late as they allow
+    (``from_low``: from ``low``)."""
 
     def above(a1: float, length: float) -> bool:
         return bool((size * smoothstep((at - a1 + length) / length)[0] >= need - 1e-6).all())
@@ -58,6 +61,8 @@ def _rise(
     for length in np.geomspace(max(want, MIN_RAMP), MIN_RAMP, RAMP_LENGTHS):
         if not above(low + length, length):
             continue
+        if from_low:
+            return low, low + length
         early = low + length  # the earliest full point, and the latest the need allows
         late = max(float(at[int(np.argmax(need))]), early)
         if above(late, length):

@@ -26,6 +26,7 @@ from mmtrack.replan.conflict import (
 )
 from mmtrack.replan.context import ReplanContext
 from mmtrack.replan.give_way import give_way
+from mmtrack.replan.restart import stop_and_go
 from mmtrack.replan.splice import Blocked, Detour, Unreachable
 from mmtrack.replan.swerve import swerve
 from mmtrack.sim.replanning import Replanned
@@ -74,7 +75,7 @@ class Replanner:
             if any(conflict.obstacle.velocity):
                 detour = give_way(self.ctx, ref, start, conflict, obstacles)
             else:
-                side, detour = self._swerve(start, conflict, obstacles)
+                side, detour = self._swerve(k, start, conflict, obstacles)
         except (Blocked, Unreachable) as exc:
             self.given_up.add(name)
             reason = "part unreachable" if isinstance(exc, Unreachable) else "blocked"
@@ -97,58 +98,44 @@ class Replanner:
             failed["stop_at"] = stop_at
             return Replanned(None, k, [failed], f"{reason}: {exc}", stop_at)
         seconds = time.perf_counter() - tic
-        takes_over = start  # the budget: deterministic (the compute is recorded beside it)
+        takes_over = detour.span.start  # the budget: deterministic (the compute is recorded)
         if self.ctx.config.measured_latency:
-            takes_over = max(start, k + math.ceil(seconds / ref.dt - 1e-9))
-        event = self._event(k, start, takes_over, seconds, name, side, detour)
+            takes_over = max(takes_over, k + math.ceil(seconds / ref.dt - 1e-9))
+        event = _event(ref, k, takes_over, seconds, name, side, detour, self.ctx.config.latency)
         self.reset(detour.reference)
         return Replanned(detour.reference, takes_over, [event])
 
-    def _event(
-        self,
-        k: int,
-        start: int,
-        takes_over: int,
-        seconds: float,
-        name: str,
-        side: int | None,
-        detour: Detour,
-    ) -> dict[str, Any]:
-        """The run's record of one replan."""
-        ref = self.reference
-        return {
-            "t": float(ref.t[k]),
-            "event": "replan",
-            "kind": "give_way" if side is None else "swerve",
-            "obstacle": name,
-            "side": None if side is None else SIDE_NAMES[side],
-            "offset_m": 0.0 if detour.offset is None else detour.offset.size,
-            "compute_ms": 1e3 * seconds,
-            "latency_s": float((takes_over - k) * ref.dt),
-            "over_budget": bool(seconds > self.ctx.config.latency),
-            "takes_over_at": float(ref.t[min(takes_over, len(ref.t) - 1)]),
-            "splice_at": float(ref.t[start]),  # where the new reference leaves the old
-            "slowdown": detour.slowdown.alpha,
-            "time_lost_s": float(detour.slowdown.lost),
-            "old_path_xy": _polyline(ref.base[start : detour.span.stop, :2]),  # for the plots
-        }
-
     def _swerve(
-        self, start: int, conflict: Conflict, obstacles: list[Obstacle]
+        self, k: int, start: int, conflict: Conflict, obstacles: list[Obstacle]
     ) -> tuple[int, Detour]:
         """The detour on the side :meth:`_sides` prefers, else on the other while none is
-        kept for this obstacle yet (the side is chosen once: where a detour exists)."""
+        kept for this obstacle yet (the side is chosen once: where a detour exists); on
+        neither, the same stopping first (:mod:`.restart`)."""
         name, failure = conflict.obstacle.name, None
-        for side, need in self._sides(conflict):
-            try:
-                detour = swerve(self.ctx, self.reference, start, conflict, side, need, obstacles)
-            except (Blocked, Unreachable) as exc:
-                failure = failure or exc
-                continue
-            if self.sides.get(name, side) != side:
-                self.switches[name] = 1
-            self.sides[name] = side
-            return side, detour
+        builds = [None, stop_and_go(k)] if self.ctx.config.stop_and_go else [None]
+        sides = self._sides(conflict)
+        for build in builds:  # the reason given: the preferred side's with the last build
+            failure = None
+            for side, need in sides:
+                try:
+                    detour = swerve(
+                        self.ctx,
+                        self.reference,
+                        start,
+                        conflict,
+                        side,
+                        need,
+                        obstacles,
+                        build,
+                        widen_before=build is None,
+                    )
+                except (Blocked, Unreachable) as exc:
+                    failure = failure or exc
+                    continue
+                if self.sides.get(name, side) != side:
+                    self.switches[name] = 1
+                self.sides[name] = side
+                return side, detour
         assert failure is not None
         raise failure
 
@@ -179,6 +166,39 @@ class Replanner:
         if not sides:
             raise Blocked(f"no lateral offset up to {cfg.max_offset:g} m passes {name!r}")
         return sides
+
+
+def _event(
+    ref: Reference,
+    k: int,
+    takes_over: int,
+    seconds: float,
+    name: str,
+    side: int | None,
+    detour: Detour,
+    latency: float,
+) -> dict[str, Any]:
+    """The run's record of one replan (``latency`` [s]: the replan's budget before the
+    detour's own)."""
+    start, budget = detour.span.start, latency + detour.budget
+    kind = "give_way" if side is None else "swerve"
+    return {
+        "t": float(ref.t[k]),
+        "event": "replan",
+        "kind": "stop_and_go" if side is not None and detour.speed_lost >= 1.0 else kind,
+        "obstacle": name,
+        "side": None if side is None else SIDE_NAMES[side],
+        "offset_m": 0.0 if detour.offset is None else detour.offset.size,
+        "compute_ms": 1e3 * seconds,
+        "latency_s": float((takes_over - k) * ref.dt),
+        "budget_s": budget,
+        "over_budget": bool(seconds > budget),
+        "takes_over_at": float(ref.t[min(takes_over, len(ref.t) - 1)]),
+        "splice_at": float(ref.t[start]),  # where the new reference leaves the old
+        "slowdown": detour.speed_lost,
+        "time_lost_s": float(detour.time_lost),
+        "old_path_xy": _polyline(ref.base[start : detour.span.stop, :2]),  # for the plots
+    }
 
 
 def stop_before(ctx: ReplanContext, ref: Reference, k: int, conflict: Conflict) -> float:

@@ -26,6 +26,7 @@ from mmtrack.plan.ik import solve_ik
 from mmtrack.plan.path import PlanPath, lateral_ratio, path_rates
 from mmtrack.plan.refine import Checked, rescore, sample
 from mmtrack.plan.retime import RetimeConfig
+from mmtrack.plan.timing import TimeLaw
 from mmtrack.replan.context import MIN_SPEED
 from mmtrack.replan.detour import Offset, smoothstep
 from mmtrack.replan.warp import Slowdown, WarpedLaw, rate_slopes
@@ -46,13 +47,20 @@ class Blocked(Exception):
 
 @dataclass(frozen=True)
 class Detour:
-    """A replanned reference, the slowdown of its span and the lateral offset (None: the
-    path kept, the robot gives way)."""
+    """A replanned reference: the old samples ``span`` replanned (it takes over at
+    ``span.start``), the time it loses against the old one [s], the largest fraction of the
+    plan's speed it gives up (1: it stops), the lateral offset (None: the path kept, the
+    robot gives way), the sample of the new reference from which it is the old one shifted
+    (``rejoin``) and the compute budget [s] of the replan beyond its latency (a stop:
+    until the robot is at rest)."""
 
     reference: Reference
-    slowdown: Slowdown
+    time_lost: float
+    speed_lost: float
     span: Span
+    rejoin: int
     offset: Offset | None = None
+    budget: float = 0.0
 
 
 def span_motion(
@@ -65,7 +73,7 @@ def span_motion(
     cfg: RetimeConfig,
 ) -> SpanMotion:
     """The span's motion along the base poses ``base`` and joints ``q`` of its rows."""
-    plan = span_plan(reference, span, base, q)
+    plan = rows_plan(reference, span.rows, base, q)
     if not (np.diff(plan.base[:, :2], axis=0) ** 2).sum(axis=1).min() > 0.0:
         raise Blocked("the base pauses inside the replanned span")
     motion = SpanMotion(robot, limited, reference, span, plan, cfg)
@@ -87,7 +95,9 @@ def finish(
     robot, cfg = motion.robot, motion.cfg
     usage = rescore(check, robot.joint_names, robot.limits, cfg).peaks()
     arrays = motion.arrays(reference, span, slowdown)
-    return Detour(spliced(reference, span, arrays, slowdown, usage), slowdown, span, offset)
+    new = spliced(reference, span, arrays, slowdown, usage)
+    rejoin = min(len(new.t), span.stop + round(slowdown.lost / reference.dt))
+    return Detour(new, slowdown.lost, slowdown.alpha, span, rejoin, offset)
 
 
 @dataclass(frozen=True)
@@ -144,9 +154,10 @@ def _rows_in(window: tuple[float, float] | None, t: np.ndarray) -> tuple[int, in
     return (int(inside[0]), int(inside[-1])) if inside.size else None
 
 
-def span_plan(reference: Reference, span: Span, base: np.ndarray, q: np.ndarray) -> Plan:
-    """The span's rows as a plan (windows as row ranges)."""
-    rows, t = span.rows, reference.t[span.rows]
+def rows_plan(reference: Reference, rows: np.ndarray, base: np.ndarray, q: np.ndarray) -> Plan:
+    """The samples ``rows`` of ``reference`` with base poses ``base`` and joints ``q`` as a
+    plan (windows as row ranges)."""
+    t = reference.t[rows]
     return Plan(
         base=base,
         q=q,
@@ -224,10 +235,14 @@ class SpanMotion:
         return np.arange(self.samples + lost) * self.dt
 
     def check(self, slowdown: Slowdown, rate: float) -> Checked:
-        law = self.law(slowdown)
-        end = float(self.delivered(slowdown)[-1])
+        return self.check_law(self.law(slowdown), self.delivered(slowdown), rate)
+
+    def check_law(self, law: TimeLaw, delivered: np.ndarray, rate: float) -> Checked:
+        """The dense check at ``rate`` [Hz] of the span driven by ``law``, delivered at
+        times ``delivered`` [s from the splice]."""
+        end = float(delivered[-1])
         dense = np.arange(int(end * rate) + 1) / rate
-        t = np.union1d(dense, self.delivered(slowdown))
+        t = np.union1d(dense, delivered)
         robot, window = self.robot, self.cfg.window
         _, samples = sample(robot, self.path, self.plan, law, t, window, False, self.arm_moved)
         checked = Checked(t, samples, {}, {}, dense)
@@ -268,7 +283,6 @@ def spliced(
         )
         for name in arrays
     }
-    t = reference.t[0] + np.arange(len(reference.t) + lost) * reference.dt
 
     def moved(window: tuple[float, float] | None) -> tuple[float, float] | None:
         if window is None:
@@ -283,14 +297,23 @@ def spliced(
             for w in window
         )
 
+    windows = (moved(reference.grasp_window), moved(reference.place_window))
+    return replaced(reference, fields, usage, windows)
+
+
+def replaced(
+    reference: Reference,
+    fields: dict[str, np.ndarray],
+    usage: dict[str, float],
+    windows: tuple[tuple[float, float] | None, tuple[float, float] | None],
+) -> Reference:
+    """``reference`` with the arrays ``fields`` (its times continued at its period), its
+    usage merged with ``usage`` (the larger per limit) and the (grasp, place) ``windows``."""
     merged = {
         k: max(reference.usage.get(k, 0.0), usage.get(k, 0.0)) for k in {**reference.usage, **usage}
     }
+    t = reference.t[0] + np.arange(len(fields["s"])) * reference.dt
     out = dataclasses.replace(
-        reference,
-        t=t,
-        usage=merged,
-        grasp_window=moved(reference.grasp_window),
-        place_window=moved(reference.place_window),
+        reference, t=t, usage=merged, grasp_window=windows[0], place_window=windows[1]
     )
     return dataclasses.replace(out, **fields)  # type: ignore[arg-type]
