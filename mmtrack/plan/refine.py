@@ -211,6 +211,18 @@ def jerk_window(limits: Limits, margin: float = 0.1) -> float:
     return (1.0 + margin) * max(swings, default=0.0)
 
 
+def _within(timing: Timing, longest: float, plan: Plan) -> Timing:
+    """``timing``, if it lasts ``longest`` [s] at most (a check at the check rate takes
+    duration × rate samples); else :class:`InfeasibleError`."""
+    if timing.duration > longest:
+        why = ": a limit of the robot is far too small for it" if longest == MAX_DURATION else ""
+        raise InfeasibleError(
+            f"{plan.source}: the fastest motion within the limits lasts "
+            f"{timing.duration:.3g} s (more than {longest:g} s){why}"
+        )
+    return timing
+
+
 def refine(
     robot: RobotModel,
     limited: RobotModel,
@@ -218,18 +230,14 @@ def refine(
     plan: Plan,
     grid: np.ndarray,
     cfg: RetimeConfig,
+    longest: float = MAX_DURATION,
 ) -> tuple[Timing, TimeLaw, Checked, int]:
     """Solve, smooth the law over the jerk window (with jerk limits), check it densely against
     ``limited``'s limits, lower them where the motion exceeds them (:func:`_shrink`), solve
     again, until none is exceeded. Returns the first solve, the final law, its check and
-    the number of solves."""
+    the number of solves. A solve longer than ``longest`` [s] is infeasible."""
     coeffs = Coefficients(limited, path, plan, grid, cfg.window)
-    first = plain = solve(path, coeffs, grid, plan)
-    if first.duration > MAX_DURATION:  # its check would need duration × check_rate samples
-        raise InfeasibleError(
-            f"{plan.source}: the fastest motion within the limits lasts {first.duration:.3g} s "
-            f"(more than {MAX_DURATION:g} s): a limit of the robot is far too small for it"
-        )
+    first = plain = _within(solve(path, coeffs, grid, plan), longest, plan)
     window = jerk_window(limited.limits) if cfg.limit_jerk else 0.0
     law: TimeLaw = SmoothedTiming(plain, window) if window else plain
     solves = 1
@@ -243,7 +251,7 @@ def refine(
         if iteration == cfg.max_iterations:
             break
         if _shrink(coeffs, grid, law, check, window):
-            plain, solves = solve(path, coeffs, grid, plan), solves + 1
+            plain, solves = _within(solve(path, coeffs, grid, plan), longest, plan), solves + 1
         law = SmoothedTiming(plain, window) if window else plain
     name = max(usage, key=usage.get)  # type: ignore[arg-type]
     raise InfeasibleError(

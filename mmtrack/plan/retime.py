@@ -24,7 +24,7 @@ from mmtrack.model.limits import WindowLimits, active_limits, jerk_usage, peak_u
 from mmtrack.model.robot import RobotModel
 from mmtrack.model.trajectory import PHASES, Plan, Reference
 from mmtrack.plan.path import PlanPath, lateral_ratio, path_rates
-from mmtrack.plan.refine import refine, rescore, sample, sample_times
+from mmtrack.plan.refine import MAX_DURATION, refine, rescore, sample, sample_times
 from mmtrack.plan.timing import SmoothedTiming, TimeLaw
 
 MAX_GRIDPOINTS = 200_000  # TOPP-RA's memory and time are linear in them
@@ -162,8 +162,11 @@ def _window_times(
     return float(law.time_at(path.row_s[window[0]])), float(law.time_at(path.row_s[window[1]]))
 
 
-def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> RetimeResult:
-    """Retime ``plan`` time-optimally under every limit of ``robot``.
+def retime(
+    robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None, longest: float = MAX_DURATION
+) -> RetimeResult:
+    """Retime ``plan`` time-optimally under every limit of ``robot`` (infeasible if the
+    fastest motion lasts longer than ``longest`` [s]).
 
     Raises
     ------
@@ -177,7 +180,7 @@ def retime(robot: RobotModel, plan: Plan, cfg: RetimeConfig | None = None) -> Re
     grid = np.linspace(0.0, path.length, grid_size(path.length, cfg, plan))
     _check_admissible(plan, path, grid, cfg)
     limited = limited_robot(robot, cfg)
-    first, law, check, solves = refine(robot, limited, path, plan, grid, cfg)
+    first, law, check, solves = refine(robot, limited, path, plan, grid, cfg, longest)
     t = sample_times(law.duration + cfg.settle_time, cfg.dt)
     arrays, samples = sample(robot, path, plan, law, np.minimum(t, law.duration), cfg.window)
     arrays["phase"][t > law.duration] = PHASES.index("settle")  # held at rest

@@ -39,6 +39,9 @@ class ReplanConfig(ConfigModel):
         too late at speed, or from a standstill where the plan accelerates at its limits),
         brake to rest on the plan's path and go around from rest, the rest of the plan
         retimed by TOPP-RA (false: such an obstacle is ``blocked``)
+    max_stop_delay : the most time a stop and go around may take longer than the plan's
+        rest from where the robot comes to rest [s] (a detour it would crawl around is
+        ``blocked``)
     rest_latency : a robot standing still when it must replan holds its pose this long [s]:
         the budget of a replan from rest (one that brakes first has its braking's duration)
     stop_below : where no replan gets around a static obstacle, the robot is stopped before
@@ -59,5 +62,6 @@ class ReplanConfig(ConfigModel):
     min_speed: Positive = 0.05
     max_wait: Positive = 6.0
     stop_and_go: bool = True
+    max_stop_delay: Positive = 15.0
     rest_latency: NonNegative = 0.5
     stop_below: NonNegative = 0.10

@@ -178,8 +178,9 @@ def stop_and_go(k: int) -> Build:
             splice, head = start, _brake(ctx, ref, start, conflict)
         offset, sigma = lateral_offset(ctx, ref, head.first, end, conflict, side, need, extra, True)
         plan_rows, plan = _remainder(ctx, ref, head, end, sigma, offset)
+        longest = (end - head.first) * ref.dt + ctx.config.max_stop_delay
         try:
-            tail = retime(ctx.robot, plan, ctx.retime).reference
+            tail = retime(ctx.robot, plan, ctx.retime, longest).reference
         except (InfeasibleError, InputError) as exc:
             raise Blocked(f"no timing from rest passes {name!r}: {exc}") from exc
         path_s = PlanPath(plan, ctx.retime.angle_weight).row_s
