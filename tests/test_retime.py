@@ -192,3 +192,10 @@ def test_a_long_path_gets_gridpoints_for_its_length(straight_plan):
     assert grid_size(150.0, cfg, straight_plan) == 15001  # one per centimetre
     with pytest.raises(InputError, match="raise grid_step"):
         grid_size(5000.0, cfg, straight_plan)
+
+
+def test_a_motion_longer_than_allowed_is_infeasible(robot, straight_plan):
+    fastest = retime(robot, straight_plan, RetimeConfig(limit_jerk=False)).duration_plain
+    with pytest.raises(InfeasibleError, match=r"lasts .* s \(more than 1 s\)"):
+        retime(robot, straight_plan, RetimeConfig(), longest=1.0)
+    assert retime(robot, straight_plan, RetimeConfig(), longest=fastest + 1.0).duration > fastest
