@@ -13,6 +13,8 @@ from mmtrack.plan.retime import RetimeConfig
 from mmtrack.replan import ReplanConfig
 from mmtrack.replan.conflict import SweptSpheres, find_conflict, required_offsets, sphere_clearance
 from mmtrack.replan.context import ReplanContext
+from mmtrack.replan.detour import Offset
+from mmtrack.replan.ramps import place_ramps
 from mmtrack.replan.restart import Braking, braking_rate, stop_and_go
 from mmtrack.replan.swerve import swerve
 from mmtrack.replan.warp import SMOOTHING
@@ -122,3 +124,16 @@ def test_a_moving_robot_brakes_on_its_path_then_goes_around() -> None:
     assert gap < 0.5 * np.abs(reference.v).max() * reference.dt
     assert np.linalg.norm(new.base[rest, :2] - np.asarray(post.position[:2])) > 0.8
     _check(robot, reference, new, post, a)
+
+
+def test_ramps_leave_late_or_early_and_always_cover_the_offsets_needed() -> None:
+    at = np.linspace(2.0, 3.0, 51)  # arc lengths [m] of the conflict's samples
+    need = 0.4 * np.sin(np.pi * (at - 2.0)) + 0.1
+    late = place_ramps(at, need, 0.5, (0.6, 0.6), (0.0, 6.0), [])
+    early = place_ramps(at, need, 0.5, (2.0, 0.6), (0.0, 6.0), [], early=True)
+    assert late is not None and early is not None
+    assert early[0] == 0.0 and early[1] - early[0] > late[1] - late[0]  # the longest rise
+    assert late[0] > 0.5  # as late as the offsets needed allow
+    for a0, a1, b0, b1 in (late, early):
+        offset = Offset(1, 0.5, (a0, a1), (b0, b1))
+        assert (offset(at)[0] >= need - 1e-6).all()

@@ -28,7 +28,7 @@ from mmtrack.replan.context import ReplanContext
 from mmtrack.replan.give_way import give_way
 from mmtrack.replan.restart import stop_and_go
 from mmtrack.replan.splice import Blocked, Detour, Unreachable
-from mmtrack.replan.swerve import swerve
+from mmtrack.replan.swerve import Build, swerve
 from mmtrack.sim.replanning import Replanned
 
 SIDE_NAMES = {1: "left", -1: "right"}
@@ -112,9 +112,12 @@ class Replanner:
         kept for this obstacle yet (the side is chosen once: where a detour exists); on
         neither, the same stopping first (:mod:`.restart`)."""
         name, failure = conflict.obstacle.name, None
-        builds = [None, stop_and_go(k)] if self.ctx.config.stop_and_go else [None]
+        # (how, whether the offset may be held longer before the obstacle on a retry)
+        builds: list[tuple[Build | None, bool]] = [(None, True)]
+        if self.ctx.config.stop_and_go:
+            builds.append((stop_and_go(k), False))
         sides = self._sides(conflict)
-        for build in builds:  # the reason given: the preferred side's with the last build
+        for build, widen in builds:  # the reason given: the preferred side's, last build
             failure = None
             for side, need in sides:
                 try:
@@ -127,7 +130,7 @@ class Replanner:
                         need,
                         obstacles,
                         build,
-                        widen_before=build is None,
+                        widen_before=widen,
                     )
                 except (Blocked, Unreachable) as exc:
                     failure = failure or exc

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import math
 
 import numpy as np
@@ -63,6 +64,7 @@ def braking_rate(
     acceleration: np.ndarray,
     limit: np.ndarray,
     smoothing: float,
+    cautious: bool = False,
 ) -> np.ndarray:
     """The braking's rate before its smoothing, on the grid ``1 / GRID`` [s] from the
     splice: 1 for the smoothing's reach, then falling as fast as every channel allows with
@@ -70,10 +72,10 @@ def braking_rate(
     ``old_t``; ``limit``: (C,) accelerations), 0 from rest on for the smoothing's reach.
     Driven at the rate ``r``, a channel's acceleration along its motion is ``a r² + |v| ṙ``;
     the boxes of ``smoothing`` [s] that will smooth the rate spread its changes over
-    ``3 smoothing / 2`` each way, so each channel counts its least ``a`` and largest ``|v|``
-    within that reach of old time."""
+    ``3 smoothing / 2`` each way: ``cautious``, each channel counts its least ``a`` and
+    largest ``|v|`` within that reach of old time."""
     lead, step = 1.5 * smoothing, INTEGRATION_STEP
-    size = 2 * math.ceil(lead / float(old_t[1] - old_t[0])) + 1
+    size = 2 * math.ceil(lead / float(old_t[1] - old_t[0])) + 1 if cautious else 1
     along = minimum_filter1d(acceleration * np.sign(velocity), size, axis=1, mode="nearest")
     speed = maximum_filter1d(np.abs(velocity), size, axis=1, mode="nearest")
     w, r, rates = lead, 1.0, [1.0]
@@ -206,7 +208,8 @@ def _hold(ctx: ReplanContext, ref: Reference, k: int) -> Head:
 def _brake(ctx: ReplanContext, ref: Reference, start: int, conflict: Conflict) -> Head:
     """The braking on the plan's path from the splice ``start`` to rest before the
     ``conflict``, within every limit (each channel braking with a share of its acceleration
-    limit, less while the dense check fails). Raises :class:`Blocked`."""
+    limit, less while the dense check fails; then each counting the old law's worst within
+    the smoothing's reach: :func:`braking_rate`). Raises :class:`Blocked`."""
     lim, end, dt = ctx.limited.limits, motion_end(ref), ref.dt
     stop = min(conflict.first, end - 1)
     span = Span(start, stop, max(start - PAD, 0), min(stop + PAD, end))
@@ -216,12 +219,14 @@ def _brake(ctx: ReplanContext, ref: Reference, start: int, conflict: Conflict) -
     acceleration = np.vstack((ref.v_dot[rows], ref.omega_dot[rows], ref.qdd[rows].T))
     limit = np.array([lim.base_v_dot, lim.base_omega_dot, *lim.joint_acceleration])
     smoothing = jerk_window(lim) or SMOOTHING  # a swing of the acceleration within the jerk
-    for share in SHARES:
-        rate = braking_rate(motion.old_t, velocity, acceleration, share * limit, smoothing)
+    for cautious, share in itertools.product((False, True), SHARES):
+        rate = braking_rate(
+            motion.old_t, velocity, acceleration, share * limit, smoothing, cautious
+        )
         law = Braking(motion.old_t, motion.path.row_s, rate, smoothing)
         first = start + math.ceil(law.stop / dt - 1e-9)  # its pose: where the robot rests
         if first >= conflict.first - 2:
-            break
+            continue
         delivered = np.arange(math.ceil(law.duration / dt - 1e-9) + 1) * dt
         check = motion.check_law(law, delivered, ctx.retime.check_rate)
         if max(check.peaks().values()) <= TOLERANCE:

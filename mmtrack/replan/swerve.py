@@ -134,7 +134,8 @@ def lateral_offset(
 ) -> tuple[Offset, np.ndarray]:
     """The offset on ``side`` around ``conflict`` (``need``-ed, and ``extra`` [m] more)
     along the base path of samples ``first … end − 1``, and their arc lengths from
-    ``first`` [m]. From a base ``at_rest`` at ``first`` the offset may rise at once."""
+    ``first`` [m]. From a base ``at_rest`` at ``first`` the offset rises at once, over as
+    long a ramp as the room allows (nothing is gained by leaving the path late there)."""
     sigma = chord_length(ref.base[first:end, :2])
     size = float(need.max()) + extra
     ramps = _ramps(ctx, ref, first, sigma, conflict.first - first, need, size, at_rest)
@@ -185,8 +186,8 @@ def _ramps(
     ]
     at = sigma[c0 : c0 + need.size]
     first = 0.0 if at_rest else max(float(sigma[2]), float(np.interp(0.1, t - t[0], sigma)))
-    if at_rest:  # from rest nothing is gained by leaving late: the longest, gentlest ramp
-        want[0] = max(want[0], float(at[0]))
+    if at_rest:  # the longest, gentlest ramp-in
+        want[0] = max(want[0], float(at[0]) - first)
     room = (first, float(sigma[-1]) - 0.05)
     ramps = place_ramps(at, need, size, (want[0], want[1]), room, windows, early=at_rest)
     if ramps is None:
