@@ -300,8 +300,9 @@ class _Replanning:
 
 def _describe(event: dict[str, Any]) -> str:
     if event["event"] == "replan":
+        first = "stops, then goes " if event.get("kind") == "stop_and_go" else ""
         return (
-            f"around {event['obstacle']!r} on the {event['side']}, {event['offset_m']:.2f} m "
+            f"{first}around {event['obstacle']!r} on the {event['side']}, {event['offset_m']:.2f} m "
             f"aside, {event['time_lost_s']:.2f} s lost, {event['compute_ms']:.0f} ms compute"
         )
     return f"{event['obstacle']!r}: {event['reason']} ({event['detail']})"
