@@ -111,14 +111,15 @@ class Replanner:
         """The detour on the side :meth:`_sides` prefers, else on the other while none is
         kept for this obstacle yet (the side is chosen once: where a detour exists); on
         neither, the same stopping first (:mod:`.restart`)."""
-        name, failure = conflict.obstacle.name, None
+        name = conflict.obstacle.name
+        failures: list[Blocked | Unreachable | None] = []  # the preferred side's, per way
         # (how, whether the offset may be held longer before the obstacle on a retry)
         builds: list[tuple[Build | None, bool]] = [(None, True)]
         if self.ctx.config.stop_and_go:
             builds.append((stop_and_go(k), False))
         sides = self._sides(conflict)
-        for build, widen in builds:  # the reason given: the preferred side's, last build
-            failure = None
+        for build, widen in builds:
+            failure: Blocked | Unreachable | None = None
             for side, need in sides:
                 try:
                     detour = swerve(
@@ -139,8 +140,13 @@ class Replanner:
                     self.switches[name] = 1
                 self.sides[name] = side
                 return side, detour
-        assert failure is not None
-        raise failure
+            failures.append(failure)
+        # the reason: the part out of reach on a detour (whatever its timing), else why
+        # the most lenient way failed, on the preferred side
+        unreachable = [f for f in failures if isinstance(f, Unreachable)]
+        reason = unreachable[0] if unreachable else failures[-1]
+        assert reason is not None
+        raise reason
 
     def _sides(self, conflict: Conflict) -> list[tuple[int, np.ndarray]]:
         """The sides to try passing on, in order, with the offsets [m] needed there at each
