@@ -30,7 +30,7 @@ from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 from mmtrack.errors import InfeasibleError, InputError
 from mmtrack.model.trajectory import Plan, Reference
 from mmtrack.plan.path import PlanPath
-from mmtrack.plan.refine import Checked, jerk_window, rescore, sample
+from mmtrack.plan.refine import Checked, jerk_window, rescore
 from mmtrack.plan.retime import retime
 from mmtrack.plan.timing import inverse_table
 from mmtrack.replan.conflict import Conflict
@@ -42,7 +42,7 @@ from mmtrack.replan.splice import (
     Blocked,
     Detour,
     Span,
-    SpanMotion,
+    merged_usage,
     replaced,
     rows_plan,
     span_motion,
@@ -75,9 +75,11 @@ def braking_rate(
     ``3 smoothing / 2`` each way: ``cautious``, each channel counts its least ``a`` and
     largest ``|v|`` within that reach of old time."""
     lead, step = 1.5 * smoothing, INTEGRATION_STEP
-    size = 2 * math.ceil(lead / float(old_t[1] - old_t[0])) + 1 if cautious else 1
-    along = minimum_filter1d(acceleration * np.sign(velocity), size, axis=1, mode="nearest")
-    speed = maximum_filter1d(np.abs(velocity), size, axis=1, mode="nearest")
+    along, speed = acceleration * np.sign(velocity), np.abs(velocity)
+    if cautious:
+        size = 2 * math.ceil(lead / float(old_t[1] - old_t[0])) + 1
+        along = minimum_filter1d(along, size, axis=1, mode="nearest")
+        speed = maximum_filter1d(speed, size, axis=1, mode="nearest")
     w, r, rates = lead, 1.0, [1.0]
     while r > 0.0 and len(rates) * step < MAX_BRAKING:
         k = min(max(int(np.searchsorted(old_t, w)), 1), old_t.size - 1)
@@ -177,7 +179,7 @@ def stop_and_go(k: int) -> Build:
         if _at_rest(ref, k):
             splice, head = k + 1, _hold(ctx, ref, k)
         else:
-            splice, head = start, _brake(ctx, ref, start, conflict)
+            splice, head = start, _brake(ctx, ref, start, end, conflict)
         offset, sigma = lateral_offset(ctx, ref, head.first, end, conflict, side, need, extra, True)
         plan_rows, plan = _remainder(ctx, ref, head, end, sigma, offset)
         longest = (end - head.first) * ref.dt + ctx.config.max_stop_delay
@@ -205,12 +207,12 @@ def _hold(ctx: ReplanContext, ref: Reference, k: int) -> Head:
     return Head(arrays, np.full(n, ref.t[k]), None, k)
 
 
-def _brake(ctx: ReplanContext, ref: Reference, start: int, conflict: Conflict) -> Head:
+def _brake(ctx: ReplanContext, ref: Reference, start: int, end: int, conflict: Conflict) -> Head:
     """The braking on the plan's path from the splice ``start`` to rest before the
-    ``conflict``, within every limit (each channel braking with a share of its acceleration
+    ``conflict`` (``end``: the sample after the plan's motion), within every limit (each channel braking with a share of its acceleration
     limit, less while the dense check fails; then each counting the old law's worst within
     the smoothing's reach: :func:`braking_rate`). Raises :class:`Blocked`."""
-    lim, end, dt = ctx.limited.limits, motion_end(ref), ref.dt
+    lim, dt = ctx.limited.limits, ref.dt
     stop = min(conflict.first, end - 1)
     span = Span(start, stop, max(start - PAD, 0), min(stop + PAD, end))
     rows = span.rows
@@ -230,19 +232,10 @@ def _brake(ctx: ReplanContext, ref: Reference, start: int, conflict: Conflict) -
         delivered = np.arange(math.ceil(law.duration / dt - 1e-9) + 1) * dt
         check = motion.check_law(law, delivered, ctx.retime.check_rate)
         if max(check.peaks().values()) <= TOLERANCE:
-            head = _arrays(motion, law, delivered)
-            return Head(head, ref.t[start] + law.old_time(delivered), check, first)
+            old_t = law.old_time(delivered)
+            head = motion.law_arrays(law, delivered, old_t)
+            return Head(head, ref.t[start] + old_t, check, first)
     raise Blocked(f"the base cannot brake to rest before {conflict.obstacle.name!r}")
-
-
-def _arrays(motion: SpanMotion, law: Braking, t: np.ndarray) -> dict[str, np.ndarray]:
-    robot, ref = motion.robot, motion.reference
-    arrays, _ = sample(robot, motion.path, motion.plan, law, t, motion.cfg.window)
-    right, left = robot.wheel_speeds(arrays["v"], arrays["omega"])
-    arrays["wheel_speed"] = np.column_stack((right, left))
-    old = law.old_time(t) + ref.t[motion.span.start]
-    arrays["s"] = np.interp(old, ref.t, ref.s)
-    return arrays
 
 
 def _remainder(
@@ -317,8 +310,8 @@ def _spliced(
                 new.append(t_tail + float(np.interp(s, tail.s, tail.t)))
         return new[0], new[1]
 
-    usage = dict(tail.usage)
+    usage = tail.usage
     if head.check is not None:
         full = rescore(head.check, ctx.robot.joint_names, ctx.robot.limits, ctx.retime)
-        usage = {k: max(usage.get(k, 0.0), u) for k, u in {**usage, **full.peaks()}.items()}
+        usage = merged_usage(usage, full.peaks())
     return replaced(ref, fields, usage, (moved(ref.grasp_window), moved(ref.place_window)))

@@ -259,11 +259,16 @@ class SpanMotion:
     def arrays(self, reference: Reference, span: Span, slowdown: Slowdown) -> dict[str, np.ndarray]:
         """The new reference's fields on the span."""
         t = self.delivered(slowdown)
-        arrays, _ = sample(self.robot, self.path, self.plan, self.law(slowdown), t, self.cfg.window)
+        return self.law_arrays(self.law(slowdown), t, slowdown(t)[0])
+
+    def law_arrays(self, law: TimeLaw, t: np.ndarray, old_t: np.ndarray) -> dict[str, np.ndarray]:
+        """The new reference's fields at times ``t`` [s from the splice] driven by ``law``,
+        at old times ``old_t`` [s from the splice] (for the plan's path parameter)."""
+        arrays, _ = sample(self.robot, self.path, self.plan, law, t, self.cfg.window)
         right, left = self.robot.wheel_speeds(arrays["v"], arrays["omega"])
         arrays["wheel_speed"] = np.column_stack((right, left))
-        old = slowdown(t)[0] + reference.t[span.start]
-        arrays["s"] = np.interp(old, reference.t, reference.s)  # the plan's path parameter
+        ref = self.reference
+        arrays["s"] = np.interp(old_t + ref.t[self.span.start], ref.t, ref.s)
         return arrays
 
 
@@ -301,6 +306,15 @@ def spliced(
     return replaced(reference, fields, usage, windows)
 
 
+def merged_usage(*usages: dict[str, float]) -> dict[str, float]:
+    """The larger usage per limit of ``usages``."""
+    out: dict[str, float] = {}
+    for usage in usages:
+        for name, value in usage.items():
+            out[name] = max(out.get(name, 0.0), value)
+    return out
+
+
 def replaced(
     reference: Reference,
     fields: dict[str, np.ndarray],
@@ -309,9 +323,7 @@ def replaced(
 ) -> Reference:
     """``reference`` with the arrays ``fields`` (its times continued at its period), its
     usage merged with ``usage`` (the larger per limit) and the (grasp, place) ``windows``."""
-    merged = {
-        k: max(reference.usage.get(k, 0.0), usage.get(k, 0.0)) for k in {**reference.usage, **usage}
-    }
+    merged = merged_usage(reference.usage, usage)
     t = reference.t[0] + np.arange(len(fields["s"])) * reference.dt
     out = dataclasses.replace(
         reference, t=t, usage=merged, grasp_window=windows[0], place_window=windows[1]
